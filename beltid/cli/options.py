@@ -1,0 +1,129 @@
+"""Options shared by every subcommand and the one place where a command's result is plotted,
+stored and printed, and where errors become exit statuses (see :mod:`beltid.errors`).
+
+Data goes to standard output; logs, warnings and progress go to standard error.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import sys
+from pathlib import Path
+
+import click
+
+from beltid.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_NOT_CONVERGED, BeltidError, ConvergenceError, InputError
+from beltid.report.writers import render
+
+log = logging.getLogger("beltid")
+
+
+def config_options(f):
+    """--config FILE and --set section.key=value (repeatable)."""
+    f = click.option("--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE",
+                     help="Override a config value, e.g. --set belt.EI_Nm2_per_rib=5.2e-3 (repeatable).")(f)
+    f = click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+                     help="Rig and belt description (TOML, see configs/5pk1200.toml). "
+                          "Default: the built-in 5PK1200 rig.")(f)
+    return f
+
+
+def output_options(f):
+    """--format, --store, --plot."""
+    f = click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+                     help="Write a figure (PNG, PDF or SVG by extension).")(f)
+    f = click.option("--store", "store_path", type=click.Path(dir_okay=False), default=None,
+                     help="Append this run to an HDF5 result store.")(f)
+    f = click.option("--format", "fmt", type=click.Choice(["table", "json", "csv"]), default="table",
+                     show_default=True, help="Output format on standard output.")(f)
+    return f
+
+
+def effect_option(f):
+    return click.option("--effect", "effects", multiple=True, metavar="NAME",
+                        help="Add a model effect (repeatable): added-mass, end-restraint, "
+                             "clamp-compliance, tension-offset, hysteretic-damping, bending-stiffness.")(f)
+
+
+def common_options(f):
+    """All shared options: --config, --set, --store, --format, --plot, --effect."""
+    return config_options(output_options(effect_option(f)))
+
+
+def fail(exc: BaseException) -> "NoReturn":  # noqa: F821
+    """Print a one-paragraph error on stderr and exit with the documented status."""
+    if isinstance(exc, InputError):
+        click.echo(f"beltid: error: {exc}", err=True)
+        sys.exit(EXIT_INPUT)
+    if isinstance(exc, ConvergenceError):
+        click.echo(f"beltid: not converged: {exc}  Nothing was stored.", err=True)
+        sys.exit(EXIT_NOT_CONVERGED)
+    if isinstance(exc, BeltidError):
+        click.echo(f"beltid: error: {exc}", err=True)
+        sys.exit(exc.exit_status)
+    raise exc
+
+
+def guarded(f):
+    """Decorator: turn beltid errors raised by a command body into their exit statuses."""
+
+    @functools.wraps(f)
+    def wrapper(*args, **kwargs):
+        try:
+            return f(*args, **kwargs)
+        except BeltidError as exc:
+            fail(exc)
+        except KeyboardInterrupt:
+            click.echo("beltid: interrupted; nothing was stored for this run.", err=True)
+            sys.exit(130)
+
+    return wrapper
+
+
+def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None, argv=None,
+           config_text="", input_files=None, started_utc=None, stdout_data=None):
+    """Plot, store and print ``result`` in that order; a failed fit is printed but never stored.
+
+    ``stdout_data`` replaces the printed rendering (commands whose data product is a table, e.g.
+    ``frequencies --format csv``). Returns the run_id (or None).
+    """
+    from beltid.store import write_run
+
+    for w in result.warnings:
+        click.echo(f"beltid: warning: {w}", err=True)
+    if not result.success:
+        click.echo(render(result, fmt), nl=False)
+        fail(ConvergenceError(result.message or "the fit did not converge"))
+    if plot_path:
+        if plotter is None:
+            raise InputError("this command has no plot", column="--plot")
+        try:
+            plotter(result, plot_path)
+        except ValueError as exc:
+            raise InputError(f"cannot write the plot: {exc}", path=plot_path) from exc
+        click.echo(f"beltid: wrote figure {plot_path}", err=True)
+    run_id = None
+    if store_path:
+        run_id = write_run(store_path, result, argv=argv if argv is not None else sys.argv,
+                           started_utc=started_utc, config_text=config_text,
+                           input_files=input_files if input_files is not None else result.input_files)
+        result.run_id = run_id
+        click.echo(f"beltid: stored run {run_id} in {store_path}", err=True)
+    click.echo(stdout_data if stdout_data is not None else render(result, fmt), nl=False)
+    return run_id
+
+
+def check_plot_path(plot_path):
+    """Fail before any work if the figure could not be written (unknown extension, no folder)."""
+    if plot_path is None:
+        return
+    p = Path(plot_path)
+    if p.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise InputError("figure must end in .png, .pdf or .svg", path=plot_path, column="--plot")
+    if p.parent and not p.parent.exists():
+        raise InputError("folder of the figure does not exist", path=plot_path, column="--plot")
+
+
+__all__ = ["common_options", "config_options", "output_options", "effect_option", "guarded",
+           "finish", "fail", "check_plot_path", "EXIT_INTERNAL"]

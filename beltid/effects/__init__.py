@@ -1,0 +1,5 @@
+"""Switchable model effects (MODEL.md §5), registered in :mod:`beltid.effects.registry`."""
+
+from beltid.effects.registry import EFFECTS, Effect, EffectParam, get_effect, resolve_effects
+
+__all__ = ["EFFECTS", "Effect", "EffectParam", "get_effect", "resolve_effects"]

@@ -1,0 +1,209 @@
+"""Damped free decay of a 1-DOF system: natural frequency and damping ratio (MODEL.md §4.1).
+
+The reference estimate is a nonlinear least-squares fit of a damped sinusoid with offset,
+
+    y(t) = c + exp(-sigma t) (a cos(omega_d t) + b sin(omega_d t)),
+    omega0 = sqrt(omega_d^2 + sigma^2),  delta = sigma / omega0,
+
+started from the FFT peak (omega_d) and the logarithmic decrement (sigma). The logarithmic
+decrement and the Hilbert envelope are independent checks. The same model holds for displacement,
+velocity and acceleration records (a derivative of a damped sinusoid is one with the same omega0
+and delta), so all three are accepted.
+
+Why by hand: scipy has the least-squares engine but no damped-sinusoid estimator with these checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, signal
+
+from beltid.errors import InputError
+
+
+@dataclass
+class DecayFit:
+    """Result of :func:`fit_decay` (all SI: rad/s, Hz, 1)."""
+
+    omega0: float
+    omega0_std: float
+    delta: float
+    delta_std: float
+    cov_omega0_delta: float
+    offset: float
+    amplitude: float
+    rms_residual: float
+    snr_dB: float
+    logdec_delta: float
+    hilbert_delta: float
+    fft_frequency_Hz: float
+    success: bool
+    message: str
+    n_samples: int
+    t: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    fitted: np.ndarray = field(repr=False)
+    envelope: np.ndarray = field(repr=False)
+    warnings: list = field(default_factory=list)
+
+    @property
+    def frequency_Hz(self) -> float:
+        return self.omega0 / (2 * np.pi)
+
+    @property
+    def frequency_std_Hz(self) -> float:
+        return self.omega0_std / (2 * np.pi)
+
+
+def fft_peak(t, y, fmin=0.0):
+    """Frequency (Hz) of the largest spectral peak of y above fmin: Hann window, 8x zero padding,
+    parabolic interpolation of the log magnitude."""
+    dt = float(np.median(np.diff(t)))
+    n = len(y)
+    nfft = int(2 ** np.ceil(np.log2(8 * n)))
+    Y = np.abs(np.fft.rfft((y - y.mean()) * np.hanning(n), nfft))
+    f = np.fft.rfftfreq(nfft, dt)
+    Y[f <= fmin] = 0.0
+    Y[0] = 0.0
+    k = int(np.argmax(Y))
+    if 0 < k < len(Y) - 1 and Y[k - 1] > 0 and Y[k + 1] > 0:
+        a, b, c = np.log(Y[k - 1]), np.log(Y[k]), np.log(Y[k + 1])
+        den = a - 2 * b + c
+        p = 0.5 * (a - c) / den if den != 0 else 0.0
+        return float(f[k] + p * (f[1] - f[0]))
+    return float(f[k])
+
+
+def logarithmic_decrement(t, y, f_Hz):
+    """Damping ratio from the logarithmic decrement of successive positive peaks of y - mean:
+    a line through log(peak) against peak time gives sigma; delta = sigma/omega0. Peaks are
+    taken while they stand above 5 % of the first so that noise does not bias the slope."""
+    y0 = y - np.median(y)
+    dt = float(np.median(np.diff(t)))
+    peaks, _ = signal.find_peaks(y0, distance=max(1, int(0.7 / (f_Hz * dt))))
+    peaks = peaks[y0[peaks] > 0]
+    if len(peaks) < 3:
+        return float("nan")
+    amp = y0[peaks]
+    keep = amp > 0.05 * amp[: max(1, len(amp) // 10 + 1)].max()
+    # only the leading run of peaks above the threshold (later ones are noise-dominated)
+    stop = np.argmin(keep) if not keep.all() else len(keep)
+    peaks, amp = peaks[:stop], amp[:stop]
+    if len(peaks) < 3:
+        return float("nan")
+    slope = np.polyfit(t[peaks], np.log(amp), 1)[0]
+    sigma = -slope
+    wd = 2 * np.pi * f_Hz
+    return float(sigma / np.hypot(wd, sigma))
+
+
+def hilbert_envelope(y, offset):
+    """|analytic signal| of y - offset (the envelope exp(-sigma t) sqrt(a^2 + b^2))."""
+    return np.abs(signal.hilbert(y - offset))
+
+
+def _envelope_delta(t, env, f_Hz):
+    """Damping ratio from a line through log(envelope), trimming 10 % at each end (edge effects of
+    the Hilbert transform) and stopping where the envelope falls to 5 % of its start."""
+    n = len(t)
+    i0, i1 = int(0.1 * n), int(0.9 * n)
+    e = env[i0:i1]
+    tt = t[i0:i1]
+    if len(e) < 8:
+        return float("nan")
+    stop = np.flatnonzero(e < 0.05 * e[0])
+    if stop.size:
+        e, tt = e[: stop[0]], tt[: stop[0]]
+    if len(e) < 8:
+        return float("nan")
+    sigma = -np.polyfit(tt, np.log(e), 1)[0]
+    return float(sigma / np.hypot(2 * np.pi * f_Hz, sigma))
+
+
+def _model(p, t):
+    wd, sigma, c, a, b = p
+    e = np.exp(-sigma * t)
+    cs, sn = np.cos(wd * t), np.sin(wd * t)
+    return c + e * (a * cs + b * sn), e, cs, sn
+
+
+def _jac(p, t):
+    wd, sigma, c, a, b = p
+    _, e, cs, sn = _model(p, t)
+    osc = a * cs + b * sn
+    return np.column_stack([e * t * (-a * sn + b * cs), -t * e * osc, np.ones_like(t), e * cs, e * sn])
+
+
+def fit_decay(t, y, *, source="", fmin_Hz=0.0, rel_check=0.2) -> DecayFit:
+    """Fit the damped sinusoid with offset (module docstring) to the record (t in s, y in any SI unit).
+
+    1-sigma uncertainties come from the Jacobian at the optimum: cov = s^2 (J^T J)^-1 with
+    s^2 = RSS/(n - 5), propagated to omega0 and delta. A fit whose optimiser fails, or whose
+    damping is negative, comes back with ``success=False``.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if len(t) < 16:
+        raise InputError(f"only {len(t)} samples; need at least 16 for a decay fit", path=source)
+    t0 = t - t[0]
+    f_fft = fft_peak(t0, y, fmin_Hz)
+    if not np.isfinite(f_fft) or f_fft <= 0:
+        raise InputError("no oscillation found in the spectrum", path=source)
+    T = t0[-1]
+    if f_fft * T < 2:
+        raise InputError(f"record covers {f_fft * T:.2g} periods of the {f_fft:.3g} Hz decay; "
+                         "need at least 2", path=source)
+    d_log = logarithmic_decrement(t0, y, f_fft)
+    wd0 = 2 * np.pi * f_fft
+    sigma0 = d_log * wd0 if np.isfinite(d_log) and d_log > 0 else 1.0 / T
+    # linear parameters for the start values, by linear least squares at (wd0, sigma0)
+    _, e, cs, sn = _model([wd0, sigma0, 0, 0, 0], t0)
+    A = np.column_stack([np.ones_like(t0), e * cs, e * sn])
+    lin = np.linalg.lstsq(A, y, rcond=None)[0]
+    p0 = np.array([wd0, sigma0, *lin])
+    scale = np.array([wd0, max(sigma0, 1e-3 * wd0), *(np.abs(lin) + np.std(y) + 1e-300)])
+    res = optimize.least_squares(lambda p: _model(p, t0)[0] - y, p0, jac=lambda p: _jac(p, t0),
+                                 x_scale=scale, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                                 max_nfev=200)
+    p = res.x
+    wd, sigma = abs(p[0]), p[1]
+    fitted = _model(p, t0)[0]
+    r = y - fitted
+    n = len(y)
+    s2 = float(r @ r) / max(n - 5, 1)
+    J = res.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((5, 5), np.nan)
+    omega0 = float(np.hypot(wd, sigma))
+    delta = float(sigma / omega0)
+    # d(omega0, delta)/d(wd, sigma)
+    G = np.array([[wd / omega0, sigma / omega0],
+                  [-sigma * wd / omega0**3, wd**2 / omega0**3]])
+    C2 = G @ cov[:2, :2] @ G.T
+    amp = float(np.hypot(p[3], p[4]))
+    env = hilbert_envelope(y, p[2])
+    d_hil = _envelope_delta(t0, env, omega0 / (2 * np.pi))
+    sig_power = np.mean((fitted - p[2]) ** 2)
+    snr = 10 * np.log10(sig_power / s2) if s2 > 0 else np.inf
+    success = bool(res.success) and sigma > 0 and np.all(np.isfinite(C2))
+    msg = res.message if res.success else f"least squares did not converge: {res.message}"
+    if sigma <= 0:
+        msg = f"fitted decay rate {sigma:.3g} 1/s is not positive: the record does not decay"
+    warnings = []
+    for name, d in (("logarithmic decrement", d_log), ("Hilbert envelope", d_hil)):
+        if not np.isfinite(d):
+            warnings.append(f"{source}: the {name} check could not be evaluated (too few peaks)")
+        elif abs(d - delta) > rel_check * abs(delta) + 3 * np.sqrt(C2[1, 1]):
+            warnings.append(f"{source}: damping ratio by {name} {d:.4g} disagrees with the fit "
+                            f"{delta:.4g} by {abs(d / delta - 1) * 100:.0f} % (noise, a beat with "
+                            "another mode, or a non-exponential decay)")
+    if abs(f_fft - omega0 / (2 * np.pi)) > 0.02 * f_fft:
+        warnings.append(f"{source}: FFT peak {f_fft:.4g} Hz and fitted {omega0 / 2 / np.pi:.4g} Hz "
+                        "differ by more than 2 %")
+    return DecayFit(omega0, float(np.sqrt(C2[0, 0])), delta, float(np.sqrt(C2[1, 1])),
+                    float(C2[0, 1]), float(p[2]), amp, float(np.sqrt(np.mean(r**2))), float(snr),
+                    d_log, d_hil, f_fft, success, msg, n, t, y, fitted, env, warnings)

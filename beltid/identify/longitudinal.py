@@ -1,0 +1,201 @@
+"""Longitudinal stiffness EA and Kelvin–Voigt damping cA from belt–weight specimens (MODEL.md §4.1).
+
+Per specimen, equation (10) turns the natural frequency omega0 and damping ratio delta (from a
+decay fit or a modal table) into EA = omega0^2 m L and cA = 2 delta m L omega0 (whole belt).
+Jointly, one EA and one cA (and the parameters of enabled effects, e.g. ``clamp-compliance.dL_m``)
+are fitted by weighted least squares to every specimen's frequency and damping ratio:
+
+    f_i = sqrt(EA / (m_i (L_i + dL))) / (2 pi),   delta_i = cA / (2 sqrt(EA m_i (L_i + dL)))
+
+Weights are the specimens' own 1-sigma uncertainties where known (decay fits); otherwise each
+residual group (frequency, damping) gets one sigma estimated from its own residuals (with the
+degrees of freedom left after the parameters it determines). When the scatter exceeds the stated
+uncertainties the covariance is inflated by the group's reduced chi-square (Birge ratio), so that
+the reported 1-sigma of EA and cA covers the spread between specimens.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from beltid import units
+from beltid.identify.decay import DecayFit
+from beltid.identify.result import FitResult, Parameter, Table
+from beltid.models import belt_weight as bw
+
+TWO_PI = 2 * np.pi
+
+
+@dataclass
+class SpecimenObs:
+    """One specimen's observed modal parameters (omega0 rad/s, delta 1) and metadata (SI)."""
+
+    name: str
+    length_m: float
+    mass_kg: float
+    omega0: float
+    delta: float
+    omega0_std: float = np.nan
+    delta_std: float = np.nan
+    cov: float = 0.0
+    decay: DecayFit | None = None
+
+
+def _per_specimen(s: SpecimenObs, ribs: int) -> dict:
+    EA, EA_s, cA, cA_s = bw.ea_ca_from_modal(s.omega0, s.delta, s.mass_kg, s.length_m,
+                                              s.omega0_std,
+                                              s.delta_std, s.cov)
+    g = {"specimen": s.name, "length_m": s.length_m, "mass_kg": s.mass_kg,
+         "frequency_Hz": s.omega0 / TWO_PI, "damping_ratio": s.delta,
+         "parameters": {"EA": Parameter.make("EA", EA, EA_s, ribs, whole_belt=True),
+                        "cA": Parameter.make("cA", cA, cA_s, ribs, whole_belt=True)}}
+    if np.isfinite(s.omega0_std):
+        g["frequency_std_Hz"] = s.omega0_std / TWO_PI
+        g["damping_ratio_std"] = s.delta_std
+    if s.decay is not None:
+        g["logdec_damping_ratio"] = s.decay.logdec_delta
+        g["hilbert_damping_ratio"] = s.decay.hilbert_delta
+        g["snr_dB"] = s.decay.snr_dB
+    return g
+
+
+def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | None = None,
+                     *, input_files=(), config_text="") -> FitResult:
+    """Joint least-squares EA, cA (per rib and whole belt, with 1-sigma) over all specimens.
+
+    ``effects`` maps enabled effect names to fixed parameter values ({} = fitted); only
+    ``clamp-compliance`` applies to this model. Returns a :class:`FitResult` whose main table is
+    the frequency residual (Hz), with a second table for the damping ratio.
+    """
+    effects = dict(effects or {})
+    n = len(specimens)
+    L = np.array([s.length_m for s in specimens])
+    m = np.array([s.mass_kg for s in specimens])
+    f_meas = np.array([s.omega0 for s in specimens]) / TWO_PI
+    z_meas = np.array([s.delta for s in specimens])
+    f_std = np.array([s.omega0_std for s in specimens]) / TWO_PI
+    z_std = np.array([s.delta_std for s in specimens])
+    groups = [_per_specimen(s, ribs) for s in specimens]
+    warnings = []
+
+    cc = effects.get("clamp-compliance")
+    fit_dL = cc is not None and "dL_m" not in cc
+    dL_fixed = float(cc["dL_m"]) if cc is not None and "dL_m" in cc else 0.0
+
+    # start values: per-specimen averages of equation (10)
+    EA0 = float(np.mean([g["parameters"]["EA"].whole_belt for g in groups]))
+    cA0 = float(np.mean([g["parameters"]["cA"].whole_belt for g in groups]))
+    x0 = [EA0, cA0] + ([0.0] if fit_dL else [])
+    names = ["EA", "cA"] + (["clamp-compliance.dL_m"] if fit_dL else [])
+    p_f = 1 + int(fit_dL)  # parameters the frequencies determine
+    dof_f, dof_z = n - p_f, n - 1
+    if fit_dL and n < 3:
+        warnings.append("clamp-compliance with fewer than 3 specimens: EA and dL are not both "
+                        "determined with any redundancy")
+
+    def unpack(x):
+        return x[0], x[1], (x[2] if fit_dL else dL_fixed)
+
+    def predict(x):
+        EA, cA, dL = unpack(x)
+        return bw.natural_frequency(EA, m, L, dL) / TWO_PI, bw.damping_ratio(EA, cA, m, L, dL)
+
+    known_f, known_z = np.all(np.isfinite(f_std) & (f_std > 0)), np.all(np.isfinite(z_std) & (z_std > 0))
+    sf = f_std if known_f else np.full(n, max(1e-3 * f_meas.mean(), 1e-12))
+    sz = z_std if known_z else np.full(n, max(1e-2 * z_meas.mean(), 1e-9))
+
+    lower = [0.0, 0.0] + ([-0.9 * L.min()] if fit_dL else [])
+    upper = [np.inf, np.inf] + ([10 * L.max()] if fit_dL else [])
+    x_scale = [EA0, max(cA0, 1e-9)] + ([0.01] if fit_dL else [])
+
+    def solve(x_start, wf, wz):
+        def fun(x):
+            fm, zm = predict(x)
+            return np.concatenate([(f_meas - fm) / wf, (z_meas - zm) / wz])
+        return optimize.least_squares(fun, x_start, bounds=(lower, upper), x_scale=x_scale,
+                                      xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000)
+
+    res = solve(x0, sf, sz)
+    # second pass: unknown sigmas from the group residuals, then Birge-ratio inflation
+    fm, zm = predict(res.x)
+    rf, rz = f_meas - fm, z_meas - zm
+    std_ok = True
+    if not known_f:
+        if dof_f > 0:
+            sf = np.full(n, max(np.sqrt(rf @ rf / dof_f), 1e-6 * f_meas.mean()))
+        else:
+            std_ok = False
+    if not known_z:
+        if dof_z > 0:
+            sz = np.full(n, max(np.sqrt(rz @ rz / dof_z), 1e-6 * max(z_meas.mean(), 1e-6)))
+        else:
+            std_ok = False
+    chi_f = float(np.sum((rf / sf) ** 2) / dof_f) if dof_f > 0 else np.nan
+    chi_z = float(np.sum((rz / sz) ** 2) / dof_z) if dof_z > 0 else np.nan
+    sf = sf * np.sqrt(max(1.0, np.nan_to_num(chi_f, nan=1.0)))
+    sz = sz * np.sqrt(max(1.0, np.nan_to_num(chi_z, nan=1.0)))
+    res = solve(res.x, sf, sz)
+    J = res.jac
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((len(x0), len(x0)), np.nan)
+    if not std_ok:
+        cov[:] = np.nan
+        warnings.append("too few specimens to estimate the scatter of the data and no measurement "
+                        "uncertainties were given: the joint parameters have no uncertainty")
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    EA, cA, dL = unpack(res.x)
+    params = {"EA": Parameter.make("EA", EA, std[0], ribs, whole_belt=True),
+              "cA": Parameter.make("cA", cA, std[1], ribs, whole_belt=True)}
+    if fit_dL:
+        params["clamp-compliance.dL_m"] = Parameter.make("clamp-compliance.dL_m", dL, std[2])
+    fm, zm = predict(res.x)
+    keys = {"specimen": np.array([s.name for s in specimens], dtype=object),
+            "length_m": L, "mass_kg": m}
+    tables = {"frequency": Table("frequency", keys, f_meas, fm, "Hz", "frequency_Hz"),
+              "damping_ratio": Table("damping_ratio", keys, z_meas, zm, "1", "damping_ratio")}
+
+    ea = np.array([g["parameters"]["EA"].value for g in groups])
+    ca = np.array([g["parameters"]["cA"].value for g in groups])
+    spread = {name: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if n > 1 else 0.0,
+                     "min": float(v.min()), "max": float(v.max()),
+                     "relative_range": float(np.ptp(v) / v.mean()) if v.mean() else np.nan,
+                     "unit": units.unit_of(name)}
+              for name, v in (("EA", ea), ("cA", ca))}
+    diagnostics = {"spread": spread, "reduced_chi2": {"frequency": chi_f, "damping_ratio": chi_z}}
+    if n >= 3 and np.ptp(L) > 0:
+        slope, cov_s = np.polyfit(L, ea, 1, cov=True) if n > 3 else (np.polyfit(L, ea, 1), None)
+        s_std = float(np.sqrt(cov_s[0, 0])) if cov_s is not None else np.nan
+        diagnostics["EA_trend_with_length"] = {
+            "slope_N_per_rib_per_m": float(slope[0]), "slope_std": s_std,
+            "relative_change_per_0.1m": float(slope[0] * 0.1 / ea.mean())}
+        if not fit_dL and cc is None and spread["EA"]["relative_range"] > 0.02:
+            warnings.append(
+                f"EA per specimen ranges over {spread['EA']['relative_range'] * 100:.1f} % and "
+                f"changes by {slope[0] * 0.1 / ea.mean() * 100:+.1f} % per 0.1 m of specimen length: "
+                "a clamp effect is likely; try --effect clamp-compliance")
+    ok = bool(res.success)
+    return FitResult(
+        command="fit-longitudinal", model="belt-weight", effects=list(effects), parameters=params,
+        tables=tables, groups=groups, success=ok,
+        message=("joint fit of EA and cA over %d specimen%s" % (n, "s" if n != 1 else "")) if ok
+        else f"joint least squares did not converge: {res.message}",
+        warnings=warnings, extra={"diagnostics": diagnostics, "ribs": ribs},
+        input_files=list(input_files), config_text=config_text,
+        series=_series(specimens),
+    )
+
+
+def _series(specimens) -> dict:
+    out = {}
+    for i, s in enumerate(specimens):
+        if s.decay is not None:
+            d = s.decay
+            out[f"decay_{i:02d}"] = {"time_s": d.t, "signal": d.y, "fit": d.fitted,
+                                     "envelope": d.envelope,
+                                     "_units": {"time_s": "s"}, "_name": s.name}
+    return out

@@ -1,0 +1,189 @@
+"""One result type for every fit (scipy.optimize.OptimizeResult in spirit).
+
+A :class:`FitResult` is what every ``identify`` function returns and what the table/JSON/CSV writers
+(:mod:`beltid.report`) and the HDF5 store (:mod:`beltid.store`) take. It holds parameters with 1-sigma
+uncertainties and units, the residual tables (measured, model, residual at the same points), optional
+per-group results, arrays worth plotting again, and success/message like an ``OptimizeResult``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from beltid import units
+
+
+@dataclass
+class Parameter:
+    """A fitted value with its 1-sigma standard uncertainty.
+
+    ``value``/``std`` are in ``unit``; per-rib parameters (EA, cA, EI) also carry their whole-belt
+    value, converted by :mod:`beltid.units` (the one place that knows the number of ribs).
+    """
+
+    name: str
+    value: float
+    std: float
+    unit: str
+    per_rib: bool = False
+    whole_belt: float | None = None
+    whole_belt_std: float | None = None
+
+    @classmethod
+    def make(cls, name, value, std, ribs=None, whole_belt=False, unit=None):
+        """Build a parameter; for EA/cA/EI pass ``ribs`` and whether ``value`` is whole-belt.
+
+        The stored ``value``/``std`` of a per-rib parameter are always per rib.
+        """
+        value, std = float(value), float(std)
+        if units.is_per_rib(name):
+            if ribs is None:
+                raise ValueError(f"parameter {name} is per rib: give the number of ribs")
+            if whole_belt:
+                wb, wbs = value, std
+                value, std = units.to_per_rib(value, ribs), units.to_per_rib(std, ribs)
+            else:
+                wb, wbs = units.to_whole_belt(value, ribs), units.to_whole_belt(std, ribs)
+            return cls(name, value, std, units.unit_of(name), True, float(wb), float(wbs))
+        return cls(name, value, std, unit if unit is not None else units.unit_of(name))
+
+    def to_dict(self) -> dict:
+        """JSON form; an undetermined uncertainty (nan) becomes null."""
+        d = {"value": _num(self.value), "std": _num(self.std), "unit": self.unit}
+        if self.per_rib:
+            d["per_rib"] = True
+            d["whole_belt"] = _num(self.whole_belt)
+            d["whole_belt_std"] = _num(self.whole_belt_std)
+        return d
+
+
+@dataclass
+class Table:
+    """Measured and model values at the same points, keyed by columns such as tension_N and mode.
+
+    ``keys`` maps key-column name -> array; ``measured`` and ``model`` are arrays of the same length
+    in ``unit``. The residual is measured minus model.
+    """
+
+    name: str
+    keys: dict
+    measured: np.ndarray
+    model: np.ndarray
+    unit: str
+    quantity: str = "value"
+
+    def __post_init__(self):
+        self.measured = np.asarray(self.measured, dtype=float)
+        self.model = np.asarray(self.model, dtype=float)
+        self.keys = {k: np.asarray(v) for k, v in self.keys.items()}
+        n = len(self.measured)
+        if len(self.model) != n or any(len(v) != n for v in self.keys.values()):
+            raise ValueError(f"table {self.name}: keys, measured and model must have the same length")
+
+    @property
+    def residual(self) -> np.ndarray:
+        return self.measured - self.model
+
+    @property
+    def rms(self) -> float:
+        r = self.residual
+        return float(np.sqrt(np.mean(r**2))) if r.size else float("nan")
+
+    def records(self) -> list[dict]:
+        out = []
+        for i in range(len(self.measured)):
+            rec = {k: _py(v[i]) for k, v in self.keys.items()}
+            rec.update(measured=_num(self.measured[i]), model=_num(self.model[i]),
+                       residual=_num(self.residual[i]))
+            out.append(rec)
+        return out
+
+
+def _num(x):
+    """float, or None where not finite (strict JSON has no NaN)."""
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _py(x):
+    """numpy scalar -> plain Python scalar (for JSON)."""
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+@dataclass
+class FitResult:
+    """The outcome of one identification (see module docstring).
+
+    ``parameters`` name -> :class:`Parameter` (DATA.md names: EA, cA, EI, alpha, beta,
+    ``<effect>.<parameter>``); ``tables`` name -> :class:`Table`; ``groups`` a list of
+    ``{"name"/"specimen"/...: ..., "parameters": {name: Parameter}}``; ``series`` name -> dict of
+    arrays (with optional ``"_units"`` dict); ``extra`` command-specific JSON fields.
+    """
+
+    command: str
+    model: str
+    effects: list = field(default_factory=list)
+    parameters: dict = field(default_factory=dict)
+    tables: dict = field(default_factory=dict)
+    groups: list = field(default_factory=list)
+    series: dict = field(default_factory=dict)
+    success: bool = True
+    message: str = ""
+    warnings: list = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+    input_files: list = field(default_factory=list)
+    config_text: str = ""
+    run_id: str | None = None
+
+    @property
+    def main_table(self) -> Table | None:
+        return next(iter(self.tables.values()), None)
+
+    @property
+    def rms_residual(self) -> float:
+        t = self.main_table
+        return t.rms if t is not None else float("nan")
+
+    @property
+    def n_points(self) -> int:
+        t = self.main_table
+        return len(t.measured) if t is not None else 0
+
+    def to_dict(self) -> dict:
+        """The JSON object of DATA.md ('Results on standard output')."""
+        t = self.main_table
+        d = {
+            "command": self.command,
+            "model": {"name": self.model, "effects": list(self.effects)},
+            "parameters": {k: p.to_dict() for k, p in self.parameters.items()},
+            "rms_residual": {"value": _num(self.rms_residual), "unit": t.unit if t else ""},
+            "n_points": self.n_points,
+            "residuals": t.records() if t is not None else [],
+            "groups": [_group_dict(g) for g in self.groups],
+            "success": self.success,
+            "message": self.message,
+        }
+        if len(self.tables) > 1:
+            d["tables"] = {name: {"unit": tb.unit, "rms": tb.rms, "residuals": tb.records()}
+                           for name, tb in self.tables.items()}
+        if self.warnings:
+            d["warnings"] = list(self.warnings)
+        d.update(self.extra)
+        if self.run_id is not None:
+            d["run_id"] = self.run_id
+        return d
+
+
+def _group_dict(g: dict) -> dict:
+    out = {}
+    for k, v in g.items():
+        if k == "parameters":
+            out[k] = {n: (p.to_dict() if isinstance(p, Parameter) else p) for n, p in v.items()}
+        else:
+            out[k] = _py(v)
+    return out

@@ -1,0 +1,42 @@
+"""The ``belt-weight`` model as a 1-DOF spring–damper (MODEL.md equation (10)).
+
+A specimen of free length L (m) carrying a weight m (kg) has stiffness k = EA/L and damping
+c = cA/L (EA in N, cA in N s, whole belt), hence
+
+    omega0 = sqrt(EA / (m L)),   delta = c / (2 sqrt(k m)) = cA / (2 sqrt(EA m L))         (10)
+
+With the ``clamp-compliance`` effect L is replaced by L + dL. The full ANCF version of this rig
+(belt segment with the weight attached) lives in :mod:`beltid.ancf`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from beltid.effects.clamp_compliance import effective_length
+
+
+def natural_frequency(EA_N, mass_kg, length_m, dL_m=0.0):
+    """Undamped natural frequency omega0 in rad/s of equation (10), whole-belt EA in N."""
+    return np.sqrt(EA_N / (mass_kg * effective_length(length_m, dL_m)))
+
+
+def damping_ratio(EA_N, cA_Ns, mass_kg, length_m, dL_m=0.0):
+    """Viscous damping ratio delta of equation (10), whole-belt EA (N) and cA (N s)."""
+    return cA_Ns / (2.0 * np.sqrt(EA_N * mass_kg * effective_length(length_m, dL_m)))
+
+
+def ea_ca_from_modal(omega0, delta, mass_kg, length_m, omega0_std=0.0, delta_std=0.0, cov=0.0):
+    """Equation (10) solved for the whole-belt EA (N) and cA (N s), with 1-sigma uncertainties
+    propagated to first order from those of omega0 (rad/s) and delta (and their covariance).
+
+    Returns (EA, EA_std, cA, cA_std). Uncertainties of m and L are not included.
+    """
+    mL = mass_kg * length_m
+    EA = omega0**2 * mL
+    cA = 2.0 * delta * mL * omega0
+    EA_std = 2.0 * omega0 * mL * omega0_std
+    # d cA = 2 mL (delta d omega0 + omega0 d delta)
+    g_w, g_d = 2.0 * mL * delta, 2.0 * mL * omega0
+    cA_var = g_w**2 * omega0_std**2 + g_d**2 * delta_std**2 + 2 * g_w * g_d * cov
+    return EA, EA_std, cA, np.sqrt(np.maximum(cA_var, 0.0))
