@@ -231,7 +231,9 @@ def write_uff(path, frfs, *, binary: bool = False, mode: str = "overwrite") -> N
 
     ID line 1 carries ``tension_N=<T> sensor=<s>`` so :func:`read_uff` recovers them; each FRF's
     coherence, if any, follows as a function-type-6 dataset with the same DOF. Response node
-    numbers count the FRFs from 1, direction +Z (transverse), reference node 1 +Z.
+    numbers count the FRFs from 1, direction +Z (transverse), reference node 1 +Z. Abscissae are
+    written one per value (uneven spacing, format E13.5, i.e. 6 significant digits, as the UFF
+    standard fixes); ordinates in double precision.
     """
     import pyuff
 
@@ -259,8 +261,14 @@ def write_uff(path, frfs, *, binary: bool = False, mode: str = "overwrite") -> N
                                          **common))
     if not sets:
         raise InputError("no FRF to write", path=path)
+    if mode not in ("overwrite", "add"):
+        raise ValueError(f"mode must be 'overwrite' or 'add', not {mode!r}")
     try:
-        pyuff.UFF(str(path)).write_sets(sets, mode=mode)
+        if mode == "overwrite" and Path(path).exists():
+            # pyuff 2.5 reopens the file with 'wb' after writing a binary set's header in
+            # 'overwrite' mode, losing that header: start from an empty file and append instead.
+            Path(path).unlink()
+        pyuff.UFF(str(path)).write_sets(sets, mode="add")
     except Exception as exc:
         raise InputError(f"cannot write the UFF file ({exc})", path=path) from exc
 
