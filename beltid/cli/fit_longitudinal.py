@@ -7,12 +7,7 @@ import sys
 import click
 
 from beltid.cli.options import check_plot_path, common_options, finish, guarded
-from beltid.effects import resolve_effects
-from beltid.errors import InputError
-from beltid.io import detect_kind, load_config, read_csv, read_decay, read_manifest, read_modal
-from beltid.identify.decay import fit_decay
-from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
-from beltid.store import utc_now
+from beltid.errors import ConvergenceError, InputError
 
 TWO_PI = 6.283185307179586
 
@@ -47,6 +42,14 @@ def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, ef
     FILES are decay time series (time_s + displacement_m | velocity_m_s | acceleration_m_s2)
     or modal tables (length_m,mass_kg,frequency_Hz,damping_ratio[,ribs]); '-' reads stdin.
     """
+    # heavy imports (scipy.signal, pandas, h5py) here, so that `beltid --help` starts fast
+    from beltid.effects import resolve_effects
+    from beltid.identify.decay import fit_decay
+    from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
+    from beltid.io import detect_kind, load_config, read_csv, read_decay, read_manifest, read_modal
+    from beltid.report.plot_longitudinal import plot_longitudinal
+    from beltid.store import utc_now
+
     started = utc_now()
     check_plot_path(plot_path)
     cfg = load_config(config_path, overrides)
@@ -91,8 +94,6 @@ def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, ef
             d = read_decay(path, length_m=L, mass_kg=m, table=tb)
             fit = fit_decay(d.time_s, d.signal, source=tb.source)
             if not fit.success:
-                from beltid.errors import ConvergenceError
-
                 raise ConvergenceError(f"decay fit of '{tb.source}': {fit.message}")
             warnings += fit.warnings
             specimens.append(SpecimenObs(tb.source, L, m, fit.omega0, fit.delta, fit.omega0_std,
@@ -113,8 +114,6 @@ def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, ef
         raise InputError(f"--ribs must be a positive integer, got {ribs}", column="--ribs")
     result = fit_longitudinal(specimens, ribs, eff, input_files=provenance, config_text=cfg.text)
     result.warnings = warnings + result.warnings
-    from beltid.report.plot_longitudinal import plot_longitudinal
-
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_longitudinal,
            argv=["beltid"] + sys.argv[1:], config_text=cfg.text, input_files=provenance,
            started_utc=started)

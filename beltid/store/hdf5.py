@@ -87,6 +87,9 @@ def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with _lock(path):
+            # temporary copies left by a writer that was killed: garbage, never a store
+            for stale in path.parent.glob(f".{path.name}.*.tmp"):
+                stale.unlink(missing_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             os.close(fd)
             try:

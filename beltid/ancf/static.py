@@ -1,0 +1,141 @@
+"""Static equilibrium: Newton with the analytic tangent, backtracking line search and load stepping.
+
+The residual is ``f(q, v=0, t)`` of the system protocol (external + contact - elastic forces).
+Load stepping is a Newton homotopy: step ``k`` solves ``f(q) = (1 - lam_k) f(q_init)``, lam from 0 to 1,
+so the initial guess solves step 0 exactly; a step that fails is halved (down to 1/1024).
+
+Regularisation of the drive statics
+-----------------------------------
+With pulleys that may rotate, or with fixed pulleys and frictionless contact, the closed belt can slide
+round the pulleys as a rigid body: the static tangent is singular. With friction in the static
+solve the span tension would depend on the load path (measured with Exudyn on this rig). A builder
+therefore stores a *static regularisation* in ``system.info["static"]``: DOFs fixed during the solve
+(pulley angles and one tangential coordinate of one belt material point, at the midpoint of the lower
+span), DOFs released, and the friction law used (``"none"``: frictionless contact). The slider force
+2F then sets the span tension exactly and by symmetry the material-point constraint carries no load
+(its reaction is reported in ``StaticState.info["constraint_reaction"]``). After the solve the
+equilibrium becomes the system's reference configuration and every stick anchor is put there, so
+the sticking (penalty-stick) contact of the dynamic model starts with zero tangential force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from ..errors import ConvergenceError
+
+
+@dataclass
+class StaticState:
+    """Equilibrium of a system: ``q_full`` (full coordinates), ``q`` (free DOFs of the system passed
+    in), residual norm (N), Newton iterations, and builder-specific results in ``info`` (e.g. the
+    realised span tensions in N)."""
+
+    q_full: np.ndarray
+    q: np.ndarray
+    residual_norm: float
+    iterations: int
+    info: dict = field(default_factory=dict)
+
+
+def static_variant(system):
+    """The system with its static regularisation applied (see module docstring)."""
+    reg = system.info.get("static")
+    if not reg:
+        return system
+    return system.with_fixed(reg.get("fix", ()), release=reg.get("release", ()),
+                             friction=reg.get("friction"))
+
+
+def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium"):
+    """Damped Newton on ``residual(x) = 0`` with ``jacobian(x) = -d residual/dx`` (the K convention).
+
+    Returns (x, residual norm, iterations). Raises ConvergenceError with the residual norm."""
+    x = np.array(x0, dtype=float)
+    r = residual(x)
+    rn = np.linalg.norm(r, np.inf)
+    for it in range(1, max_iter + 1):
+        if not np.isfinite(rn):
+            break
+        if rn <= atol:
+            return x, rn, it - 1
+        K = jacobian(x).tocsc()
+        try:
+            dx = spla.splu(K).solve(r)
+        except RuntimeError as exc:  # exactly singular
+            raise ConvergenceError(f"{what}: singular tangent stiffness ({exc}); residual norm {rn:.3e} N")
+        if not np.all(np.isfinite(dx)):
+            break
+        step = 1.0
+        while True:
+            x_try = x + step * dx
+            r_try = residual(x_try)
+            rn_try = np.linalg.norm(r_try, np.inf)
+            if not line_search or rn_try < rn or step < 1e-3:
+                break
+            step *= 0.5
+        x, r, rn = x_try, r_try, rn_try
+        if np.linalg.norm(step * dx, np.inf) <= 1e-15 * max(1.0, np.linalg.norm(x, np.inf)) and rn <= 1e3 * atol:
+            return x, rn, it
+    raise ConvergenceError(f"{what} did not converge: residual norm {rn:.3e} N after {max_iter} Newton "
+                           f"iterations (tolerance {atol:.3e} N)")
+
+
+def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_steps=1,
+                 adopt=True) -> StaticState:
+    """Static equilibrium of ``system`` (rates zero) under its static regularisation.
+
+    ``q_full0``: initial guess (full coordinates; default the system's reference configuration).
+    ``rtol``: residual tolerance relative to the force scale (largest of the applied loads and the
+    initial internal forces, at least 1 N). ``load_steps``: initial number of homotopy steps.
+    With ``adopt`` the equilibrium becomes ``system``'s reference configuration and stick anchors
+    are reset there. Raises ConvergenceError (with the residual norm) when Newton fails.
+    """
+    s = static_variant(system)
+    base = (system.q_ref if q_full0 is None else np.asarray(q_full0, float)).copy()
+    x0 = base[s.free]
+    zero_v = np.zeros(s.n_dof)
+
+    def f(x):
+        return s.forces_full(s.expand(x, base), s.expand_v(zero_v), t)[s.free]
+
+    def K(x):
+        return s.force_jacobians_full_base(x, base, t)
+
+    r0 = f(x0)
+    scale = max(1.0, np.linalg.norm(s.Q0, np.inf), np.linalg.norm(r0, np.inf))
+    atol = rtol * scale
+    x, rn, iters = x0, np.linalg.norm(r0, np.inf), 0
+    lam, dlam = 0.0, 1.0 / max(1, int(load_steps))
+    last_err = None
+    while lam < 1.0:
+        target = min(1.0, lam + dlam)
+        shift = (1.0 - target) * r0
+        try:
+            x_new, rn, it = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter)
+        except ConvergenceError as err:
+            last_err = err
+            dlam *= 0.5
+            if dlam < 1.0 / 1024:
+                raise ConvergenceError(f"static equilibrium: load stepping failed at load factor {lam:.4f}; "
+                                       f"{last_err}") from None
+            continue
+        x, lam, iters = x_new, target, iters + it
+        dlam = min(2 * dlam, 1.0)
+    q_full = s.expand(x, base)
+    info = {"force_scale_N": scale}
+    # reaction on DOFs fixed only by the regularisation (should be ~0)
+    reg = system.info.get("static") or {}
+    extra = [i for i in reg.get("fix", ()) if not system.fixed_mask[i]]
+    if extra:
+        f_full = s.forces_full(q_full, np.zeros(system.n_full), t)
+        info["constraint_reaction"] = float(np.max(np.abs(f_full[extra])))
+    if adopt:
+        system.adopt_equilibrium(q_full)
+    measure = system.info.get("measure_static")
+    if measure is not None:
+        info.update(measure(system, q_full))
+    return StaticState(q_full, q_full[system.free].copy(), float(rn), iters, info)

@@ -1,0 +1,776 @@
+"""Modal damping by circle fit of FRFs (MODEL.md §4.3, equation (12)).
+
+For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in Hz given per mode):
+
+1. **FRF form.** Near an isolated mode with *hysteretic* (structural) damping the receptance
+
+       H(f) = A_r / (omega_r^2 - omega^2 + i eta omega_r^2) + (nearly constant residual)
+
+   traces an exact circle; with *viscous* damping the mobility iomega H does. ``damping='hysteretic'``
+   (default, the form of equation (12)) converts the FRF to receptance; ``damping='viscous'`` to
+   mobility and uses the viscous form of (12). Receptance, mobility and accelerance inputs are all
+   accepted (H = Y/(i omega) = -A/omega^2), in ascending or descending frequency order.
+2. **Circle.** Algebraic fit (Pratt 1987: minimise the algebraic distance subject to the
+   normalisation B^2 + C^2 - 4AD = 1, which is unbiased for short arcs unlike Kasa's) gives the
+   start of a geometric fit: least squares on the distances |z_i - c| - R
+   (:func:`scipy.optimize.least_squares`, Levenberg-Marquardt).
+3. **Natural frequency** f_r: where the angle swept at the centre per unit f^2 is largest. The
+   discrete maximum of dtheta/d(f^2) between neighbouring lines is located to sub-line accuracy by
+   fitting the single-mode angle law of the circle,
+
+       hysteretic: theta(f) = theta_r + 2 atan((f^2 - f_r^2) / (eta f_r^2)),
+       viscous:    theta(f) = theta_r + 2 atan((f^2 - f_r^2) / (2 xi f_r f)),
+
+   whose sweep rate d theta/d(f^2) peaks at f_r (hysteretic exactly, viscous to O(xi^2)), to the
+   measured angles; theta_r fixes the natural-frequency point on the circle. The frequency of the
+   largest |H| (parabolic interpolation) is reported beside it, and their difference.
+4. **Damping surface**, equation (12), for every pair of points a above and b below f_r with
+   theta_a, theta_b the angles at the centre between each point and the natural-frequency point:
+
+       hysteretic: eta(a, b) = (f_a^2 - f_b^2) / (f_r^2 (tan(theta_a/2) + tan(theta_b/2)))      (12)
+       viscous:    xi(a, b)  = (f_a^2 - f_b^2) / (2 f_r (f_a tan(theta_a/2) + f_b tan(theta_b/2)))
+
+   (both exact for a single mode; the viscous surface is stored as eta = 2 xi). The estimate is the
+   mean over the "diagonal": pairs whose two angles are alike, |theta_a - theta_b| <= ``alike_deg``
+   (default 20 deg), and not small nor near half a turn, ``min_angle_deg`` <= theta <=
+   ``max_angle_deg`` (defaults 20 and 160 deg). Why: with an angle error delta the relative error of
+   tan(theta/2) is delta / sin(theta), which is more than 3 delta below 20 deg (and above 160 deg);
+   an error delta_r of the natural-frequency point changes tan(theta_a/2) + tan(theta_b/2) by
+   (sec^2(theta_a/2) - sec^2(theta_b/2)) delta_r / 2, which vanishes for theta_a = theta_b and is
+   small for alike angles. The standard deviation of the diagonal values (the surface's spread) is
+   the uncertainty. The viscous damping ratio is xi = eta / 2 (DATA.md §4).
+5. **Modal constant** from the diameter D = 2R: hysteretic |A_r| = D eta omega_r^2, arg A_r =
+   arg(z_r - c) + 90 deg; viscous |A_r| = 2 D xi omega_r, arg A_r = arg(z_r - c) (z_r the natural-
+   frequency point, c the centre). A_r is the receptance modal constant of
+   H = A_r / (omega_r^2 - omega^2 + i eta omega_r^2), unit 1/kg = m/(N s^2).
+
+Warnings (strings, returned, never printed) when fewer than ``min_lines_half_power`` (3) lines lie
+inside the half-power band, when the analysis window's resolution bias on the damping is likely above
+5 % (FRFs estimated from time series, :func:`beltid.identify.h1.resolution_bias`), when the surface
+is not flat along its diagonal, or the points lie poorly on a circle. A mode without a usable peak,
+or with too few points, is an :class:`~beltid.errors.InputError` naming the FRF and the mode.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+import scipy.signal
+
+from beltid.errors import InputError
+from beltid.identify.result import FitResult, Parameter, Table
+from beltid.io.types import FRF
+
+#: Angle thresholds of the damping-surface diagonal (degrees); see module docstring, step 4.
+MIN_ANGLE_DEG = 20.0
+MAX_ANGLE_DEG = 160.0
+ALIKE_DEG = 20.0
+#: Automatic band: contiguous points with |H| >= BAND_FRACTION * peak (0.35 <-> theta <~ 140 deg).
+BAND_FRACTION = 0.35
+#: Fewest points a circle is fitted to (3 unknowns, 2 left to judge the fit by).
+MIN_POINTS = 5
+#: Peak detection: prominence (dB) and height over the noise floor (multiples of its std).
+MIN_PROMINENCE_DB = 6.0
+NOISE_SNR = 10.0
+#: Warning thresholds: lines per half-power band; resolution bias on the damping; relative spread
+#: of the diagonal; rms distance of the points from the circle relative to its radius.
+MIN_LINES_HALF_POWER = 3.0
+MAX_RESOLUTION_BIAS = 0.05
+MAX_DIAGONAL_SPREAD = 0.10
+MAX_CIRCLE_RMS = 0.05
+#: Equivalent noise bandwidth (lines) of the Hann window used by :mod:`beltid.identify.h1`.
+HANN_ENBW_BINS = 1.5
+
+MODAL_CONSTANT_UNIT = "1/kg"
+_KINDS = ("receptance", "mobility", "accelerance")
+
+
+# --------------------------------------------------------------------------------------- circles
+def fit_circle_algebraic(z) -> tuple[complex, float]:
+    """Pratt's algebraic circle fit of complex points ``z``: (centre, radius).
+
+    Minimises sum (A|z|^2 + B x + C y + D)^2 subject to B^2 + C^2 - 4 A D = 1 (a generalised
+    eigenproblem), on centred and scaled points for conditioning. Falls back to Kasa's linear
+    least squares when the eigenproblem is degenerate. Raises ValueError for collinear points.
+    """
+    z = np.asarray(z, dtype=complex)
+    if z.size < 3:
+        raise ValueError("a circle needs at least 3 points")
+    z0 = z.mean()
+    s = float(np.sqrt(np.mean(np.abs(z - z0) ** 2)))
+    if not s > 0:
+        raise ValueError("all points coincide")
+    w = (z - z0) / s
+    x, y = w.real, w.imag
+    Z = np.column_stack([x * x + y * y, x, y, np.ones_like(x)])
+    M = Z.T @ Z / len(x)
+    Binv = np.array([[0, 0, 0, -0.5], [0, 1, 0, 0], [0, 0, 1, 0], [-0.5, 0, 0, 0]])
+    A = None
+    try:
+        lam, vec = np.linalg.eig(Binv @ M)
+        lam = lam.real
+        vec = vec.real
+        tol = 1e-10 * max(1.0, float(np.max(np.abs(lam))))
+        ok = np.flatnonzero(lam >= -tol)
+        if ok.size:
+            A = vec[:, ok[np.argmin(lam[ok])]]
+    except np.linalg.LinAlgError:
+        A = None
+    if A is None or abs(A[0]) < 1e-12 * max(1.0, float(np.max(np.abs(A)))):
+        # Kasa: x^2 + y^2 + B x + C y + D = 0 by linear least squares
+        sol, *_ = np.linalg.lstsq(Z[:, 1:], -Z[:, 0], rcond=None)
+        A = np.concatenate([[1.0], sol])
+    a0, b, c, d = A
+    if abs(a0) < 1e-14:
+        raise ValueError("the points are collinear: no circle")
+    cx, cy = -b / (2 * a0), -c / (2 * a0)
+    r2 = (b * b + c * c - 4 * a0 * d) / (4 * a0 * a0)
+    if not r2 > 0:
+        raise ValueError("the algebraic circle fit failed (negative radius^2)")
+    return z0 + s * complex(cx, cy), s * math.sqrt(r2)
+
+
+def fit_circle_geometric(z, centre0: complex, radius0: float) -> tuple[complex, float, float]:
+    """Geometric circle fit: least squares on the distances |z_i - c| - R from a start (c0, R0).
+
+    Returns (centre, radius, rms distance of the points from the circle).
+    """
+    z = np.asarray(z, dtype=complex)
+    s = float(radius0) if radius0 > 0 else 1.0
+    w = (z - centre0) / s
+
+    def res(p):
+        return np.abs(w - complex(p[0], p[1])) - p[2]
+
+    def jac(p):
+        d = w - complex(p[0], p[1])
+        r = np.maximum(np.abs(d), 1e-300)
+        return np.column_stack([-d.real / r, -d.imag / r, -np.ones_like(r)])
+
+    sol = scipy.optimize.least_squares(res, [0.0, 0.0, 1.0], jac=jac, method="lm",
+                                       xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    cx, cy, r = sol.x
+    if r < 0:  # the sign of R is free in |z - c| - R; the circle is the same
+        r = -r
+    centre = centre0 + s * complex(cx, cy)
+    rms = float(np.sqrt(np.mean(res(sol.x) ** 2))) * s if not sol.x[2] < 0 else \
+        float(np.sqrt(np.mean((np.abs(w - complex(cx, cy)) - r) ** 2))) * s
+    return centre, s * r, rms
+
+
+def fit_circle(z) -> tuple[complex, float, float]:
+    """Algebraic (Pratt) then geometric circle fit of complex points: (centre, radius, rms)."""
+    c0, r0 = fit_circle_algebraic(z)
+    return fit_circle_geometric(z, c0, r0)
+
+
+# ------------------------------------------------------------------------------------ FRF forms
+def convert_frf(frequency_Hz, H, from_kind: str, to_kind: str) -> np.ndarray:
+    """Convert an FRF between receptance (m/N), mobility (m/s/N) and accelerance (m/s^2/N):
+    Y = i omega H, A = -omega^2 H (e^{+i omega t} convention). Lines at f = 0 give NaN when a
+    division by omega is needed."""
+    if from_kind not in _KINDS or to_kind not in _KINDS:
+        raise ValueError(f"FRF kinds are {', '.join(_KINDS)}")
+    if from_kind == to_kind:
+        return np.asarray(H, dtype=complex).copy()
+    iw = 2j * np.pi * np.asarray(frequency_Hz, dtype=float)
+    order = {"receptance": 0, "mobility": 1, "accelerance": 2}
+    p = order[to_kind] - order[from_kind]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.asarray(H, dtype=complex) * iw**p
+    return np.where(np.isfinite(out), out, np.nan + 0j)
+
+
+# ---------------------------------------------------------------------------------- the result
+@dataclass
+class CircleFit:
+    """Circle fit of one mode of one FRF (module docstring). Frequencies in Hz, angles in degrees.
+
+    ``H_points`` are the fitted points in ``fitted_kind`` (receptance m/N for hysteretic damping,
+    mobility m/s/N for viscous); ``centre``/``radius`` in the same unit. ``eta_surface[i, j]`` is
+    equation (12) for the i-th point above and the j-th point below f_r (loss factor; 2 xi for the
+    viscous form), ``diagonal`` marks the pairs averaged.
+    """
+
+    mode: int
+    tension_N: float | None
+    sensor: str | None
+    source: str
+    damping_model: str
+    fitted_kind: str
+    frequency_Hz: float
+    frequency_sweep_discrete_Hz: float
+    frequency_peak_Hz: float
+    frequency_std_Hz: float
+    loss_factor: float
+    loss_factor_std: float
+    loss_factor_angle_fit: float
+    modal_constant: complex
+    n_points: int
+    n_pairs: int
+    band_Hz: tuple
+    centre: complex
+    radius: float
+    circle_rms: float
+    f_points: np.ndarray
+    H_points: np.ndarray
+    theta_deg: np.ndarray
+    f_above: np.ndarray
+    f_below: np.ndarray
+    theta_above_deg: np.ndarray
+    theta_below_deg: np.ndarray
+    eta_surface: np.ndarray
+    diagonal: np.ndarray
+    resonance_point: complex
+    lines_half_power: float
+    warnings: list = field(default_factory=list)
+
+    @property
+    def damping_ratio(self) -> float:
+        """Viscous damping ratio xi = eta / 2 (DATA.md §4)."""
+        return self.loss_factor / 2.0
+
+    @property
+    def damping_ratio_std(self) -> float:
+        return self.loss_factor_std / 2.0
+
+    @property
+    def frequency_difference_Hz(self) -> float:
+        """Sweep-rate natural frequency minus peak-magnitude frequency (Hz)."""
+        return self.frequency_Hz - self.frequency_peak_Hz
+
+    @property
+    def modal_constant_abs(self) -> float:
+        return float(abs(self.modal_constant))
+
+    @property
+    def modal_constant_phase_deg(self) -> float:
+        return float(np.degrees(np.angle(self.modal_constant)))
+
+    @property
+    def label(self) -> str:
+        return _frf_label(self.tension_N, self.sensor, self.source)
+
+    def to_record(self) -> dict:
+        """Scalars of the fit (JSON-ready; NaN stays NaN, the JSON writer turns it into null)."""
+        return {
+            "tension_N": self.tension_N, "sensor": self.sensor, "mode": int(self.mode),
+            "frequency_Hz": self.frequency_Hz, "frequency_peak_Hz": self.frequency_peak_Hz,
+            "frequency_difference_Hz": self.frequency_difference_Hz,
+            "frequency_sweep_discrete_Hz": self.frequency_sweep_discrete_Hz,
+            "damping_ratio": self.damping_ratio, "damping_ratio_std": self.damping_ratio_std,
+            "loss_factor": self.loss_factor, "loss_factor_std": self.loss_factor_std,
+            "loss_factor_angle_fit": self.loss_factor_angle_fit,
+            "modal_constant_abs": self.modal_constant_abs,
+            "modal_constant_phase_deg": self.modal_constant_phase_deg,
+            "modal_constant_unit": MODAL_CONSTANT_UNIT,
+            "n_points": int(self.n_points), "n_pairs": int(self.n_pairs),
+            "band_Hz": [float(self.band_Hz[0]), float(self.band_Hz[1])],
+            "lines_half_power": self.lines_half_power,
+            "circle_rms_relative": self.circle_rms / self.radius if self.radius > 0 else float("nan"),
+            "damping_model": self.damping_model, "fitted_kind": self.fitted_kind,
+            "source": self.source, "warnings": list(self.warnings),
+        }
+
+    def arrays(self) -> dict:
+        """Arrays for plotting again (a ``series`` entry of :class:`FitResult`), with units."""
+        unit = {"receptance": "m/N", "mobility": "m/s/N"}[self.fitted_kind]
+        return {
+            "frequency_Hz": self.f_points, "H": self.H_points, "theta_deg": self.theta_deg,
+            "centre": np.array(self.centre), "radius": np.array(self.radius),
+            "resonance_point": np.array(self.resonance_point),
+            "f_above_Hz": self.f_above, "f_below_Hz": self.f_below,
+            "theta_above_deg": self.theta_above_deg, "theta_below_deg": self.theta_below_deg,
+            "eta_surface": self.eta_surface, "diagonal": self.diagonal.astype(np.int8),
+            "_units": {"frequency_Hz": "Hz", "H": unit, "centre": unit, "radius": unit,
+                       "resonance_point": unit, "theta_deg": "deg", "f_above_Hz": "Hz",
+                       "f_below_Hz": "Hz", "theta_above_deg": "deg", "theta_below_deg": "deg",
+                       "eta_surface": "1", "diagonal": "1"},
+        }
+
+
+def _frf_label(tension_N, sensor, source) -> str:
+    parts = []
+    if tension_N is not None:
+        parts.append(f"tension {tension_N:g} N")
+    if sensor:
+        parts.append(f"sensor {sensor}")
+    if source:
+        parts.append(f"file {source}")
+    return ", ".join(parts) or "FRF"
+
+
+def _err(frf: FRF, mode, msg) -> InputError:
+    what = f"FRF ({_frf_label(frf.tension_N, frf.sensor, '')})" if (
+        frf.tension_N is not None or frf.sensor) else "FRF"
+    m = f" mode {mode}" if mode is not None else ""
+    return InputError(f"{what}{m}: {msg}", path=frf.source or None)
+
+
+# --------------------------------------------------------------------------------- peak finding
+def noise_floor(H) -> float:
+    """Std of the additive noise on a complex FRF, from the median of its second differences.
+
+    For complex Gaussian noise n (E|n|^2 = sigma^2) the second difference has |.| Rayleigh
+    distributed with median sqrt(6 ln 2) sigma; a smooth FRF contributes little to the median.
+    """
+    H = np.asarray(H, dtype=complex)
+    if H.size < 5:
+        return 0.0
+    d2 = H[2:] - 2 * H[1:-1] + H[:-2]
+    return float(np.median(np.abs(d2)) / math.sqrt(6 * math.log(2)))
+
+
+def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hysteretic",
+                    min_prominence_dB: float = MIN_PROMINENCE_DB, snr: float = NOISE_SNR,
+                    band_fraction: float = BAND_FRACTION, min_points: int = MIN_POINTS,
+                    f_range_Hz: tuple | None = None) -> list[tuple[float, float]]:
+    """Bands (lo, hi) in Hz around the resonance peaks of ``frf``, in ascending frequency.
+
+    A peak of |H| (of the form the fit uses: receptance for hysteretic, mobility for viscous
+    damping) counts when it stands ``min_prominence_dB`` above its surroundings and ``snr`` times
+    above the noise floor (:func:`noise_floor`). With ``n_modes`` the most prominent ``n_modes``
+    peaks are kept. Each band holds the contiguous points with |H| >= ``band_fraction`` * peak,
+    never past the valley towards a neighbouring peak, widened to ``min_points`` if needed.
+    """
+    f, H = _prepared(frf, damping)
+    mag = np.abs(H)
+    sel = np.ones(len(f), bool)
+    if f_range_Hz is not None:
+        sel = (f >= f_range_Hz[0]) & (f <= f_range_Hz[1])
+    idx_all = np.flatnonzero(sel & np.isfinite(mag) & (mag > 0))
+    if idx_all.size < min_points:
+        raise _err(frf, None, f"has only {idx_all.size} usable lines in the frequency range")
+    f_s, m_s = f[idx_all], mag[idx_all]
+    db = 20 * np.log10(m_s)
+    sigma = noise_floor(H[idx_all])
+    pk, props = scipy.signal.find_peaks(db, prominence=min_prominence_dB)
+    keep = m_s[pk] > snr * sigma
+    pk, prom = pk[keep], props["prominences"][keep]
+    if pk.size == 0:
+        raise _err(frf, None, f"no resonance peak stands {min_prominence_dB:g} dB above its "
+                   f"surroundings and {snr:g}x above the noise floor ({sigma:.3g}); give the "
+                   "mode bands explicitly (--band LO:HI)")
+    if n_modes is not None:
+        if pk.size < n_modes:
+            found = ", ".join(f"{f_s[p]:.4g} Hz" for p in sorted(pk))
+            raise _err(frf, None, f"{n_modes} modes asked for but only {pk.size} peak(s) found "
+                       f"({found}); give the bands explicitly (--band LO:HI)")
+        top = np.argsort(prom)[::-1][:n_modes]
+        pk = pk[top]
+    pk = np.sort(pk)
+    bands = []
+    for j, p in enumerate(pk):
+        left_lim = 0 if j == 0 else pk[j - 1] + int(np.argmin(m_s[pk[j - 1]:p + 1]))
+        right_lim = len(m_s) - 1 if j == len(pk) - 1 else p + int(np.argmin(m_s[p:pk[j + 1] + 1]))
+        lo = p
+        while lo - 1 >= left_lim and m_s[lo - 1] >= band_fraction * m_s[p]:
+            lo -= 1
+        hi = p
+        while hi + 1 <= right_lim and m_s[hi + 1] >= band_fraction * m_s[p]:
+            hi += 1
+        while hi - lo + 1 < min_points and (lo > left_lim or hi < right_lim):
+            # widen towards the side with more magnitude (closer to the circle)
+            left_ok, right_ok = lo > left_lim, hi < right_lim
+            if left_ok and (not right_ok or m_s[lo - 1] >= m_s[hi + 1]):
+                lo -= 1
+            else:
+                hi += 1
+        bands.append((float(f_s[lo]), float(f_s[hi])))
+    return bands
+
+
+def _prepared(frf: FRF, damping: str) -> tuple[np.ndarray, np.ndarray]:
+    """Ascending frequencies and the FRF in the form the damping model's circle needs."""
+    if damping not in ("hysteretic", "viscous"):
+        raise ValueError(f"damping must be 'hysteretic' or 'viscous', not {damping!r}")
+    if frf.kind not in _KINDS:
+        raise _err(frf, None, f"unknown FRF kind {frf.kind!r}")
+    f = np.asarray(frf.frequency_Hz, dtype=float)
+    H = np.asarray(frf.H, dtype=complex)
+    if f.ndim != 1 or f.shape != H.shape:
+        raise _err(frf, None, f"frequency ({f.shape}) and FRF ({H.shape}) arrays differ in shape")
+    order = np.argsort(f, kind="stable")
+    f, H = f[order], H[order]
+    if np.any(np.diff(f) <= 0):
+        raise _err(frf, None, "frequencies repeat")
+    target = "receptance" if damping == "hysteretic" else "mobility"
+    Hc = convert_frf(f, H, frf.kind, target)
+    ok = np.isfinite(f) & np.isfinite(Hc) & (f > 0)
+    return f[ok], Hc[ok]
+
+
+def _coherence_sorted(frf: FRF, f_kept: np.ndarray):
+    if frf.coherence is None:
+        return None
+    f = np.asarray(frf.frequency_Hz, dtype=float)
+    c = np.asarray(frf.coherence, dtype=float)
+    order = np.argsort(f, kind="stable")
+    f, c = f[order], c[order]
+    return np.interp(f_kept, f, c)
+
+
+# ------------------------------------------------------------------------------- one mode, fit
+def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
+                    damping: str = "hysteretic", min_points: int = MIN_POINTS,
+                    min_angle_deg: float = MIN_ANGLE_DEG, max_angle_deg: float = MAX_ANGLE_DEG,
+                    alike_deg: float = ALIKE_DEG, min_coherence: float | None = None,
+                    enbw_bins: float | str | None = "auto",
+                    min_lines_half_power: float = MIN_LINES_HALF_POWER) -> CircleFit:
+    """Circle fit of one mode of ``frf`` over ``band`` = (lo, hi) Hz (module docstring, eq. (12)).
+
+    Without ``band`` the most prominent peak's automatic band (:func:`find_mode_bands`) is used.
+    ``min_coherence`` drops points of lower coherence. ``enbw_bins`` is the analysis window's
+    equivalent noise bandwidth in lines for the leakage warning: 'auto' = 1.5 (Hann) when the FRF
+    carries a coherence (so was estimated from time series), else no leakage check; None = never.
+    """
+    if band is None:
+        band = find_mode_bands(frf, 1, damping=damping, min_points=min_points)[0]
+    lo, hi = float(min(band)), float(max(band))
+    if not hi > lo:
+        raise _err(frf, mode, f"band {lo:g}:{hi:g} Hz is empty")
+    f_all, H_all = _prepared(frf, damping)
+    sel = (f_all >= lo) & (f_all <= hi)
+    if min_coherence is not None:
+        coh = _coherence_sorted(frf, f_all)
+        if coh is not None:
+            sel &= coh >= min_coherence
+    f, z = f_all[sel], H_all[sel]
+    n = len(f)
+    if n < min_points:
+        raise _err(frf, mode, f"only {n} point(s) in the band {lo:g}:{hi:g} Hz; a circle fit "
+                   f"needs at least {min_points}: widen the band or use a finer frequency "
+                   "resolution")
+    mag = np.abs(z)
+    ip = int(np.argmax(mag))
+    if ip == 0 or ip == n - 1:
+        raise _err(frf, mode, f"no usable peak in the band {lo:g}:{hi:g} Hz: |H| is largest at "
+                   f"the band edge ({f[ip]:g} Hz); move the band over the resonance")
+    warns: list[str] = []
+    where = f"{_frf_label(frf.tension_N, frf.sensor, frf.source)}, mode {mode}"
+
+    # --- circle: algebraic, then geometric
+    try:
+        centre, radius, rms = fit_circle(z)
+    except ValueError as exc:
+        raise _err(frf, mode, f"the points in {lo:g}:{hi:g} Hz do not form a circle ({exc})")
+    if not (np.isfinite(radius) and radius > 0):
+        raise _err(frf, mode, f"circle fit failed in {lo:g}:{hi:g} Hz")
+
+    # --- angles at the centre, increasing with frequency
+    phi = np.unwrap(np.angle(z - centre))
+    sgn = -1.0 if phi[-1] < phi[0] else 1.0  # passive FRFs sweep clockwise (sgn = -1)
+    psi = sgn * phi
+    dpsi = np.diff(psi)
+    if np.mean(dpsi < 0) > 0.1:
+        warns.append(f"{where}: the points do not sweep the circle monotonically "
+                     f"({int(np.sum(dpsi < 0))} of {len(dpsi)} steps go backwards): noise or a "
+                     "neighbouring mode; narrow the band or average more")
+    if sgn > 0:
+        warns.append(f"{where}: the FRF sweeps its circle counter-clockwise (an e^(-i omega t) "
+                     "sign convention?); the damping is unaffected, the modal-constant phase is "
+                     "that of the conjugate")
+    if psi[-1] - psi[0] > 2 * np.pi:
+        warns.append(f"{where}: the points in the band sweep more than one turn: the band holds "
+                     "more than one mode; give narrower bands")
+
+    # --- natural frequency: discrete maximum of d(psi)/d(f^2), refined by the angle law
+    u = f**2
+    rate = dpsi / np.diff(u)
+    k = int(np.argmax(rate))
+    um = 0.5 * (u[1:] + u[:-1])
+    u_star = um[k]
+    if 0 < k < len(rate) - 1:
+        y0, y1, y2 = rate[k - 1], rate[k], rate[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            du = 0.5 * (um[k + 1] - um[k - 1])
+            u_star = um[k] + 0.5 * (y0 - y2) / den * du
+            u_star = float(np.clip(u_star, um[k - 1], um[k + 1]))
+    f_disc = math.sqrt(u_star)
+    rmax = max(float(rate[k]), 1e-300)
+    psi_r0 = float(np.interp(f_disc, f, psi))
+    if damping == "hysteretic":
+        d0 = 2.0 / (u_star * rmax)  # max d psi / d u = 2 / (eta f_r^2)
+
+        def g(p, ff):
+            return (ff**2 - p[1] ** 2) / (p[2] * p[1] ** 2)
+    else:
+        d0 = 1.0 / (u_star * rmax)  # max d psi / d u = 1 / (xi f_r^2)
+
+        def g(p, ff):
+            return (ff**2 - p[1] ** 2) / (2.0 * p[2] * p[1] * ff)
+
+    def ang_res(p):
+        return psi - p[0] - 2.0 * np.arctan(g(p, f))
+
+    d0 = float(np.clip(d0, 1e-7, 5.0))
+    p0 = [psi_r0, float(np.clip(f_disc, f[0], f[-1])), d0]
+    try:
+        sol = scipy.optimize.least_squares(
+            ang_res, p0, bounds=([-np.inf, f[0], 1e-9], [np.inf, f[-1], 10.0]),
+            x_scale=[1.0, max(f_disc * d0, (f[-1] - f[0]) / n), d0], method="trf",
+            xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        psi_r, fr, d_ang = (float(v) for v in sol.x)
+        ok = bool(sol.success) and np.isfinite(fr)
+    except (ValueError, np.linalg.LinAlgError):
+        ok = False
+    if not ok:
+        psi_r, fr, d_ang = psi_r0, f_disc, d0
+        fr_std = float("nan")
+        warns.append(f"{where}: the angle law did not fit the points; natural frequency from the "
+                     "discrete sweep-rate maximum")
+    else:
+        fr_std = _param_std(sol, 1)
+    eta_ang = d_ang if damping == "hysteretic" else 2.0 * d_ang
+
+    # --- damping surface, equation (12)
+    theta = psi - psi_r  # signed, + above f_r
+    above, below = f > fr, f < fr
+    fa, fb = f[above], f[below]
+    ta, tb = theta[above], -theta[below]
+    if fa.size == 0 or fb.size == 0:
+        raise _err(frf, mode, f"all points of the band {lo:g}:{hi:g} Hz lie on one side of the "
+                   f"natural frequency {fr:.5g} Hz: widen the band")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan_a = np.tan(ta / 2.0)[:, None]
+        tan_b = np.tan(tb / 2.0)[None, :]
+        if damping == "hysteretic":
+            surf = (fa[:, None] ** 2 - fb[None, :] ** 2) / (fr**2 * (tan_a + tan_b))
+        else:
+            surf = 2.0 * (fa[:, None] ** 2 - fb[None, :] ** 2) / (
+                2.0 * fr * (fa[:, None] * tan_a + fb[None, :] * tan_b))
+    ta_d, tb_d = np.degrees(ta), np.degrees(tb)
+    A_, B_ = np.meshgrid(ta_d, tb_d, indexing="ij")
+    finite = np.isfinite(surf) & (surf > 0)
+    in_range = (A_ >= min_angle_deg) & (B_ >= min_angle_deg) & (A_ <= max_angle_deg) & \
+        (B_ <= max_angle_deg)
+    diag = finite & in_range & (np.abs(A_ - B_) <= alike_deg)
+    if not diag.any():
+        # nearest-angle partner of every point above, among the usable angles
+        diag = np.zeros_like(finite)
+        cand = finite & in_range
+        for i in range(len(fa)):
+            js = np.flatnonzero(cand[i])
+            if js.size:
+                diag[i, js[np.argmin(np.abs(B_[i, js] - A_[i, js]))]] = True
+        if diag.any():
+            warns.append(f"{where}: no pair of points has angles within {alike_deg:g} deg of each "
+                         "other; the damping averages the nearest pairs (use a finer frequency "
+                         "resolution)")
+        else:
+            diag = finite & (A_ > 0) & (B_ > 0)
+            if not diag.any():
+                raise _err(frf, mode, f"no pair of points on both sides of the natural frequency "
+                           f"{fr:.5g} Hz gives a damping value in {lo:g}:{hi:g} Hz")
+            warns.append(f"{where}: no pair of points has both angles between {min_angle_deg:g} "
+                         f"and {max_angle_deg:g} deg; the damping uses all pairs and is uncertain "
+                         "(widen the band or use a finer resolution)")
+    vals = surf[diag]
+    eta = float(np.mean(vals))
+    eta_std = float(np.std(vals, ddof=1)) if vals.size > 1 else 0.0
+    if vals.size == 1:
+        warns.append(f"{where}: the damping rests on a single pair of points; its spread is "
+                     "unknown (reported as 0)")
+    if vals.size > 1 and eta_std > MAX_DIAGONAL_SPREAD * eta:
+        warns.append(f"{where}: the damping surface is not flat along its diagonal (spread "
+                     f"{100 * eta_std / eta:.0f} %): noise, a neighbouring mode or leakage; check "
+                     "the band and the FRF")
+
+    # --- peak-magnitude frequency (parabolic interpolation of |H|)
+    f_peak = float(f[ip])
+    y0, y1, y2 = mag[ip - 1], mag[ip], mag[ip + 1]
+    den = y0 - 2 * y1 + y2
+    if den < 0:
+        x0, x1, x2 = f[ip - 1], f[ip], f[ip + 1]
+        # vertex of the parabola through three (possibly unevenly spaced) points
+        a = ((y2 - y1) / (x2 - x1) - (y1 - y0) / (x1 - x0)) / (x2 - x0)
+        b = (y1 - y0) / (x1 - x0) - a * (x0 + x1)
+        if a < 0:
+            f_peak = float(np.clip(-b / (2 * a), x0, x2))
+
+    # --- modal constant from the diameter
+    phi_r = sgn * psi_r
+    z_r = centre + radius * np.exp(1j * phi_r)
+    wr = 2 * np.pi * fr
+    if damping == "hysteretic":
+        A_mag = 2 * radius * eta * wr**2
+        A_ph = phi_r - sgn * np.pi / 2
+    else:
+        A_mag = 2 * radius * eta * wr  # 2 D xi omega_r with eta = 2 xi, D = 2R
+        A_ph = phi_r if sgn < 0 else phi_r
+    modal_constant = complex(A_mag * np.exp(1j * A_ph))
+
+    # --- resolution and leakage warnings
+    df = float(np.median(np.diff(f)))
+    bw = eta * fr  # half-power bandwidth (Hz): eta f_r (hysteretic), 2 xi f_r (viscous)
+    lines_hp = bw / df if df > 0 else float("inf")
+    if lines_hp < min_lines_half_power:
+        df_need = bw / min_lines_half_power
+        warns.append(f"{where}: only {lines_hp:.1f} frequency lines lie inside the half-power "
+                     f"band ({bw:.3g} Hz wide at {fr:.4g} Hz): the circle is coarsely sampled; "
+                     f"use a line spacing of {df_need:.3g} Hz or finer (segments of at least "
+                     f"{1.0 / df_need:.3g} s)")
+    enbw = enbw_bins
+    if isinstance(enbw, str):
+        enbw = HANN_ENBW_BINS if frf.coherence is not None else None
+    if enbw is not None:
+        bias = (enbw * df / bw) ** 2 / 3.0
+        if bias > MAX_RESOLUTION_BIAS:
+            t_need = enbw * math.sqrt(1.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
+            warns.append(f"{where}: window leakage probably biases the damping high by about "
+                         f"{100 * bias:.0f} % (analysis bandwidth {enbw * df:.3g} Hz against a "
+                         f"half-power bandwidth of {bw:.3g} Hz): estimate the FRF with longer "
+                         f"segments (at least {t_need:.3g} s, i.e. a finer resolution)")
+    if rms > MAX_CIRCLE_RMS * radius:
+        warns.append(f"{where}: the points lie poorly on a circle (rms distance "
+                     f"{100 * rms / radius:.0f} % of the radius): noise or a neighbouring mode")
+
+    return CircleFit(
+        mode=int(mode), tension_N=frf.tension_N, sensor=frf.sensor, source=frf.source or "",
+        damping_model=damping, fitted_kind="receptance" if damping == "hysteretic" else "mobility",
+        frequency_Hz=float(fr), frequency_sweep_discrete_Hz=float(f_disc),
+        frequency_peak_Hz=f_peak, frequency_std_Hz=fr_std, loss_factor=eta,
+        loss_factor_std=eta_std, loss_factor_angle_fit=float(eta_ang),
+        modal_constant=modal_constant, n_points=int(n), n_pairs=int(vals.size),
+        band_Hz=(lo, hi), centre=complex(centre), radius=float(radius), circle_rms=float(rms),
+        f_points=f, H_points=z, theta_deg=np.degrees(theta), f_above=fa, f_below=fb,
+        theta_above_deg=ta_d, theta_below_deg=tb_d, eta_surface=surf, diagonal=diag,
+        resonance_point=complex(z_r), lines_half_power=float(lines_hp), warnings=warns)
+
+
+def _param_std(sol, i) -> float:
+    """1-sigma standard error of parameter i of a least-squares solution (residual variance)."""
+    J = sol.jac
+    dof = J.shape[0] - J.shape[1]
+    if dof <= 0:
+        return float("nan")
+    s2 = 2 * sol.cost / dof
+    try:
+        cov = np.linalg.pinv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        return float("nan")
+    return float(np.sqrt(max(cov[i, i], 0.0)))
+
+
+# ------------------------------------------------------------------------------- many FRFs/modes
+def parse_band(text: str) -> tuple[float, float]:
+    """'LO:HI' (Hz) -> (lo, hi). Raises InputError for anything else."""
+    m = re.fullmatch(r"\s*([-+0-9.eE]+)\s*:\s*([-+0-9.eE]+)\s*", str(text))
+    try:
+        lo, hi = float(m.group(1)), float(m.group(2))
+    except (AttributeError, ValueError):
+        raise InputError(f"band {text!r} is not LO:HI in Hz (e.g. 40:50)", column="--band")
+    if not (0 <= lo < hi) or not np.isfinite(hi):
+        raise InputError(f"band {text!r}: need 0 <= LO < HI", column="--band")
+    return lo, hi
+
+
+def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[CircleFit]:
+    """Circle fits of every mode of every FRF (module docstring).
+
+    ``frfs`` an FRF or a list of them. ``bands``: None (peaks found automatically, ``n_modes`` of
+    them if given, numbered 1, 2, ... by frequency), a list of (lo, hi) in Hz for modes 1, 2, ...,
+    or a dict mode -> (lo, hi). Further keywords go to :func:`circle_fit_mode`. Results are
+    ordered by FRF, then mode. The first bad FRF or mode raises InputError.
+    """
+    if isinstance(frfs, FRF):
+        frfs = [frfs]
+    frfs = list(frfs)
+    if not frfs:
+        raise InputError("no FRF to fit")
+    damping = kw.get("damping", "hysteretic")
+    min_points = kw.get("min_points", MIN_POINTS)
+    if isinstance(bands, dict):
+        band_items = sorted((int(m), tuple(b)) for m, b in bands.items())
+    elif bands is not None:
+        band_items = [(i + 1, tuple(b)) for i, b in enumerate(bands)]
+    else:
+        band_items = None
+    out = []
+    for frf in frfs:
+        items = band_items
+        if items is None:
+            found = find_mode_bands(frf, n_modes, damping=damping, min_points=min_points)
+            items = [(i + 1, b) for i, b in enumerate(found)]
+        for m, b in items:
+            out.append(circle_fit_mode(frf, b, mode=m, **kw))
+    return out
+
+
+def _series_name(fit: CircleFit, i: int) -> str:
+    parts = [f"circle_{i:03d}"]
+    if fit.tension_N is not None:
+        parts.append(f"T{fit.tension_N:g}N")
+    if fit.sensor:
+        parts.append(re.sub(r"[^\w.+-]", "_", str(fit.sensor)))
+    parts.append(f"mode{fit.mode}")
+    return "_".join(parts)
+
+
+def damping_records(fits) -> list[dict]:
+    """One dict per (tension, sensor, mode): the columns of the damping table (DATA.md §4)."""
+    return [{"tension_N": ft.tension_N, "sensor": ft.sensor, "mode": ft.mode,
+             "frequency_Hz": ft.frequency_Hz, "damping_ratio": ft.damping_ratio,
+             "damping_ratio_std": ft.damping_ratio_std, "loss_factor": ft.loss_factor}
+            for ft in fits]
+
+
+def circle_fit_result(fits, *, input_files=None, warnings=None, settings: dict | None = None,
+                      command: str = "circle-fit") -> FitResult:
+    """A :class:`FitResult` of circle fits, for the writers and the store.
+
+    ``tables``: 'damping' (per tension, sensor, mode: the damping ratio of the surface's diagonal
+    mean, equation (12), as measured; the damping ratio of the single-mode angle law fitted to all
+    points as the circle model: their difference shows how flat the surface is) and 'frequency'
+    (peak-magnitude frequency measured, sweep-rate natural frequency as model: their difference).
+    ``groups`` one per fit with parameters frequency, damping_ratio, loss_factor and
+    modal_constant_abs; ``extra['circle_fits']`` the records; ``series`` the plotting arrays.
+    """
+    fits = list(fits)
+    T = np.array([np.nan if ft.tension_N is None else float(ft.tension_N) for ft in fits])
+    S = np.array(["" if ft.sensor is None else str(ft.sensor) for ft in fits], dtype=object)
+    M = np.array([int(ft.mode) for ft in fits], dtype=int)
+    keys = {"tension_N": T, "sensor": S, "mode": M}
+    tables = {
+        "damping": Table("damping", dict(keys), [ft.damping_ratio for ft in fits],
+                         [ft.loss_factor_angle_fit / 2.0 for ft in fits], "1", "damping_ratio"),
+        "frequency": Table("frequency", dict(keys), [ft.frequency_peak_Hz for ft in fits],
+                           [ft.frequency_Hz for ft in fits], "Hz", "frequency_Hz"),
+    }
+    groups = []
+    for ft in fits:
+        g = {"name": _frf_label(ft.tension_N, ft.sensor, "") + f", mode {ft.mode}",
+             "tension_N": ft.tension_N, "sensor": ft.sensor, "mode": ft.mode,
+             "source": ft.source,
+             "parameters": {
+                 "frequency": Parameter("frequency", ft.frequency_Hz, ft.frequency_std_Hz, "Hz"),
+                 "damping_ratio": Parameter("damping_ratio", ft.damping_ratio,
+                                            ft.damping_ratio_std, "1"),
+                 "loss_factor": Parameter("loss_factor", ft.loss_factor, ft.loss_factor_std, "1"),
+                 "modal_constant_abs": Parameter("modal_constant_abs", ft.modal_constant_abs,
+                                                 float("nan"), MODAL_CONSTANT_UNIT),
+             }}
+        groups.append(g)
+    all_warn = list(warnings or [])
+    for ft in fits:
+        all_warn.extend(w for w in ft.warnings if w not in all_warn)
+    extra = {"circle_fits": [ft.to_record() for ft in fits]}
+    if settings:
+        extra["settings"] = dict(settings)
+    series = {_series_name(ft, i): ft.arrays() for i, ft in enumerate(fits)}
+    n = len(fits)
+    return FitResult(command=command, model="circle", tables=tables, groups=groups,
+                     series=series, warnings=all_warn, extra=extra,
+                     input_files=list(input_files or []),
+                     message=f"{n} mode fit{'s' if n != 1 else ''}")
+
+
+__all__ = ["CircleFit", "circle_fit", "circle_fit_mode", "circle_fit_result", "damping_records",
+           "find_mode_bands", "fit_circle", "fit_circle_algebraic", "fit_circle_geometric",
+           "convert_frf", "noise_floor", "parse_band", "MIN_ANGLE_DEG", "MAX_ANGLE_DEG",
+           "ALIKE_DEG", "BAND_FRACTION", "MIN_POINTS"]
