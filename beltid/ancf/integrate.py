@@ -436,56 +436,92 @@ class _GAStepper:
                              "the generalised-alpha iteration matrix")
         self.counters["factorizations"] += 1
 
+
     def step(self, q, v, acc, a_aux, t1):
-        """Advance ``(q, v, qdd, a)`` to ``t1``; returns ``(ok, q1, v1, acc1, a1, iterations, err)``."""
+        """Advance ``(q, v, qdd, a)`` to ``t1``; returns ``(ok, q1, v1, acc1, a1, iterations, err)``.
+
+        Newton with Deuflhard's natural monotonicity test: a trial ``q + lam dq`` is accepted when
+        the next (simplified) correction, computed with the same factorisation, is smaller than
+        ``(1 - lam/4)`` times this one. A stale matrix that fails the test is rebuilt at the
+        current iterate; a fresh one has its step halved (down to 1/16: penalty contact
+        switching makes the residual only piecewise smooth). ``iterations`` counts residual
+        (force) evaluations.
+        """
         h, am, af, beta, gamma = self.h, self.alpha_m, self.alpha_f, self.beta, self.gamma
         cM, cC = self.cM, self.cC
         w = (af * acc - am * a_aux) / (1.0 - am)
         q_hat = q + h * v + h * h * ((0.5 - beta) * a_aux + beta * w)
         v_hat = v + h * ((1.0 - gamma) * a_aux + gamma * w)
+        M, forces = self.M, self.sysw.forces
+
+        def residual(qq):
+            return M @ (cM * (qq - q_hat)) - forces(qq, v_hat + cC * (qq - q_hat), t1)
+
+        def refactor(qq):
+            self._factor(qq, v_hat + cC * (qq - q_hat), t1)
+
         q1 = q_hat + acc / cM                 # predictor: qdd_{n+1} = qdd_n
-        built_at = None                       # iteration at which the matrix was built (this step)
-        if self.lu is None or self.jacobian == "step":
-            self._factor(q1, v_hat + cC * (q1 - q_hat), t1)
-            built_at = 0
-        it, err, err_prev, refresh = 0, np.inf, None, False
-        converged = False
-        while it < self.max_newton:
-            v1 = v_hat + cC * (q1 - q_hat)
-            if self.jacobian == "newton" or refresh:
-                self._factor(q1, v1, t1)
-                built_at, refresh = it, False
-            r = self.M @ (cM * (q1 - q_hat)) - self.sysw.forces(q1, v1, t1)
-            dq = -self.lu.solve(r)
-            err = float(np.max(np.abs(dq) / (self.atol + self.rtol * np.abs(q1 + dq))))
-            it += 1
-            theta = None if err_prev is None or not np.isfinite(err) else \
-                (err / err_prev if err_prev > 0 else 0.0)
-            if not np.isfinite(err):
-                break
-            fresh = built_at == it - 1        # matrix built at the iterate just corrected
-            if theta is not None and theta >= 1.0:
-                # not contracting. Full Newton cycling on a kink (penalty contact switching):
-                # take half the correction; with a stale matrix: rebuild it first
-                if fresh:
-                    q1 = q1 + 0.5 * dq
-                refresh = True
-                err_prev = None
+        # one weight per DOF for the whole step, so that corrections compare consistently
+        weight = 1.0 / (self.atol + self.rtol * np.maximum(np.abs(q), np.abs(q1)))
+
+        def scaled(dq_):
+            return float(np.max(np.abs(dq_) * weight))
+
+        if self.lu is None or self.jacobian in ("step", "newton"):
+            refactor(q1)
+            fresh = True                      # matrix built at the current iterate
+        else:
+            fresh = False
+        r = residual(q1)
+        n_eval = 1
+        dq = -self.lu.solve(r)
+        err = scaled(dq)
+        converged = np.isfinite(err) and err <= 1.0
+        while not converged and n_eval < self.max_newton and np.isfinite(err):
+            lam, ok = 1.0, False
+            while n_eval < self.max_newton:
+                q_try = q1 + lam * dq
+                r_try = residual(q_try)
+                n_eval += 1
+                dq_bar = -self.lu.solve(r_try)
+                err_bar = scaled(dq_bar)
+                theta = err_bar / err if np.isfinite(err_bar) else np.inf
+                if theta < 1.0 - lam / 4.0:
+                    ok = True
+                    break
+                if not fresh or lam <= 1.0 / 16.0:
+                    break
+                lam *= 0.5
+            if not ok and not fresh:
+                refactor(q1)                  # stale matrix: rebuild here and retry the iterate
+                fresh = True
+                dq = -self.lu.solve(r)
+                err = scaled(dq)
                 continue
-            q1 = q1 + dq
-            if err <= 1.0 or (theta is not None and theta / (1.0 - theta) * err <= 1.0):
+            if not np.isfinite(err_bar):
+                break
+            q1, r, dq, err = q_try, r_try, dq_bar, err_bar   # accept (also a damped one)
+            if err <= 1.0:
                 converged = True
                 break
-            if theta is not None and theta > self.theta_refresh and not fresh:
-                refresh = True
-            err_prev = err
-        self.counters["newton"] += it
-        if not converged or not np.all(np.isfinite(q1)):
-            return False, None, None, None, None, it, err
+            if self.jacobian == "newton" or not ok or theta > self.theta_refresh:
+                refactor(q1)
+                fresh = True
+                dq = -self.lu.solve(r)
+                err = scaled(dq)
+                converged = np.isfinite(err) and err <= 1.0
+            else:
+                fresh = False
+        self.counters["newton"] += n_eval
+        if not converged:
+            return False, None, None, None, None, n_eval, err
+        q1 = q1 + dq                          # the last correction (converged: |dq| <= tol)
         acc1 = cM * (q1 - q_hat)
         v1 = v_hat + cC * (q1 - q_hat)
         a1 = w + (1.0 - af) / (1.0 - am) * acc1
-        return True, q1, v1, acc1, a1, it, err
+        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
+            return False, None, None, None, None, n_eval, np.inf
+        return True, q1, v1, acc1, a1, n_eval, err
 
 
 def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_every=1,
@@ -503,15 +539,15 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
     rho_inf : spectral radius at infinite step, in [0, 1] (1: no numerical dissipation)
     t0 : start time
     output_every : store every k-th step (initial and final state always)
-    newton_rtol, newton_atol : Newton has converged when every correction satisfies
-        ``|dq_i| <= newton_atol + newton_rtol |q_i|``, the last correction being extrapolated
-        with the observed contraction rate ``theta`` (``theta/(1-theta) |dq|``, Hairer--Wanner)
-    max_newton : Newton iterations per step before the step counts as failed
+    newton_rtol, newton_atol : Newton has converged when the next correction satisfies
+        ``|dq_i| <= newton_atol + newton_rtol |q_i|`` for every DOF (it is then applied)
+    max_newton : residual (force) evaluations per step before the step counts as failed
     jacobian : "adaptive" (default: reuse the factorisation over iterations and steps while
         Newton contracts at least by ``theta_refresh`` per iteration, rebuild it otherwise),
         "step" (rebuild once per step, then as "adaptive") or "newton" (full Newton: rebuild at
         every iteration)
-    theta_refresh : contraction rate above which a matrix from an earlier iterate is rebuilt
+    theta_refresh : contraction rate (next correction / this one) above which the matrix is
+        rebuilt at the new iterate
     max_subdivisions : a step whose Newton iteration fails is retried as two half steps,
         recursively, at most this many times (down to ``h / 2**max_subdivisions``); the output
         grid is unchanged. Penalty contact switching inside a step is the usual reason. 0: fail

@@ -14,6 +14,7 @@ _COMMANDS = [
     "fit_longitudinal",
     "history",
     "show",
+    "fit_ei",
 ]
 
 

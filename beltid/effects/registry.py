@@ -16,6 +16,7 @@ class EffectParam:
     lower: float
     upper: float
     unit: str
+    plausible: tuple = (-float("inf"), float("inf"))  # physically plausible range
 
 
 @dataclass(frozen=True)
@@ -30,29 +31,29 @@ class Effect:
 
 EFFECTS = {e.name: e for e in (
     Effect("added-mass", "a point mass on the span (transducer base, mounting plate)",
-           (EffectParam("mass_kg", 0.02, 0.0, 1.0, "kg"),
-            EffectParam("position_m", 0.0, 0.0, 10.0, "m")),
+           (EffectParam("mass_kg", 0.02, 0.0, 1.0, "kg", (0.0, 0.2)),
+            EffectParam("position_m", 0.0, 0.0, 10.0, "m", (0.0, 10.0))),
            ("span", "drive"),
            "higher modes mispredicted, depending on where the mass sits; FRF peaks shifted"),
     Effect("end-restraint", "rotational springs k_theta at both span ends (belt wrap)",
-           (EffectParam("k_theta_Nm_per_rad", 1.0, 0.0, 1e4, "N m/rad"),),
-           ("span", "string"),
+           (EffectParam("k_theta_Nm_per_rad", 1.0, 0.0, 1e5, "N m/rad", (0.0, 1e3)),),
+           ("span",),
            "all modes underpredicted by a similar fraction that falls with tension; EI biased high"),
     Effect("clamp-compliance", "extra effective length dL at the specimen clamps",
-           (EffectParam("dL_m", 0.0, -0.1, 0.5, "m"),),
+           (EffectParam("dL_m", 0.0, -0.1, 0.5, "m", (0.0, 0.1)),),
            ("belt-weight",),
            "identified EA drifts with specimen length"),
     Effect("tension-offset", "span force F -> F + dF (or s F)",
-           (EffectParam("dF_N", 0.0, -1e4, 1e4, "N"),
-            EffectParam("scale", 1.0, 0.1, 10.0, "1")),
+           (EffectParam("dF_N", 0.0, -1e4, 1e4, "N", (-100.0, 100.0)),
+            EffectParam("scale", 1.0, 0.1, 10.0, "1", (0.8, 1.2))),
            ("string", "span", "drive"),
            "error of mode 1 at all tensions, a trend with tension", exclusive=("dF_N", "scale")),
     Effect("hysteretic-damping", "frequency-independent loss factor eta on the linearised stiffness",
-           (EffectParam("eta", 0.0, 0.0, 0.5, "1"),),
+           (EffectParam("eta", 0.0, 0.0, 0.5, "1", (0.0, 0.1)),),
            ("span", "drive"),
            "a damping residual pattern alpha/(2 omega) + beta omega/2 cannot follow"),
     Effect("bending-stiffness", "EI itself, for a pure-string model",
-           (EffectParam("EI", 1e-3, 0.0, 10.0, "N m^2/rib"),),
+           (EffectParam("EI", 1e-3, 0.0, 10.0, "N m^2/rib", (1e-5, 1.0)),),
            ("string",),
            "error growing with mode number squared"),
 )}

@@ -46,7 +46,7 @@ For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in H
 
 Warnings (strings, returned, never printed) when fewer than ``min_lines_half_power`` (3) lines lie
 inside the half-power band, when the analysis window's resolution bias on the damping is likely above
-5 % (FRFs estimated from time series, :func:`beltid.identify.h1.resolution_bias`), when the surface
+5 % (FRFs estimated from time series, :func:`beltid.identify.h1.damping_resolution_bias`), when the surface
 is not flat along its diagonal, or the points lie poorly on a circle. A mode without a usable peak,
 or with too few points, is an :class:`~beltid.errors.InputError` naming the FRF and the mode.
 """
@@ -62,6 +62,7 @@ import scipy.optimize
 import scipy.signal
 
 from beltid.errors import InputError
+from beltid.identify.h1 import damping_resolution_bias
 from beltid.identify.result import FitResult, Parameter, Table
 from beltid.io.types import FRF
 
@@ -154,12 +155,9 @@ def fit_circle_geometric(z, centre0: complex, radius0: float) -> tuple[complex, 
     sol = scipy.optimize.least_squares(res, [0.0, 0.0, 1.0], jac=jac, method="lm",
                                        xtol=1e-14, ftol=1e-14, gtol=1e-14)
     cx, cy, r = sol.x
-    if r < 0:  # the sign of R is free in |z - c| - R; the circle is the same
-        r = -r
-    centre = centre0 + s * complex(cx, cy)
-    rms = float(np.sqrt(np.mean(res(sol.x) ** 2))) * s if not sol.x[2] < 0 else \
-        float(np.sqrt(np.mean((np.abs(w - complex(cx, cy)) - r) ** 2))) * s
-    return centre, s * r, rms
+    r = abs(r)  # |z - c| - R with R < 0 cannot be a minimum, but keep the radius positive anyway
+    rms = float(np.sqrt(np.mean((np.abs(w - complex(cx, cy)) - r) ** 2))) * s
+    return centre0 + s * complex(cx, cy), s * r, rms
 
 
 def fit_circle(z) -> tuple[complex, float, float]:
@@ -286,7 +284,14 @@ class CircleFit:
             "f_above_Hz": self.f_above, "f_below_Hz": self.f_below,
             "theta_above_deg": self.theta_above_deg, "theta_below_deg": self.theta_below_deg,
             "eta_surface": self.eta_surface, "diagonal": self.diagonal.astype(np.int8),
-            "_units": {"frequency_Hz": "Hz", "H": unit, "centre": unit, "radius": unit,
+            "mode": np.array(int(self.mode)),
+            "tension_N": np.array(np.nan if self.tension_N is None else float(self.tension_N)),
+            "sensor": np.array([str(self.sensor or "")]),
+            "natural_frequency_Hz": np.array(self.frequency_Hz),
+            "loss_factor": np.array(self.loss_factor),
+            "loss_factor_std": np.array(self.loss_factor_std),
+            "_units": {"natural_frequency_Hz": "Hz", "tension_N": "N", "loss_factor": "1",
+                       "loss_factor_std": "1", "frequency_Hz": "Hz", "H": unit, "centre": unit, "radius": unit,
                        "resonance_point": unit, "theta_deg": "deg", "f_above_Hz": "Hz",
                        "f_below_Hz": "Hz", "theta_above_deg": "deg", "theta_below_deg": "deg",
                        "eta_surface": "1", "diagonal": "1"},
@@ -325,6 +330,24 @@ def noise_floor(H) -> float:
     return float(np.median(np.abs(d2)) / math.sqrt(6 * math.log(2)))
 
 
+def _peak_noise(H, mag, p, skirt: float = 0.1, width: int | None = None) -> float:
+    """Noise std near peak ``p``: :func:`noise_floor` of the lines just outside the peak's skirt
+    (where |H| < ``skirt`` * peak), ``width`` lines on each side. Outside the skirt a resonance is
+    smooth, so what roughness is left there is noise; a noise spike in a noisy region has noisy
+    neighbours and fails the test."""
+    n = len(mag)
+    w = width if width is not None else int(np.clip(n // 20, 10, 100))
+    lo = p
+    while lo > 0 and mag[lo] >= skirt * mag[p] and p - lo < 4 * w:
+        lo -= 1
+    hi = p
+    while hi < n - 1 and mag[hi] >= skirt * mag[p] and hi - p < 4 * w:
+        hi += 1
+    parts = [H[max(0, lo - w):lo + 1], H[hi:hi + w + 1]]
+    sig = [noise_floor(x) for x in parts if len(x) >= 5]
+    return float(np.median(sig)) if sig else noise_floor(H)
+
+
 def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hysteretic",
                     min_prominence_dB: float = MIN_PROMINENCE_DB, snr: float = NOISE_SNR,
                     band_fraction: float = BAND_FRACTION, min_points: int = MIN_POINTS,
@@ -333,9 +356,10 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
 
     A peak of |H| (of the form the fit uses: receptance for hysteretic, mobility for viscous
     damping) counts when it stands ``min_prominence_dB`` above its surroundings and ``snr`` times
-    above the noise floor (:func:`noise_floor`). With ``n_modes`` the most prominent ``n_modes``
-    peaks are kept. Each band holds the contiguous points with |H| >= ``band_fraction`` * peak,
-    never past the valley towards a neighbouring peak, widened to ``min_points`` if needed.
+    above the local noise floor (:func:`noise_floor` of the lines just outside the peak's -20 dB
+    skirt). Modes are numbered by frequency: with ``n_modes`` the lowest ``n_modes`` peaks are
+    kept. Each band holds the contiguous points with |H| >= ``band_fraction`` * peak, never past
+    the valley towards a neighbouring peak, widened to ``min_points`` if needed.
     """
     f, H = _prepared(frf, damping)
     mag = np.abs(H)
@@ -345,24 +369,24 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
     idx_all = np.flatnonzero(sel & np.isfinite(mag) & (mag > 0))
     if idx_all.size < min_points:
         raise _err(frf, None, f"has only {idx_all.size} usable lines in the frequency range")
-    f_s, m_s = f[idx_all], mag[idx_all]
+    f_s, m_s, H_s = f[idx_all], mag[idx_all], H[idx_all]
     db = 20 * np.log10(m_s)
-    sigma = noise_floor(H[idx_all])
-    pk, props = scipy.signal.find_peaks(db, prominence=min_prominence_dB)
+    pk, _ = scipy.signal.find_peaks(db, prominence=min_prominence_dB)
+    sigma = np.array([_peak_noise(H_s, m_s, int(p)) for p in pk])
     keep = m_s[pk] > snr * sigma
-    pk, prom = pk[keep], props["prominences"][keep]
-    if pk.size == 0:
+    if not keep.any():
+        best = f" (best candidate {f_s[pk[np.argmax(m_s[pk] / np.maximum(sigma, 1e-300))]]:.4g} Hz" \
+            f" at {np.max(m_s[pk] / np.maximum(sigma, 1e-300)):.2g}x)" if pk.size else ""
         raise _err(frf, None, f"no resonance peak stands {min_prominence_dB:g} dB above its "
-                   f"surroundings and {snr:g}x above the noise floor ({sigma:.3g}); give the "
-                   "mode bands explicitly (--band LO:HI)")
+                   f"surroundings and {snr:g}x above the noise floor{best}; give the mode bands "
+                   "explicitly (--band LO:HI)")
+    pk = pk[keep]
     if n_modes is not None:
         if pk.size < n_modes:
-            found = ", ".join(f"{f_s[p]:.4g} Hz" for p in sorted(pk))
+            found = ", ".join(f"{f_s[p]:.4g} Hz" for p in pk)
             raise _err(frf, None, f"{n_modes} modes asked for but only {pk.size} peak(s) found "
                        f"({found}); give the bands explicitly (--band LO:HI)")
-        top = np.argsort(prom)[::-1][:n_modes]
-        pk = pk[top]
-    pk = np.sort(pk)
+        pk = pk[:n_modes]
     bands = []
     for j, p in enumerate(pk):
         left_lim = 0 if j == 0 else pk[j - 1] + int(np.argmin(m_s[pk[j - 1]:p + 1]))
@@ -602,7 +626,7 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         A_ph = phi_r - sgn * np.pi / 2
     else:
         A_mag = 2 * radius * eta * wr  # 2 D xi omega_r with eta = 2 xi, D = 2R
-        A_ph = phi_r if sgn < 0 else phi_r
+        A_ph = phi_r
     modal_constant = complex(A_mag * np.exp(1j * A_ph))
 
     # --- resolution and leakage warnings
@@ -619,9 +643,9 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     if isinstance(enbw, str):
         enbw = HANN_ENBW_BINS if frf.coherence is not None else None
     if enbw is not None:
-        bias = (enbw * df / bw) ** 2 / 3.0
+        bias = damping_resolution_bias(bw, df, enbw)
         if bias > MAX_RESOLUTION_BIAS:
-            t_need = enbw * math.sqrt(1.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
+            t_need = enbw * math.sqrt(2.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
             warns.append(f"{where}: window leakage probably biases the damping high by about "
                          f"{100 * bias:.0f} % (analysis bandwidth {enbw * df:.3g} Hz against a "
                          f"half-power bandwidth of {bw:.3g} Hz): estimate the FRF with longer "

@@ -164,11 +164,24 @@ def resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1.5):
 
         eps_b ~= -(B_e / B_r)^2 / 3,   B_e = enbw_bins * df,  B_r = half-power bandwidth (Hz)
 
-    The peak is flattened and the apparent damping grows by about ``-eps_b`` (relative). Valid for
-    eps_b small (B_e < B_r).
+    The peak is flattened. Valid for |eps_b| small (B_e < B_r). See :func:`damping_resolution_bias`
+    for what it does to a damping estimate.
     """
     be = enbw_bins * np.asarray(df_Hz, dtype=float)
     return -((be / np.asarray(half_power_bandwidth_Hz, dtype=float)) ** 2) / 3.0
+
+
+def damping_resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1.5):
+    """Relative overestimate of a damping ratio identified from a Welch-averaged FRF:
+
+        b_xi ~= (2/3) (B_e / B_r)^2   (twice the magnitude bias of :func:`resolution_bias`)
+
+    Calibrated on H1 estimates of a simulated 2-DOF system (Hann window, 50 % overlap, circle fit):
+    n = B_r/df = 2.5, 3.3, 4.3, 5.3, 7.7, 10 lines per half-power band gave +26, +11, +7.7, +4.6,
+    +2.4, +1.0 % against (2/3)(1.5/n)^2 = 24, 14, 8.1, 5.3, 2.5, 1.5 %. Longer segments (finer
+    df) are the cure: b_xi < 5 % needs n > 5.5 lines with the Hann window.
+    """
+    return -2.0 * resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins)
 
 
 def estimate_frf(force, response, fs_Hz: float, *, segment_s: float | None = None,
@@ -289,5 +302,6 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
 
 
 __all__ = ["WelchSettings", "welch_settings", "estimate_frf", "frf_from_timeseries",
-           "response_channels", "random_error", "resolution_bias", "DEFAULT_N_AVERAGES",
+           "response_channels", "random_error", "resolution_bias", "damping_resolution_bias",
+           "DEFAULT_N_AVERAGES",
            "DEFAULT_OVERLAP", "DEFAULT_WINDOW"]

@@ -76,6 +76,10 @@ DYNAMIC_RANGE = 1e-6
 
 _MIN_SAMPLES = 32
 
+#: Independent looks per 1/T of band when the maximum is taken over a zero-padded (continuous)
+#: frequency axis; calibrated on white noise so that the false-alarm rate is the one asked for.
+LOOKS_PER_BIN = 3.0
+
 
 # ---------------------------------------------------------------------------------------------------
 # input checks
@@ -228,10 +232,13 @@ def detection_threshold(n_bins, p_false_alarm=0.01):
 
     For white noise each independent bin of the amplitude spectrum is Rayleigh distributed, with
     P(|X| > k * median) = 2^(-k^2). Requiring at most ``p_false_alarm`` false peaks over ``n_bins``
-    independent bins (the band width times the record length) gives k = sqrt(log2(n_bins / p)).
-    About 4 (12 dB) for 1000 bins and p = 1 %.
+    bins of width 1/T (the band width times the record length T) gives
+    k = sqrt(log2(n_looks * n_bins / p)), where n_looks = LOOKS_PER_BIN = 3 accounts for the
+    maximum being taken over a zero-padded, continuous frequency axis (calibrated on white noise:
+    1.2, 0.8, 0.4 % false alarms for 500, 5000, 20000 samples at p = 1 %). About 4.4 (13 dB) for
+    1000 bins and p = 1 %.
     """
-    return float(np.sqrt(np.log2(max(float(n_bins), 1.0) / p_false_alarm)))
+    return float(np.sqrt(np.log2(LOOKS_PER_BIN * max(float(n_bins), 1.0) / p_false_alarm)))
 
 
 @dataclass
@@ -249,7 +256,8 @@ class SpectralPeaks:
 
 def find_spectral_peaks(f, amp, floor, *, threshold, fmin=0.0, fmax=np.inf, min_separation_Hz=0.0,
                         sidelobe_guard_Hz=0.0, sidelobe_level=10 ** (-25 / 20), max_peaks=None):
-    """Local maxima of ``amp`` in [fmin, fmax] that exceed ``threshold * floor``.
+    """Local maxima of ``amp`` in [fmin, fmax] that exceed ``threshold * floor`` (threshold: scalar or
+    per bin).
 
     Within ``min_separation_Hz`` only the highest local maximum is kept. A maximum within
     ``sidelobe_guard_Hz`` of a higher peak and below ``sidelobe_level`` times it (Hann's first
@@ -262,7 +270,8 @@ def find_spectral_peaks(f, amp, floor, *, threshold, fmin=0.0, fmax=np.inf, min_
     inner = np.arange(1, amp.size - 1)
     is_max = (amp[inner] > amp[inner - 1]) & (amp[inner] >= amp[inner + 1])
     idx = inner[is_max]
-    idx = idx[(f[idx] >= fmin) & (f[idx] <= fmax) & (amp[idx] > threshold * floor[idx])]
+    thr = np.broadcast_to(np.asarray(threshold, dtype=float), amp.shape)
+    idx = idx[(f[idx] >= fmin) & (f[idx] <= fmax) & (amp[idx] > thr[idx] * floor[idx])]
     if idx.size == 0:
         e = np.empty(0)
         return SpectralPeaks(e, e, e, e)
@@ -342,7 +351,7 @@ def esprit(y, fs, order=None, *, fmax=None, n_max=1536, noise_sigma=None, max_or
     ``fs`` in Hz. Records longer than ``n_max`` samples are first decimated (when ``fmax``, the highest
     frequency of interest in Hz, allows: down to about 4 fmax) and then cut to their first ``n_max``
     samples, where a free decay is strongest; the poles do not depend on where the record starts.
-    The Hankel matrix has L = n/3 rows; its ``order`` leading left singular vectors span the signal
+    The Hankel matrix has L = min(n/3, max(4 order, 128)) rows; its ``order`` leading left singular vectors span the signal
     subspace, and the poles are the eigenvalues of the least-squares shift-invariance matrix.
     ``order=None`` picks it by :func:`model_order`. A real mode needs two exponentials and an offset one.
     """
@@ -356,9 +365,14 @@ def esprit(y, fs, order=None, *, fmax=None, n_max=1536, noise_sigma=None, max_or
         noise_sigma = noise_sigma * np.sqrt(0.8 / q)  # the FIR keeps 0.8/q of the white-noise band
     yd = yd[:n_max]
     nd = yd.size
-    L = max(2, nd // 3)
+    # Hankel rows: n/3 is best for accuracy, but the SVD costs L^2 M; a few times the order is
+    # plenty for start values and keeps this fast
+    L = max(2, min(nd // 3, max(4 * (order or max_order), 128)))
     H = np.lib.stride_tricks.sliding_window_view(yd, nd - L + 1)  # L x M Hankel (a view)
-    U, sv, _ = sp_linalg.svd(H, full_matrices=False, check_finite=False, lapack_driver="gesdd")
+    # left singular vectors of H = those of R^T, H^T = Q R: as accurate as an SVD of H (no squared
+    # condition number as with H H^T) and several times faster for a wide H
+    R = sp_linalg.qr(H.T, mode="r", check_finite=False)[0][: H.shape[0]]
+    U, sv, _ = sp_linalg.svd(R.T, check_finite=False)
     if order is None:
         order = model_order(sv, noise_sigma=noise_sigma, shape=H.shape, max_order=max_order)
     order = int(np.clip(order, 1, L - 1))
@@ -766,45 +780,61 @@ def _mode_spectral_peaks(fit, t, fs, window, pad, search_Hz):
 
 
 def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_modes, name, source):
-    """Candidates -> ESPRIT -> joint NLS -> residual check, iterated. Returns (fit, spectrum, warnings)."""
+    """Candidates -> ESPRIT -> joint NLS -> residual check, iterated.
+
+    Returns ``(fit, snr, spectrum, warnings)``; ``fit`` is None when no mode stands above the floor.
+    Every significant peak in [1.5/T, 0.45 fs] is fitted (modes outside [fmin, fmax] too, so they do
+    not leak into the residual); a mode in [fmin, fmax] is judged against the threshold of that band,
+    one outside against the (higher) threshold of the whole fitted band.
+    """
     warns = []
-    fit_lo, fit_hi = 1.5 / T, 0.45 * fs  # fit every significant peak, report those in [fmin, fmax]
+    fit_lo, fit_hi = 1.5 / T, 0.45 * fs
     st = _spectrum_stage(y, fs, T, fit_lo, fit_hi, window=window, pad=pad, p_false_alarm=p_false_alarm)
-    thr_report = detection_threshold((fmax - fmin) * T, p_false_alarm)
-    pk = st.peaks
+    lobe = st.lobe_Hz
+    thr_band = detection_threshold((fmax - fmin) * T, p_false_alarm)
+    thr_fit = max(st.threshold, thr_band)
+
+    def threshold_at(f):
+        return np.where((f >= fmin) & (f <= fmax), thr_band, thr_fit)
+
+    def candidates(fr, amp, floor):
+        return find_spectral_peaks(fr, amp, floor, threshold=threshold_at(fr), fmin=fit_lo, fmax=fit_hi,
+                                   min_separation_Hz=0.75 * lobe, sidelobe_guard_Hz=6.0 * lobe)
+
+    pk = candidates(st.f, st.amp, st.floor)
     if len(pk) > max_modes:  # keep the in-band peaks first, then the strongest others
         prio = pk.amplitude * np.where((pk.frequency_Hz >= fmin) & (pk.frequency_Hz <= fmax), 1e30, 1.0)
         sel = np.sort(np.argsort(prio)[::-1][:max_modes])
         warns.append(f"sensor '{name}': {len(pk)} spectral peaks above the noise floor; "
-                     f"only {max_modes} fitted")
+                     f"only the {max_modes} strongest (in-band first) fitted")
         pk = SpectralPeaks(*(a[sel] for a in (pk.frequency_Hz, pk.amplitude, pk.floor, pk.snr)))
-    f0, z0 = _refine_by_esprit(y, fs, T, pk.frequency_Hz, fmax_fit=fit_hi, lobe_Hz=st.lobe_Hz)
-    lobe = st.lobe_Hz
-    fit = None
-    floor_res = st.floor
-    snr = np.empty(0)
-    for _ in range(6):  # a few passes: fit, drop insignificant modes, add modes found in the residual
+    f0, z0 = _refine_by_esprit(y, fs, T, pk.frequency_Hz, fmax_fit=fit_hi, lobe_Hz=lobe)
+    fit, snr, floor_res = None, np.empty(0), st.floor
+    rejected, restarts = np.empty(0), 0
+    for _ in range(8):  # passes: fit, drop insignificant modes, add modes found in the residual
         if f0.size == 0:
             fit = None
             break
         order = np.argsort(f0)
         f0, z0 = f0[order], z0[order]
+        distinct = np.r_[True, np.diff(f0) > 0.1 * lobe]
+        f0, z0 = f0[distinct], z0[distinct]
         gaps = np.diff(f0)
         near = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
         shift = np.minimum(lobe, 0.45 * near)
         fit = fit_damped_sinusoids(t, y, f0, z0, offset=True, max_shift_Hz=shift, source=source, name=name)
+        fd = fit.frequencies_Hz
         fr, famp = amplitude_spectrum(fit.residuals, fs, window=window, pad=pad)
         band = (fr >= fit_lo) & (fr <= fs / 2)
         g = np.full_like(famp, np.median(famp[band]))
-        floor_res = noise_floor(fr, famp, mask=_peak_mask(fr, famp > st.threshold * g, lobe), record_s=T)
+        floor_res = noise_floor(fr, famp, mask=_peak_mask(fr, famp > thr_fit * g, lobe), record_s=T)
         peaks_k = _mode_spectral_peaks(fit, t, fs, window, pad, lobe)
         fl_k = np.interp(fit.damped_frequencies_Hz, fr, floor_res)
         fl_k = np.maximum(fl_k, DYNAMIC_RANGE * (peaks_k.max() if peaks_k.size else 0.0))
         snr = peaks_k / fl_k
-        keep = (snr > st.threshold) & np.isfinite(fit.frequencies_Hz) & (fit.frequencies_Hz > 0)
+        keep = (snr > threshold_at(fd)) & np.isfinite(fd) & (fd > 0)
         keep &= (fit.damping_ratios > -0.1) & (fit.damping_ratios < 0.6)
         # two fitted modes closer than half a main lobe are one mode split in two: keep the stronger
-        fd = fit.frequencies_Hz
         for i in np.argsort(snr)[::-1]:
             if keep[i]:
                 dup = keep & (np.abs(fd - fd[i]) < 0.5 * lobe) & (np.arange(fd.size) != i)
@@ -812,12 +842,18 @@ def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_mode
                     warns.append(f"sensor '{name}': two fitted modes near {fd[i]:.4g} Hz merged into one")
                 keep &= ~dup
         if not keep.all():
-            f0, z0 = fit.frequencies_Hz[keep], np.clip(fit.damping_ratios[keep], 1e-4, 0.3)
+            rejected = np.r_[rejected, fd[~keep]]
+            f0, z0 = fd[keep], np.clip(fit.damping_ratios[keep], 1e-4, 0.3)
             continue
-        new = find_spectral_peaks(fr, famp, floor_res, threshold=st.threshold, fmin=fit_lo, fmax=fit_hi,
-                                  min_separation_Hz=0.75 * lobe, sidelobe_guard_Hz=3 * lobe)
+        if fit.at_bound.any() and restarts < 2:  # a poor start value: restart from where the fit went
+            restarts += 1
+            f0, z0 = fd.copy(), np.clip(fit.damping_ratios, 1e-4, 0.3)
+            continue
+        new = candidates(fr, famp, floor_res)
         if len(new):
             far = np.min(np.abs(np.subtract.outer(new.frequency_Hz, fd)), axis=1) > 2.0 * lobe
+            if rejected.size:  # do not try again what a fit has already found insignificant
+                far &= np.min(np.abs(np.subtract.outer(new.frequency_Hz, rejected)), axis=1) > lobe
             far &= new.amplitude > DYNAMIC_RANGE * peaks_k.max()
             fnew = new.frequency_Hz[far]
             if fnew.size and fd.size + fnew.size <= max_modes:
@@ -827,12 +863,12 @@ def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_mode
                 continue
         break
     else:
-        warns.append(f"sensor '{name}': the mode set did not settle after 6 passes; last fit reported")
+        warns.append(f"sensor '{name}': the set of modes did not settle after 8 passes; last fit reported")
     spec = SensorSpectrum(sensor=name, frequency_Hz=st.f, amplitude=st.amp,
-                          noise_floor=floor_res if fit is not None else st.floor, threshold=thr_report,
-                          peak_frequency_Hz=np.empty(0), peak_amplitude=np.empty(0),
+                          noise_floor=floor_res if fit is not None else st.floor,
+                          threshold=thr_band, peak_frequency_Hz=np.empty(0), peak_amplitude=np.empty(0),
                           peak_mode=np.empty(0, int), fmin=fmin, fmax=fmax)
-    return fit, snr, spec, warns, thr_report
+    return fit, snr, spec, warns
 
 
 def _number_modes(freqs, T, numbering, warns):
@@ -935,7 +971,7 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
 
     warnings, fits, spectra, per, snrs = [], {}, {}, {}, {}
     for name, y in ys.items():
-        fit, snr, spec, w, _ = _fit_sensor(t, y, fs, T, fmin, fmax, window=window, pad=pad,
+        fit, snr, spec, w = _fit_sensor(t, y, fs, T, fmin, fmax, window=window, pad=pad,
                                            p_false_alarm=p_false_alarm, max_modes=max_modes,
                                            name=name, source=source)
         warnings += w

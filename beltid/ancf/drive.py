@@ -1,0 +1,243 @@
+"""The two-pulley belt drive of the rig: closed ANCF belt, penalty contact, slider tensioner.
+
+Geometry: pulley 1 at (0, 0) (fixed centre), pulley 2 at (C, 0) on a slider along x carrying the
+force 2F, both of radius R. The belt runs clockwise: upper span from the top of pulley 1 (path
+coordinate s = 0, the left tangent point) to the top of pulley 2, round pulley 2, lower span back,
+round pulley 1. Material coordinate X = s / lambda (lambda: stretch at tension F).
+
+Static regularisation (see static.py): frictionless contact, pulley angles fixed and the x
+coordinate of the belt node nearest the lower-span midpoint fixed during the solve; the slider
+force 2F then sets the tension F in both spans. The dynamic model (modes, FRFs, time integration)
+uses the friction law chosen (default penalty-stick, sticking about the equilibrium), no
+material-point constraint, and pulley angles fixed or free (``pulleys=``).
+
+By default (``belt_length=None``) the unstretched belt length is chosen so that the equilibrium
+centre distance is exactly C (the rig's measured geometry; 2-3 static solves). With a given
+``belt_length`` the slider finds its own position (reported as ``center_distance_m``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConvergenceError, InputError
+from .analytic import stretch_from_tension
+from .builders import RIG, _element_data, _positive
+from .contact import ContactParameters, penalty_from_tension
+from .mesh import BeltMesh, graded_segments, _check_count
+from .static import solve_static
+from .system import BeltProperties, MechanicalSystem
+
+FRICTIONS = ("penalty-stick", "regularised", "lcp", "none")
+
+
+class LoopPath:
+    """Arc-length parametrisation of the belt path round two equal pulleys (centres (0,0), (C,0))."""
+
+    def __init__(self, C, R):
+        self.C, self.R = float(C), float(R)
+        a = np.pi * R
+        self.bounds = np.array([0.0, C, C + a, 2 * C + a, 2 * C + 2 * a])
+        self.length = self.bounds[-1]
+
+    def __call__(self, s, radius=None):
+        """Positions (n, 2) and unit tangents (n, 2) at path coordinates s (wrapped)."""
+        C, R = self.C, self.R
+        rr = R if radius is None else radius
+        s = np.mod(np.asarray(s, float), self.length)
+        seg = np.clip(np.searchsorted(self.bounds, s, side="right") - 1, 0, 3)
+        u = s - self.bounds[seg]
+        p = np.zeros((s.size, 2))
+        t = np.zeros((s.size, 2))
+        # upper span: (u, R) -> +x
+        m = seg == 0
+        p[m] = np.stack([u[m], np.full(m.sum(), rr)], 1)
+        t[m] = [1.0, 0.0]
+        # arc 2: angle from +90 deg clockwise
+        m = seg == 1
+        ph = np.pi / 2 - u[m] / R
+        p[m] = np.stack([C + rr * np.cos(ph), rr * np.sin(ph)], 1)
+        t[m] = np.stack([np.sin(ph), -np.cos(ph)], 1)
+        # lower span: (C - u, -R) -> -x
+        m = seg == 2
+        p[m] = np.stack([C - u[m], np.full(m.sum(), -rr)], 1)
+        t[m] = [-1.0, 0.0]
+        # arc 1: angle from -90 deg clockwise (through 180 deg)
+        m = seg == 3
+        ph = -np.pi / 2 - u[m] / R
+        p[m] = np.stack([rr * np.cos(ph), rr * np.sin(ph)], 1)
+        t[m] = np.stack([np.sin(ph), -np.cos(ph)], 1)
+        return p, t, seg
+
+
+def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_elements=None,
+                           span_grading=3.0):
+    """Path coordinates of the element boundaries (n_el + 1,), from s0 to s0 + path length.
+
+    ``graded``: ``arc_elements`` (default max(2, n/8)) elements on each pulley arc, the rest on the
+    spans, graded symmetrically (middle/end length ratio ``span_grading``). Otherwise uniform.
+    ``mesh_shift``: shift of every node along the path, in units of the element length at s = 0.
+    """
+    n = _check_count(n_elements)
+    if n < 4:
+        raise InputError(f"the drive needs at least 4 belt elements, got {n}")
+    path = LoopPath(C, R)
+    if graded:
+        na = max(2, n // 8) if arc_elements is None else _check_count(arc_elements)
+        ns = n - 2 * na
+        if ns < 2:
+            raise InputError(f"{n} elements leave too few for the spans with {na} per arc")
+        nu, nl = ns // 2, ns - ns // 2
+        s = graded_segments(np.diff(path.bounds), [nu, na, nl, na],
+                            [span_grading, 1.0, span_grading, 1.0])
+    else:
+        s = np.linspace(0.0, path.length, n + 1)
+    h0 = s[1] - s[0]
+    return s + float(mesh_shift) * h0, path
+
+
+def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = True,
+                EA: float = RIG["EA"], cA: float = RIG["cA"], EI: float = RIG["EI"], rho: float = RIG["rho"],
+                alpha: float = 0.0, beta: float = 0.0,
+                pulley_radius: float = RIG["pulley_radius"], center_distance: float = RIG["center_distance"],
+                belt_length: float | None = None, mu: float = RIG["mu"], friction: str = "penalty-stick",
+                contact_stiffness: float | None = None, penetration_ratio: float = 1e-4,
+                contact_damping: float = 0.0, tangential_stiffness: float | None = None,
+                v_reg: float = 1e-3, pulleys: str = "fixed", pulley_mass: float = 0.36,
+                pulley_inertia: float = 1.3e-4, slider_mass: float = 10.0, slider: str = "free",
+                point_masses=(), parameters: str = "unstretched", mesh_shift: float = 0.0,
+                arc_elements: int | None = None, span_grading: float = 3.0, gravity: bool = False,
+                solve: bool = True) -> MechanicalSystem:
+    """Closed belt round two pulleys, pre-tensioned by a slider force 2F; returns the system at its
+    static equilibrium (``solve=True``; ``system.info["static_state"]``) ready to linearise.
+
+    Units: tension F (N), lengths (m), EA (N), cA (N s), EI (N m^2), rho (kg/m), masses (kg),
+    inertia (kg m^2), contact_stiffness k_P (N/m^2 per unit belt length, default from the penalty rule
+    with ``penetration_ratio``), contact_damping c_P (N s/m^2), tangential_stiffness k_T (N/m^2,
+    default k_P), v_reg (m/s, regularised law).
+    ``friction``: "penalty-stick" (default), "regularised", "lcp" (time integration reference) or
+    "none". ``pulleys``: "fixed" (angles held) or "free" (rotating with ``pulley_inertia``).
+    ``slider``: "free" (force-controlled, mass ``slider_mass``) or "fixed" (held at its equilibrium).
+    ``point_masses``: (distance from the left end of the upper span (m), mass (kg)) pairs, e.g. the
+    20 g transducer at the excitation point.
+    """
+    F = _positive("tension", tension)
+    R = _positive("pulley_radius", pulley_radius)
+    C = _positive("center_distance", center_distance)
+    if friction not in FRICTIONS:
+        raise InputError(f"unknown friction law {friction!r}; choose one of {FRICTIONS}")
+    if pulleys not in ("fixed", "free"):
+        raise InputError(f"unknown pulleys option {pulleys!r}; use 'fixed' or 'free'")
+    if slider not in ("free", "fixed"):
+        raise InputError(f"unknown slider option {slider!r}; use 'free' or 'fixed'")
+    lam = stretch_from_tension(F, EA)
+    kw = dict(F=F, R=R, EA=EA, cA=cA, EI=EI, rho=rho, alpha=alpha, beta=beta, lam=lam, mu=mu,
+              friction=friction, k_P=contact_stiffness or penalty_from_tension(F, R, penetration_ratio),
+              c_P=contact_damping, k_T=tangential_stiffness, v_reg=v_reg, pulleys=pulleys,
+              pulley_mass=pulley_mass, pulley_inertia=pulley_inertia, slider_mass=slider_mass,
+              slider=slider, point_masses=point_masses, parameters=parameters, gravity=gravity,
+              n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
+              span_grading=span_grading, C_target=C)
+    if belt_length is None:
+        L_ref = (2 * C + 2 * np.pi * R) / lam
+        match = True
+    else:
+        L_ref = _positive("belt_length", belt_length)
+        match = False
+    sysm = _assemble(L_ref, **kw)
+    if not solve:
+        return sysm
+    state = solve_static(sysm)
+    for _ in range(6 if match else 0):
+        dC = C - state.info["center_distance_m"]
+        if abs(dC) < 1e-9 * C:
+            break
+        q_prev = state.q_full
+        L_ref = L_ref + 2.0 * dC / lam
+        sysm = _assemble(L_ref, **kw)
+        state = solve_static(sysm, _rescale_state(sysm, q_prev, dC))
+    else:
+        if match:
+            raise ConvergenceError(f"drive: could not match the centre distance {C} m "
+                                   f"(off by {C - state.info['center_distance_m']:.3e} m)")
+    sysm.info["static_state"] = state
+    return sysm
+
+
+def _rescale_state(sysm, q_prev, dC):
+    """Initial guess after a change of belt length: shift everything right of the centre line."""
+    q = q_prev.copy()
+    nn = sysm.mesh.n_nodes
+    P = q[: 4 * nn].reshape(nn, 4)
+    P[:, 0] += np.clip(P[:, 0] / sysm.info["center_distance_target_m"], 0.0, 1.0) * dC
+    q[sysm.pulleys[1].dofs[0]] += dC
+    return q
+
+
+def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k_P, c_P, k_T, v_reg,
+              pulleys, pulley_mass, pulley_inertia, slider_mass, slider, point_masses, parameters,
+              gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, C_target):
+    C_geom = 0.5 * (lam * L_ref - 2 * np.pi * R)
+    if C_geom <= 2 * R:
+        raise InputError(f"belt of length {L_ref} m is too short for pulleys of radius {R} m")
+    s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading)
+    # scale path coordinates so that they span exactly the stretched belt (= path length here)
+    X = s / lam
+    mesh = BeltMesh(X, closed=True)
+    rho_e, EI_e = _element_data(parameters, rho, EI, lam)
+    g0 = F / (k_P * R)                                   # expected penetration
+    p, t, seg = path(s[:-1], radius=R - g0)
+    q = np.zeros((mesh.n_nodes, 4))
+    q[:, 0:2] = p
+    q[:, 2:4] = lam * t
+    sysm = MechanicalSystem(mesh, BeltProperties(EA, cA, EI_e, rho_e, alpha, beta), q.ravel())
+    free_theta = pulleys == "free"
+    p1 = sysm.add_pulley((0.0, 0.0), R, mass=pulley_mass, inertia=pulley_inertia, fix_theta=not free_theta)
+    p2 = sysm.add_pulley((C_geom, 0.0), R, mass=pulley_mass + slider_mass, inertia=pulley_inertia,
+                         fix_x=(slider == "fixed"), fix_theta=not free_theta)
+    sysm.add_dof_force(p2.dofs[0], 2.0 * F)       # on a held slider (slider="fixed") it acts in statics only
+    sysm.set_contact(ContactParameters(k_P=k_P, c_P=c_P, mu=mu, friction=friction, v_reg=v_reg, k_T=k_T))
+    for d, m in point_masses:
+        if not 0 <= d <= C_geom:
+            raise InputError(f"point mass position {d!r} m is outside the upper span [0, {C_geom:.4f}] m")
+        sysm.add_point_mass(d / lam, m)
+    if gravity:
+        sysm.set_gravity()
+    region = np.array(["upper-span", "arc", "lower-span", "arc"], dtype=object)[seg]
+    s_node = np.mod(s[:-1], path.length)
+    region[(seg == 0) & ((s_node <= 1e-12) | (s_node >= C_geom - 1e-12))] = "arc"
+    region[(seg == 2) & ((s_node <= path.bounds[2] + 1e-12) | (s_node >= path.bounds[3] - 1e-12))] = "arc"
+    sysm.node_region = region
+    # static regularisation: frictionless, pulley angles fixed, x of the node nearest the lower midspan
+    s_low_mid = path.bounds[2] + 0.5 * C_geom
+    k_mid = int(np.argmin(np.abs(s_node - s_low_mid)))
+    fix = [4 * k_mid]
+    theta = [p1.dofs[2], p2.dofs[2]]
+    if free_theta:
+        fix += theta
+    release = [p2.dofs[0]] if slider == "fixed" else []
+    sysm.info.update(
+        model="drive", tension_N=F, stretch=lam, belt_length_m=L_ref, pulley_radius_m=R,
+        center_distance_target_m=C_target, contact_stiffness_N_per_m2=k_P,
+        upper_span=dict(X0=0.0, X1=C_geom / lam, stretch=lam, length_m=C_geom),
+        lower_span=dict(X0=path.bounds[2] / lam, X1=path.bounds[3] / lam, stretch=lam, length_m=C_geom),
+        static=dict(fix=fix, release=release, friction="none"),
+        measure_static=_measure_drive,
+        slider_force_N=2.0 * F,
+    )
+    return sysm.finalize()
+
+
+def _measure_drive(system, q_full):
+    up, lo = system.info["upper_span"], system.info["lower_span"]
+    Xu = 0.5 * (up["X0"] + up["X1"])
+    Xl = 0.5 * (lo["X0"] + lo["X1"])
+    T = system.axial_force(q_full, [Xu, Xl])
+    p2 = system.pulleys[1]
+    out = {"tension_N": {"upper": float(T[0]), "lower": float(T[1])},
+           "center_distance_m": float(q_full[p2.dofs[0]] - q_full[system.pulleys[0].dofs[0]])}
+    if system.contact is not None:
+        g = system.contact.gaps(q_full)
+        out["max_penetration_m"] = float(g.max())
+        out["contact_points_active"] = int((g > 0).sum())
+    return out

@@ -1,0 +1,172 @@
+"""Undamped and complex (damped) modes of a linearised system, classified by kinetic-energy share.
+
+Undamped: ``K phi = omega^2 M phi`` (dense ``scipy.linalg.eigh``; ``eig`` if K_t is not symmetric).
+Damped: the state-space pencil ``[[0, I], [-K, -C]] z = lambda [[I, 0], [0, M]] z`` (dense ``eig``),
+roots with Im(lambda) > 0 sorted by |lambda|; ``frequency_Hz = |lambda| / 2 pi`` (undamped natural
+frequency of the mode), ``damped_frequency_Hz = Im(lambda) / 2 pi``, ``damping_ratio = -Re(lambda)/|lambda|``.
+
+Classification (``kind``): the modal kinetic energy ``phi^H M phi`` (full coordinates) is split by
+projectors onto groups of DOFs, share_g = Re(phi^H P_g M phi) / Re(phi^H M phi), which add up to 1.
+Each belt node's position and slope pairs are resolved along the local belt direction
+(from r' at the linearisation point: "longitudinal") and normal to it ("transverse"). Groups:
+``upper-span-transverse`` / ``lower-span-transverse`` (transverse motion of nodes on the free upper /
+lower span), ``longitudinal`` (longitudinal motion of every belt node), ``pulley`` (rigid DOFs: pulley
+centres, angles, slider), ``other`` (the rest: radial motion on the pulley arcs, transverse motion of a
+belt-weight specimen, ...). ``kind`` is the group with the largest share.
+
+Dense LAPACK calls run with single-threaded BLAS (threadpoolctl): multithreaded BLAS was measured
+100x slower on these small eigenproblems.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
+
+from ..errors import InputError
+from .linearise import LinearModel, linearise
+
+KINDS = ("upper-span-transverse", "lower-span-transverse", "longitudinal", "pulley", "other")
+
+
+@dataclass
+class Modes:
+    frequency_Hz: np.ndarray
+    damping_ratio: np.ndarray
+    kind: list
+    shares: np.ndarray               # (n_modes, 5) in the order of KINDS
+    shapes: np.ndarray               # (n_dof, n_modes) free-DOF displacement shapes
+    eigenvalues: np.ndarray          # omega^2 (undamped) or lambda (damped)
+    damped_frequency_Hz: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    def select(self, kind):
+        i = [k for k, s in enumerate(self.kind) if s == kind]
+        return i
+
+
+def _lin(obj, **kw) -> LinearModel:
+    return obj if isinstance(obj, LinearModel) else linearise(obj, **kw)
+
+
+def group_projectors(system, q_full):
+    """Sparse projectors P_g (n_full, n_full) for the groups of KINDS (see module docstring)."""
+    n = system.n_full
+    nn = system.mesh.n_nodes
+    rp = q_full[: 4 * nn].reshape(nn, 4)[:, 2:4]
+    t = rp / np.linalg.norm(rp, axis=1)[:, None]
+    nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    region = np.asarray(system.node_region)
+
+    def block(mask_nodes, vec):
+        rows, cols, vals = [], [], []
+        for off in (0, 2):           # position pair, slope pair
+            base = 4 * np.nonzero(mask_nodes)[0] + off
+            v = vec[mask_nodes]
+            for a in range(2):
+                for b in range(2):
+                    rows.append(base + a)
+                    cols.append(base + b)
+                    vals.append(v[:, a] * v[:, b])
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+    allnodes = np.ones(nn, bool)
+    P = {
+        "upper-span-transverse": block(region == "upper-span", nrm),
+        "lower-span-transverse": block(region == "lower-span", nrm),
+        "longitudinal": block(allnodes, t),
+    }
+    rig = np.arange(4 * nn, n)
+    P["pulley"] = sp.csr_matrix((np.ones(rig.size), (rig, rig)), shape=(n, n))
+    P["other"] = sp.identity(n, format="csr") - P["upper-span-transverse"] - P["lower-span-transverse"] \
+        - P["longitudinal"] - P["pulley"]
+    return P
+
+
+def classify(system, q_full, shapes):
+    """Kinetic-energy shares (n_modes, 5) and kinds of free-DOF mode shapes (n_dof, n_modes)."""
+    Phi = np.zeros((system.n_full, shapes.shape[1]), dtype=shapes.dtype)
+    Phi[system.free] = shapes
+    MPhi = system.M_full @ Phi
+    tot = np.real(np.einsum("ij,ij->j", Phi.conj(), MPhi))
+    P = group_projectors(system, q_full)
+    shares = np.stack([np.real(np.einsum("ij,ij->j", Phi.conj(), P[k] @ MPhi)) / tot for k in KINDS], axis=1)
+    kinds = [KINDS[i] for i in np.argmax(shares, axis=1)]
+    return shares, kinds
+
+
+def modes(obj, n: int = 10, *, damped: bool = False, eta: float = 0.0, rayleigh: str = "bending") -> Modes:
+    """The ``n`` lowest modes of a LinearModel (or of a system at its reference configuration).
+
+    ``damped=False``: undamped modes (damping_ratio from the modal damping phi^T C phi / (2 omega),
+    i.e. the proportional-damping estimate). ``damped=True``: complex modes of (M, C, K(1 + i eta)).
+    """
+    if int(n) != n or n < 1:
+        raise InputError(f"number of modes must be a positive integer, got {n!r}")
+    lin = _lin(obj, eta=eta, rayleigh=rayleigh)
+    sysm = lin.system
+    n = min(int(n), lin.n_dof)
+    with threadpool_limits(1):
+        if not damped:
+            K = lin.K
+            asym = np.abs(K - K.T).max() / max(np.abs(K).max(), 1e-300)
+            if asym < 1e-9:
+                w2, V = sla.eigh(0.5 * (K + K.T), lin.M, subset_by_index=[0, n - 1])
+            else:
+                w2, V = sla.eig(K, lin.M)
+                o = np.argsort(w2.real)[:n]
+                w2, V = w2[o].real, V[:, o].real
+            omega = np.sqrt(np.maximum(w2, 0.0))
+            mC = np.einsum("ij,ik,kj->j", V, lin.C, V)
+            mM = np.einsum("ij,ik,kj->j", V, lin.M, V)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                zeta = np.where(omega > 0, mC / (2 * omega * mM), np.nan)
+            shares, kinds = classify(sysm, lin.q_full, V)
+            return Modes(omega / (2 * np.pi), zeta, kinds, shares, V, w2)
+        lam, Z = _state_space_eig(lin)
+        keep = lam.imag > 1e-9 * np.abs(lam).max()
+        lam, Z = lam[keep], Z[:, keep]
+        o = np.argsort(np.abs(lam))[:n]
+        lam, Z = lam[o], Z[:, o]
+    X = Z[: lin.n_dof]
+    shares, kinds = classify(sysm, lin.q_full, X)
+    w = np.abs(lam)
+    return Modes(w / (2 * np.pi), -lam.real / w, kinds, shares, X, lam, lam.imag / (2 * np.pi))
+
+
+def state_space(lin: LinearModel):
+    """Pencil (A, B) of the first-order form B z' = A z + [0; f], z = [q; v]."""
+    n = lin.n_dof
+    I = np.eye(n)
+    Z = np.zeros((n, n))
+    A = np.block([[Z, I], [-lin.K_complex, -lin.C]])
+    B = np.block([[I, Z], [Z, lin.M]])
+    return A, B
+
+
+def _state_space_eig(lin, left=False):
+    A, B = state_space(lin)
+    # B is block-diagonal and positive definite: solve M^-1 blocks explicitly for a standard problem
+    n = lin.n_dof
+    Minv_K = sla.solve(lin.M, lin.K_complex, assume_a="pos")
+    Minv_C = sla.solve(lin.M, lin.C, assume_a="pos")
+    Astd = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, -Minv_C]])
+    if left:
+        lam, VL, VR = sla.eig(Astd, left=True, right=True)
+        return lam, VL, VR, Astd
+    lam, VR = sla.eig(Astd)
+    return lam, VR
+
+
+def upper_span_frequencies(obj, n: int = 3, *, n_search: int = 40, **kw) -> np.ndarray:
+    """Frequencies (Hz) of the first ``n`` undamped modes whose kind is ``upper-span-transverse``."""
+    lin = _lin(obj, **kw)
+    m = modes(lin, min(n_search, lin.n_dof))
+    f = [m.frequency_Hz[i] for i in m.select("upper-span-transverse")]
+    if len(f) < n:
+        raise InputError(f"only {len(f)} upper-span transverse modes among the {n_search} lowest")
+    return np.asarray(f[:n])

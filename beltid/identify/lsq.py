@@ -1,0 +1,99 @@
+"""Weighted nonlinear least squares with honest 1-sigma uncertainties, shared by the fits.
+
+Thin layer over :func:`scipy.optimize.least_squares` that adds what every fit here needs:
+parameter names, bounds, the covariance cov = (J_w^T J_w)^-1 s^2, where s^2 is the reduced
+chi-square (RSS/(n - p) when no measurement uncertainties are given; with given uncertainties
+s^2 = max(1, chi2_red), the Birge ratio, so scatter beyond the stated uncertainties widens the
+error bars instead of being ignored), and the information criteria used to rank model effects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+
+@dataclass
+class LsqResult:
+    names: list
+    x: np.ndarray
+    std: np.ndarray
+    cov: np.ndarray
+    model: np.ndarray          # model at the optimum, at the data points
+    residual: np.ndarray       # data - model
+    chi2: float                # sum of squared weighted residuals
+    dof: int
+    success: bool
+    message: str
+    nfev: int
+    grad: np.ndarray           # gradient of 0.5*chi2 at the optimum (should be ~0 inside bounds)
+    at_bound: np.ndarray       # parameters that ended on a bound
+
+    @property
+    def rss(self) -> float:
+        return float(self.residual @ self.residual)
+
+    def aic(self, n=None) -> float:
+        """Akaike information criterion for Gaussian errors of unknown variance (AICc-corrected)."""
+        n = len(self.residual) if n is None else n
+        k = len(self.x) + 1
+        rss = max(self.rss, 1e-300)
+        aic = n * np.log(rss / n) + 2 * k
+        return float(aic + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf))
+
+    def bic(self, n=None) -> float:
+        n = len(self.residual) if n is None else n
+        k = len(self.x) + 1
+        return float(n * np.log(max(self.rss, 1e-300) / n) + k * np.log(n))
+
+
+def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale=None,
+        max_nfev=200, diff_step=None) -> LsqResult:
+    """Minimise sum(((data - predict(x)) / sigma)^2) over x within [lower, upper].
+
+    ``predict(x)`` returns the model at the data points. ``sigma`` the 1-sigma measurement
+    uncertainties (None: unknown, estimated from the residuals). Returns an :class:`LsqResult`;
+    success is False if the optimiser stopped without meeting its tolerances.
+    """
+    data = np.asarray(data, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    known = sigma is not None and np.all(np.isfinite(sigma)) and np.all(np.asarray(sigma) > 0)
+    w = 1.0 / np.asarray(sigma, dtype=float) if known else np.ones_like(data)
+    lower = np.full(len(x0), -np.inf) if lower is None else np.asarray(lower, dtype=float)
+    upper = np.full(len(x0), np.inf) if upper is None else np.asarray(upper, dtype=float)
+
+    def fun(x):
+        return (data - predict(x)) * w
+
+    res = optimize.least_squares(fun, x0, bounds=(lower, upper),
+                                 x_scale=x_scale if x_scale is not None else "jac",
+                                 xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+                                 diff_step=diff_step)
+    J = res.jac
+    r_w = res.fun
+    n, p = len(data), len(x0)
+    dof = n - p
+    chi2 = float(r_w @ r_w)
+    if known:
+        s2 = max(1.0, chi2 / dof) if dof > 0 else 1.0
+    else:
+        s2 = chi2 / dof if dof > 0 else np.nan
+    try:
+        cov = np.linalg.pinv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((p, p), np.nan)
+    # an unidentifiable parameter (zero column of J) has no finite uncertainty
+    dead = np.linalg.norm(J, axis=0) == 0
+    cov[dead, :] = np.nan
+    cov[:, dead] = np.nan
+    std = np.sqrt(np.abs(np.diag(cov)))
+    x = res.x
+    model = predict(x)
+    span = np.maximum(np.abs(upper - lower), 1.0)
+    at_bound = (np.isfinite(lower) & (np.abs(x - lower) < 1e-9 * span)) | (
+        np.isfinite(upper) & (np.abs(x - upper) < 1e-9 * span))
+    ok = bool(res.success) and res.status > 0
+    return LsqResult(list(names), x, std, cov, model, data - model, chi2, dof, ok, res.message,
+                     int(res.nfev), J.T @ r_w, at_bound)

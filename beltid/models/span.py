@@ -1,0 +1,51 @@
+"""The ``span`` model: a tensioned pinned–pinned beam of span L_sp (MODEL.md §0, §4.2).
+
+Frequencies by equation (11),
+
+    f_i = sqrt( EI/rho * (pi i^2 / (2 L_sp^2))^2 + F/rho * (i / (2 L_sp))^2 )            (11)
+
+(EI whole belt in N m^2, F in N, rho in kg/m, f in Hz), or, when an effect that (11) cannot
+express is enabled (``end-restraint``, ``added-mass``), by the linear tensioned-beam FE of
+:mod:`beltid.models.beam_fe` (the ANCF span linearised about its straight equilibrium).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from beltid.models.beam_fe import SpanBeam
+
+
+def frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2):
+    """Equation (11): natural frequencies in Hz of the pinned–pinned pre-tensioned beam."""
+    i = np.asarray(mode, dtype=float)
+    F = np.asarray(tension_N, dtype=float)
+    bend = EI_Nm2 / rho_kg_m * (np.pi * i**2 / (2 * span_m**2)) ** 2
+    return np.sqrt(bend + F / rho_kg_m * (i / (2 * span_m)) ** 2)
+
+
+_BEAMS: dict = {}
+
+
+def beam(span_m, n_elements=24) -> SpanBeam:
+    """Cached assembled FE span (assembly is done once per geometry)."""
+    key = (float(span_m), int(n_elements))
+    if key not in _BEAMS:
+        _BEAMS[key] = SpanBeam(span_m, n_elements)
+    return _BEAMS[key]
+
+
+def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
+                   n_elements=24):
+    """Natural frequencies in Hz at each (tension, mode) point from the FE span; modes are
+    numbered 1, 2, 3 ... in frequency order."""
+    F = np.asarray(tension_N, dtype=float)
+    mode = np.asarray(mode, dtype=int)
+    out = np.empty(F.shape)
+    b = beam(span_m, n_elements)
+    nmax = int(mode.max())
+    for Fk in np.unique(F):  # one eigen-solve per tension; modes picked from it
+        sel = F == Fk
+        f = b.frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+        out[sel] = f[mode[sel] - 1]
+    return out
