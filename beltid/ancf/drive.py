@@ -208,13 +208,12 @@ def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k
     region[(seg == 0) & ((s_node <= 1e-12) | (s_node >= C_geom - 1e-12))] = "arc"
     region[(seg == 2) & ((s_node <= path.bounds[2] + 1e-12) | (s_node >= path.bounds[3] - 1e-12))] = "arc"
     sysm.node_region = region
-    # static regularisation: frictionless, pulley angles fixed, x of the node nearest the lower midspan
-    s_low_mid = path.bounds[2] + 0.5 * C_geom
-    k_mid = int(np.argmin(np.abs(s_node - s_low_mid)))
-    fix = [4 * k_mid]
-    theta = [p1.dofs[2], p2.dofs[2]]
-    if free_theta:
-        fix += theta
+    # static regularisation: frictionless, pulley angles fixed, and a static-only spring holding the
+    # tangential (y) coordinate of the belt point at the far side of pulley 1 at 0 (true by symmetry)
+    s_far = path.bounds[3] + 0.5 * np.pi * R
+    s_far = s_far + np.ceil((s[0] - s_far) / path.length) * path.length     # inside [s0, s0 + length)
+    sysm.add_point_spring(s_far / lam, (0.0, 1.0), EA / L_ref, 0.0, static_only=True)
+    fix = [p1.dofs[2], p2.dofs[2]] if free_theta else []
     release = [p2.dofs[0]] if slider == "fixed" else []
     sysm.info.update(
         model="drive", tension_N=F, stretch=lam, belt_length_m=L_ref, pulley_radius_m=R,

@@ -10,10 +10,13 @@ With pulleys that may rotate, or with fixed pulleys and frictionless contact, th
 round the pulleys as a rigid body: the static tangent is singular. With friction in the static
 solve the span tension would depend on the load path (measured with Exudyn on this rig). A builder
 therefore stores a *static regularisation* in ``system.info["static"]``: DOFs fixed during the solve
-(pulley angles and one tangential coordinate of one belt material point, at the midpoint of the lower
-span), DOFs released, and the friction law used (``"none"``: frictionless contact). The slider force
-2F then sets the span tension exactly and by symmetry the material-point constraint carries no load
-(its reaction is reported in ``StaticState.info["constraint_reaction"]``). After the solve the
+(the pulley angles when they are free), DOFs released, and the friction law used (``"none"``:
+frictionless contact); and it adds a static-only grounded spring (``add_point_spring``) on the
+tangential displacement of one belt material point (the belt point at the far side of pulley 1,
+where by the top-bottom symmetry of the drive its tangential coordinate y is exactly 0 at
+equilibrium, whatever the slider position). The spring removes the rigid sliding mode, and by
+symmetry carries no load (its force is reported in ``StaticState.info["constraint_reaction"]``),
+so the slider force 2F sets the span tension exactly. After the solve the
 equilibrium becomes the system's reference configuration and every stick anchor is put there, so
 the sticking (penalty-stick) contact of the dynamic model starts with zero tangential force.
 """
@@ -47,7 +50,7 @@ def static_variant(system):
     if not reg:
         return system
     return system.with_fixed(reg.get("fix", ()), release=reg.get("release", ()),
-                             friction=reg.get("friction"))
+                             friction=reg.get("friction"), static_springs=True)
 
 
 def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium"):
@@ -127,12 +130,16 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         dlam = min(2 * dlam, 1.0)
     q_full = s.expand(x, base)
     info = {"force_scale_N": scale}
-    # reaction on DOFs fixed only by the regularisation (should be ~0)
+    # load carried by the regularisation (fixed-only-in-statics DOFs and static springs), ~0 N
     reg = system.info.get("static") or {}
     extra = [i for i in reg.get("fix", ()) if not system.fixed_mask[i]]
-    if extra:
-        f_full = s.forces_full(q_full, np.zeros(system.n_full), t)
-        info["constraint_reaction"] = float(np.max(np.abs(f_full[extra])))
+    if extra or s._spring_ops:
+        zero = np.zeros(system.n_full)
+        f_reg = s.forces_full(q_full, zero, t) - s.with_fixed(static_springs=False).forces_full(q_full, zero, t)
+        react = [float(np.max(np.abs(f_reg)))] if s._spring_ops else []
+        if extra:
+            react.append(float(np.max(np.abs(s.forces_full(q_full, zero, t)[extra]))))
+        info["constraint_reaction"] = max(react)
     if adopt:
         system.adopt_equilibrium(q_full)
     measure = system.info.get("measure_static")

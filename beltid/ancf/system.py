@@ -74,6 +74,8 @@ class MechanicalSystem:
         self.point_masses = []           # (X, mass)
         self._point_loads = []           # (X, direction(2,), amplitude, time_function)
         self._dof_loads = []             # (full index, amplitude, time_function)
+        self._springs = []               # (X, direction(2,), stiffness, target, static_only)
+        self.static_springs_active = False
         self.gravity = None
         self.pulleys = []
         self._contact_params = None
@@ -129,6 +131,15 @@ class MechanicalSystem:
         """A generalised force on full DOF ``index`` (N, or N m for an angle)."""
         self._require_open()
         self._dof_loads.append((int(index), float(amplitude), time_function))
+
+    def add_point_spring(self, X: float, direction, stiffness: float, target: float = 0.0,
+                         static_only: bool = True):
+        """A grounded linear spring (N/m) on the displacement of material point X along the fixed unit
+        ``direction``: force -k (d . r(X) - target). ``static_only`` springs act only in the static
+        variant (static regularisation, see static.py)."""
+        self._require_open()
+        d = np.asarray(direction, float)
+        self._springs.append((float(X), d / np.linalg.norm(d), float(stiffness), float(target), bool(static_only)))
 
     def set_gravity(self, g=(0.0, -9.81)):
         self._require_open()
@@ -192,6 +203,11 @@ class MechanicalSystem:
                 vec[i] = a
                 self._timed.append((vec, fn))
         self.Q0 = Q0
+        # grounded springs: K_s = sum k a a^T with a = S^T d (full numbering)
+        self._spring_ops = []
+        for X, d, k, target, static_only in self._springs:
+            conn, S = self._point_S(X)
+            self._spring_ops.append((conn, S.T @ d, k, target, static_only))
         if self._contact_params is not None and self.pulleys:
             self.contact = Contact(el, self.conn, self.pulleys, self._contact_params, n)
         self.fixed_mask = np.zeros(n, bool)
@@ -207,10 +223,12 @@ class MechanicalSystem:
         self._M = self._tM.to_csr(self.free_index, self.free.size)
 
     # ---- variants ---------------------------------------------------------------------------------
-    def with_fixed(self, extra=(), *, release=(), friction=None) -> "MechanicalSystem":
-        """A variant sharing everything but the fixed-DOF set (``extra`` fixed, ``release`` freed) and,
-        optionally, the friction law (e.g. ``"none"`` for statics). Stick anchors are shared."""
+    def with_fixed(self, extra=(), *, release=(), friction=None, static_springs=False) -> "MechanicalSystem":
+        """A variant sharing everything but the fixed-DOF set (``extra`` fixed, ``release`` freed),
+        optionally the friction law (e.g. ``"none"`` for statics) and whether the static-only springs
+        act. Stick anchors are shared."""
         s = copy.copy(self)
+        s.static_springs_active = static_springs
         s.fixed_mask = self.fixed_mask.copy()
         s.fixed_mask[list(extra)] = True
         s.fixed_mask[list(release)] = False
@@ -300,6 +318,10 @@ class MechanicalSystem:
         f -= self.CR_full @ v_full
         if contact and self.contact is not None:
             f += self.contact.evaluate(q_full, v_full).Q
+        for conn, a, k, target, static_only in self._spring_ops:
+            if static_only and not self.static_springs_active:
+                continue
+            f[conn] -= k * (a @ q_full[conn] - target) * a
         return f
 
     def forces(self, q, v, t) -> np.ndarray:
@@ -316,6 +338,10 @@ class MechanicalSystem:
             tK.add(r, c, -v)
             r, c, v = res.dQdv
             tC.add(r, c, -v)
+        for conn, a, k, target, static_only in self._spring_ops:
+            if static_only and not self.static_springs_active:
+                continue
+            tK.add_elements(conn[None], (k * np.outer(a, a))[None])
         return tK, tC
 
     def force_jacobians(self, q, v, t):
