@@ -1,0 +1,61 @@
+"""fit-ei through the command line: formats, effects, diagnosis, store history, bad input."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from beltid.cli.main import cli
+from tests.conftest import DATA
+
+FREQS = str(DATA / "span_frequencies.csv")
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(cli, list(args), input=input)
+
+
+def test_span_json_and_residuals():
+    r = run("fit-ei", FREQS, "--model", "span", "--format", "json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["parameters"]["EI"]["unit"] == "N m^2/rib" and d["parameters"]["EI"]["std"] > 0
+    assert d["parameters"]["EI"]["whole_belt"] == pytest.approx(5 * d["parameters"]["EI"]["value"])
+    assert d["n_points"] == 18 and {"tension_N", "mode", "measured", "model", "residual"} <= set(d["residuals"][0])
+
+
+def test_loop_string_then_effects_error_history(tmp_path):
+    store = str(tmp_path / "s.h5")
+    assert run("fit-ei", FREQS, "--model", "string", "--store", store).exit_code == 0
+    assert run("fit-ei", FREQS, "--model", "string", "--effect", "bending-stiffness", "--store", store).exit_code == 0
+    r = run("fit-ei", FREQS, "--model", "span", "--set", "effects.tension-offset={dF_N=0.0}",
+            "--store", store, "--plot", str(tmp_path / "ei.png"), "--diagnose")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "ei.png").stat().st_size > 10_000
+    h = json.loads(run("history", store, "--format", "json").stdout)
+    rms = [x["rms_residual"] for x in h]
+    assert len(h) == 3 and rms[0] > rms[1] > rms[2]
+    assert h[2]["effects"] == ["tension-offset"] and "tension-offset.scale" in h[2]["parameters"]
+
+
+def test_stdin_pipe():
+    r = run("fit-ei", "-", "--format", "csv", input=open(FREQS).read())
+    assert r.exit_code == 0 and r.stdout.splitlines()[1].startswith("EI,")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--effect", "clamp-compliance"], "does not apply to model 'span'"),
+    (["--effect", "hysteretic-damping"], "does not change span natural frequencies"),
+    (["--set", "belt.EJ=3"], "unknown key 'EJ'"),
+])
+def test_bad_options_exit_2(args, needle):
+    r = run("fit-ei", FREQS, *args)
+    assert r.exit_code == 2 and needle in r.stderr
+
+
+def test_bad_table_exit_2(tmp_path):
+    p = tmp_path / "f.csv"
+    p.write_text("tension_N,mode,frequency_Hz\n198,1,45.3\n198,2,\n")
+    r = run("fit-ei", str(p), "--store", str(tmp_path / "s.h5"))
+    assert r.exit_code == 2 and "column 'frequency_Hz', row 3" in r.stderr
+    assert not (tmp_path / "s.h5").exists()
