@@ -26,6 +26,9 @@ Friction laws (``friction=``)
 ``"none"``       frictionless (used for statics, see static.py).
 ``"regularised"`` ``F_T = -mu F_N tanh(v_rel / v_reg)``: smooth, no state; linearised at rest it is a
                  tangential damper ``mu F_N / v_reg`` and gives no tangential stiffness.
+``"lcp"``        reference Coulomb friction for time integration: the system adds the tangential forces of
+                 the active points from an LCP (friction_lcp.stick_forces, Lemke); ``v_reg`` is then the
+                 sticking velocity tolerance. Linearised like ``"none"`` (use penalty-stick for modes).
 ``"penalty-stick"`` a tangential spring ``F_T = -w (k_T s + c_T ds/dt)`` to a stick anchor on the
                  pulley surface, capped at ``mu F_N`` (then sliding, ``F_T = -mu F_N sign``). The
                  anchor is state: :meth:`Contact.update_state` moves it after an accepted time step

@@ -74,7 +74,7 @@ def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_el
                            span_grading=3.0):
     """Path coordinates of the element boundaries (n_el + 1,), from s0 to s0 + path length.
 
-    ``graded``: ``arc_elements`` (default max(2, n/8)) elements on each pulley arc, the rest on the
+    ``graded``: ``arc_elements`` (default max(2, n // 6)) elements on each pulley arc, the rest on the
     spans, graded symmetrically (middle/end length ratio ``span_grading``). Otherwise uniform.
     ``mesh_shift``: shift of every node along the path, in units of the element length at s = 0.
     """
@@ -83,7 +83,7 @@ def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_el
         raise InputError(f"the drive needs at least 4 belt elements, got {n}")
     path = LoopPath(C, R)
     if graded:
-        na = max(2, n // 8) if arc_elements is None else _check_count(arc_elements)
+        na = max(2, n // 6) if arc_elements is None else _check_count(arc_elements)
         ns = n - 2 * na
         if ns < 2:
             raise InputError(f"{n} elements leave too few for the spans with {na} per arc")

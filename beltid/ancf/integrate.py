@@ -249,26 +249,27 @@ def rk4(system, q0, v0, t_end, dt, output_every=1, *, t0=0.0, raise_on_failure=T
     out.add(t0, q, v)
     success, message, done = True, f"reached t_end = {t_end} in {n_steps} steps", 0
     h2, h6 = 0.5 * h, h / 6.0
-    for i in range(n_steps):
-        t = t0 + i * h
-        a1 = acc(q, v, t)
-        q2, v2 = q + h2 * v, v + h2 * a1
-        a2 = acc(q2, v2, t + h2)
-        q3, v3 = q + h2 * v2, v + h2 * a2
-        a3 = acc(q3, v3, t + h2)
-        q4, v4 = q + h * v3, v + h * a3
-        a4 = acc(q4, v4, t + h)
-        q = q + h6 * (v + 2.0 * (v2 + v3) + v4)
-        v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-        done = i + 1
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            success = False
-            message = (f"non-finite state at t = {t + h:.6g} after {done} steps "
-                       f"(h = {h:.3g} s is probably above the stability limit)")
-            out.add(t + h, q, v)
-            break
-        if done % every == 0 or done == n_steps:
-            out.add(t0 + done * h if done < n_steps else t_end, q, v)
+    with np.errstate(over="ignore", invalid="ignore"):  # blow-up is detected and reported
+        for i in range(n_steps):
+            t = t0 + i * h
+            a1 = acc(q, v, t)
+            q2, v2 = q + h2 * v, v + h2 * a1
+            a2 = acc(q2, v2, t + h2)
+            q3, v3 = q + h2 * v2, v + h2 * a2
+            a3 = acc(q3, v3, t + h2)
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = acc(q4, v4, t + h)
+            q = q + h6 * (v + 2.0 * (v2 + v3) + v4)
+            v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+            done = i + 1
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                success = False
+                message = (f"non-finite state at t = {t + h:.6g} after {done} steps "
+                           f"(h = {h:.3g} s is probably above the stability limit)")
+                out.add(t + h, q, v)
+                break
+            if done % every == 0 or done == n_steps:
+                out.add(t0 + done * h if done < n_steps else t_end, q, v)
     tt, qq, vv = out.arrays()
     res = IntegrationResult(t=tt, q=qq, v=vv, n_steps=done, n_force_evals=sysw.nfev,
                             wall_time=time.perf_counter() - start, success=success,

@@ -162,11 +162,56 @@ def _state_space_eig(lin, left=False):
     return lam, VR
 
 
-def upper_span_frequencies(obj, n: int = 3, *, n_search: int = 40, **kw) -> np.ndarray:
-    """Frequencies (Hz) of the first ``n`` undamped modes whose kind is ``upper-span-transverse``."""
+def upper_span_frequencies(obj, n: int = 3, *, method: str = "weighted", n_search: int = 40,
+                           min_weight: float = 0.05, full_output: bool = False, **kw):
+    """Frequencies (Hz) of the first ``n`` transverse modes of the upper span.
+
+    Each undamped mode r is given the span-mode order k whose sine sin(k pi x / L) carries the largest
+    part of its upper-span transverse displacement (sampled at 41 points between the tangent points)
+    and the weight ``s_r``, its upper-span transverse kinetic-energy share (modes with
+    ``s_r < min_weight`` are ignored).
+
+    ``method="weighted"`` (default): f_k = sum_r s_r f_r / sum_r s_r over the modes of order k whose
+    share is at least half the largest share of that order. In the symmetric drive every span mode comes as a pair of nearly equal
+    frequencies in which the upper and lower spans move together (50/50 shares, arbitrarily mixed
+    when the pair is degenerate); the weighted mean is the pair's centre, invariant to that mixing and
+    continuous in the parameters (good for fitting). With the symmetry broken (a transducer mass on
+    the upper span) it tends to the upper span's own mode.
+    ``method="dominant"``: the single mode of order k with the largest ``s_r``.
+    ``full_output``: also return the Modes and the weights (n_search, n).
+    """
+    if method not in ("weighted", "dominant"):
+        raise InputError(f"unknown method {method!r}; use 'weighted' or 'dominant'")
     lin = _lin(obj, **kw)
+    sysm = lin.system
     m = modes(lin, min(n_search, lin.n_dof))
-    f = [m.frequency_Hz[i] for i in m.select("upper-span-transverse")]
-    if len(f) < n:
-        raise InputError(f"only {len(f)} upper-span transverse modes among the {n_search} lowest")
-    return np.asarray(f[:n])
+    span = sysm.info.get("upper_span")
+    if span is None:
+        raise InputError("the system has no upper span (builder metadata 'upper_span')")
+    X = np.linspace(span["X0"], span["X1"], 41)
+    xi = (X - X[0]) / (X[-1] - X[0])
+    rp = sysm.slopes(lin.q_full, X)
+    nrm = np.stack([-rp[:, 1], rp[:, 0]], 1) / np.linalg.norm(rp, axis=1)[:, None]
+    Phi = np.zeros((sysm.n_full, m.shapes.shape[1]))
+    Phi[sysm.free] = np.real(m.shapes)
+    U = np.stack([nrm[k] @ (sysm.point_operator(x) @ Phi) for k, x in enumerate(X)])   # (41, n_modes)
+    # sine coefficients by the discrete orthogonality of sin(k pi i/40) on the 41 points; a_rk is the
+    # fraction of the span displacement's squared norm carried by order k (k = 1..20)
+    B = np.sin(np.pi * np.outer(xi, np.arange(1, 21)))
+    coef = B.T @ U / (0.5 * (X.size - 1))                                          # (20, n_modes)
+    frac = 0.5 * (X.size - 1) * coef**2 / np.maximum((U**2).sum(axis=0), 1e-300)
+    s_up = np.clip(m.shares[:, 0], 0, None)
+    order = np.argmax(frac, axis=0)                                                # dominant order - 1
+    W = np.zeros((m.frequency_Hz.size, n))
+    for k in range(n):
+        W[:, k] = np.where((order == k) & (s_up >= min_weight), s_up, 0.0)
+    f = np.full(n, np.nan)
+    for k in range(n):
+        sel = (W[:, k] > 0) & (W[:, k] >= 0.5 * W[:, k].max())
+        if not sel.any():
+            raise InputError(f"no upper-span transverse mode of order {k + 1} among the {m.frequency_Hz.size} lowest")
+        if method == "weighted":
+            f[k] = np.sum(W[sel, k] * m.frequency_Hz[sel]) / np.sum(W[sel, k])
+        else:
+            f[k] = m.frequency_Hz[np.argmax(W[:, k])]
+    return (f, m, W) if full_output else f

@@ -60,6 +60,7 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
     x = np.array(x0, dtype=float)
     r = residual(x)
     rn = np.linalg.norm(r, np.inf)
+    best, stall = rn, 0
     for it in range(1, max_iter + 1):
         if not np.isfinite(rn):
             break
@@ -81,7 +82,11 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
                 break
             step *= 0.5
         x, r, rn = x_try, r_try, rn_try
-        if np.linalg.norm(step * dx, np.inf) <= 1e-15 * max(1.0, np.linalg.norm(x, np.inf)) and rn <= 1e3 * atol:
+        # stagnation at round-off level (penalty contact points toggling at g = 0)
+        stall = stall + 1 if rn >= 0.5 * best else 0
+        best = min(best, rn)
+        if (stall >= 3 and rn <= 100 * atol) or \
+                (np.linalg.norm(step * dx, np.inf) <= 1e-15 * max(1.0, np.linalg.norm(x, np.inf)) and rn <= 1e3 * atol):
             return x, rn, it
     raise ConvergenceError(f"{what} did not converge: residual norm {rn:.3e} N after {max_iter} Newton "
                            f"iterations (tolerance {atol:.3e} N)")

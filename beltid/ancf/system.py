@@ -325,7 +325,45 @@ class MechanicalSystem:
         return f
 
     def forces(self, q, v, t) -> np.ndarray:
-        return self.forces_full(self.expand(q), self.expand_v(v), t)[self.free]
+        qf, vf = self.expand(q), self.expand_v(v)
+        if self.contact is None or self.contact.params.friction != "lcp":
+            return self.forces_full(qf, vf, t)[self.free]
+        return self._forces_lcp(qf, vf, t)
+
+    def _forces_lcp(self, qf, vf, t):
+        """Reference Coulomb friction (friction="lcp"): the normal contact forces as usual, then the
+        tangential forces of the active contact points from the LCP of friction_lcp.stick_forces
+        (sticking points: zero relative tangential acceleration; sliding: -mu F_N sign(v_rel), with
+        |v_rel| <= v_reg counted as sticking). The velocity-product term dG/dt v is neglected."""
+        from .friction_lcp import stick_forces   # written against the same protocol, optional
+
+        c = self.contact
+        f_full = self.external_forces_full(t) - assemble_vector(
+            self.conn, self.elements.axial_forces(self._E(qf), self._E(vf), with_tangent=False), self.n_full)
+        f_full -= self.KM_full @ qf + self.CR_full @ vf
+        res = c.evaluate(qf, vf)
+        f_full += res.Q
+        for conn, a, k, target, static_only in self._spring_ops:
+            if not static_only or self.static_springs_active:
+                f_full[conn] -= k * (a @ qf[conn] - target) * a
+        f = f_full[self.free]
+        if res.info.get("n_active", 0) == 0:
+            return f
+        on = res.info["normal_force"] > 0
+        pairs, FN = res.info["pairs"][on], res.info["normal_force"][on]
+        a, idx = c.tangential_jacobian(qf, pairs)
+        fi = self.free_index[idx]
+        keep = fi >= 0
+        rows = np.broadcast_to(np.arange(pairs.size)[:, None], idx.shape)
+        G = sp.csr_matrix((a[keep], (rows[keep], fi[keep])), shape=(pairs.size, self.n_dof))
+        if getattr(self, "_M_lu_for", None) is not self._M:
+            from scipy.sparse.linalg import splu
+            self._M_lu = splu(self._M.tocsc())
+            self._M_lu_for = self._M
+        lu = self._M_lu
+        FT, _ = stick_forces(lambda X: lu.solve(np.asarray(X, float)), G, lu.solve(f), FN,
+                             c.params.mu, G @ self.reduce(vf), c.params.v_reg)
+        return f + G.T @ FT
 
     def jacobian_triplets(self, q_full, v_full, t):
         """Triplets (full numbering) of K = -df/dq and C = -df/dv."""
@@ -345,6 +383,9 @@ class MechanicalSystem:
         return tK, tC
 
     def force_jacobians(self, q, v, t):
+        """(K, C) = (-df/dq, -df/dv). With friction="lcp" the LCP tangential forces are left out of the
+        tangent (frictionless-contact Jacobian): implicit integrators then iterate with an
+        approximate matrix."""
         tK, tC = self.jacobian_triplets(self.expand(q), self.expand_v(v), t)
         n = self.n_dof
         return tK.to_csr(self.free_index, n), tC.to_csr(self.free_index, n)

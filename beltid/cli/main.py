@@ -15,6 +15,7 @@ _COMMANDS = [
     "history",
     "show",
     "fit_ei",
+    "frf", "circle_fit",
 ]
 
 

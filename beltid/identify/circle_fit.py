@@ -96,7 +96,7 @@ def fit_circle_algebraic(z) -> tuple[complex, float]:
 
     Minimises sum (A|z|^2 + B x + C y + D)^2 subject to B^2 + C^2 - 4 A D = 1 (a generalised
     eigenproblem), on centred and scaled points for conditioning. Falls back to Kasa's linear
-    least squares when the eigenproblem is degenerate. Raises ValueError for collinear points.
+    least squares when the eigenproblem fails. Raises ValueError for collinear points.
     """
     z = np.asarray(z, dtype=complex)
     if z.size < 3:
@@ -121,12 +121,15 @@ def fit_circle_algebraic(z) -> tuple[complex, float]:
             A = vec[:, ok[np.argmin(lam[ok])]]
     except np.linalg.LinAlgError:
         A = None
-    if A is None or abs(A[0]) < 1e-12 * max(1.0, float(np.max(np.abs(A)))):
+    if A is None:
         # Kasa: x^2 + y^2 + B x + C y + D = 0 by linear least squares
-        sol, *_ = np.linalg.lstsq(Z[:, 1:], -Z[:, 0], rcond=None)
+        sol, _, rank, _ = np.linalg.lstsq(Z[:, 1:], -Z[:, 0], rcond=None)
+        if rank < 3:
+            raise ValueError("the points are collinear: no circle")
         A = np.concatenate([[1.0], sol])
     a0, b, c, d = A
-    if abs(a0) < 1e-14:
+    if abs(a0) < 1e-10 * max(1.0, float(np.max(np.abs(A)))):
+        # Pratt's best conic is a line (radius > 1e10 times the spread of the points)
         raise ValueError("the points are collinear: no circle")
     cx, cy = -b / (2 * a0), -c / (2 * a0)
     r2 = (b * b + c * c - 4 * a0 * d) / (4 * a0 * a0)
@@ -317,16 +320,21 @@ def _err(frf: FRF, mode, msg) -> InputError:
 
 
 # --------------------------------------------------------------------------------- peak finding
-def noise_floor(H) -> float:
-    """Std of the additive noise on a complex FRF, from the median of its second differences.
+def noise_floor(H, lag: int = 3) -> float:
+    """Std of the additive noise on a complex FRF, from the median of its second differences at
+    a lag of ``lag`` lines, H[k+L] - 2 H[k] + H[k-L].
 
-    For complex Gaussian noise n (E|n|^2 = sigma^2) the second difference has |.| Rayleigh
-    distributed with median sqrt(6 ln 2) sigma; a smooth FRF contributes little to the median.
+    For noise n independent at that lag (E|n|^2 = sigma^2) the difference has |.| Rayleigh
+    distributed with median sqrt(6 ln 2) sigma; a smooth FRF contributes little to the median. The
+    lag of 3 lines steps over the correlation of neighbouring lines of a Welch estimate (Hann:
+    H1 noise correlated 0.44 at one line, 0.03 at two), which would make lag-1 differences
+    underestimate the noise by a factor of about 1.5.
     """
     H = np.asarray(H, dtype=complex)
-    if H.size < 5:
+    L = int(lag)
+    if H.size < 2 * L + 5:
         return 0.0
-    d2 = H[2:] - 2 * H[1:-1] + H[:-2]
+    d2 = H[2 * L:] - 2 * H[L:-L] + H[:-2 * L]
     return float(np.median(np.abs(d2)) / math.sqrt(6 * math.log(2)))
 
 
@@ -355,9 +363,9 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
     """Bands (lo, hi) in Hz around the resonance peaks of ``frf``, in ascending frequency.
 
     A peak of |H| (of the form the fit uses: receptance for hysteretic, mobility for viscous
-    damping) counts when it stands ``min_prominence_dB`` above its surroundings and ``snr`` times
-    above the local noise floor (:func:`noise_floor` of the lines just outside the peak's -20 dB
-    skirt). Modes are numbered by frequency: with ``n_modes`` the lowest ``n_modes`` peaks are
+    damping) counts when it stands ``min_prominence_dB`` above its surroundings and its (linear)
+    prominence is ``snr`` times the local noise floor (:func:`noise_floor` of the lines just
+    outside the peak's -20 dB skirt). Modes are numbered by frequency: with ``n_modes`` the lowest ``n_modes`` peaks are
     kept. Each band holds the contiguous points with |H| >= ``band_fraction`` * peak, never past
     the valley towards a neighbouring peak, widened to ``min_points`` if needed.
     """
@@ -373,10 +381,13 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
     db = 20 * np.log10(m_s)
     pk, _ = scipy.signal.find_peaks(db, prominence=min_prominence_dB)
     sigma = np.array([_peak_noise(H_s, m_s, int(p)) for p in pk])
-    keep = m_s[pk] > snr * sigma
+    # linear prominence: how far the peak stands above the higher of its two bases
+    prom = scipy.signal.peak_prominences(m_s, pk)[0] if pk.size else np.zeros(0)
+    score = prom / np.maximum(sigma, np.finfo(float).tiny)
+    keep = score > snr
     if not keep.any():
-        best = f" (best candidate {f_s[pk[np.argmax(m_s[pk] / np.maximum(sigma, 1e-300))]]:.4g} Hz" \
-            f" at {np.max(m_s[pk] / np.maximum(sigma, 1e-300)):.2g}x)" if pk.size else ""
+        best = f" (best candidate {f_s[pk[np.argmax(score)]]:.4g} Hz at " \
+            f"{np.max(score):.2g}x)" if pk.size else ""
         raise _err(frf, None, f"no resonance peak stands {min_prominence_dB:g} dB above its "
                    f"surroundings and {snr:g}x above the noise floor{best}; give the mode bands "
                    "explicitly (--band LO:HI)")

@@ -34,6 +34,7 @@ Pipeline of :func:`extract_frequencies`, per sensor:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +42,7 @@ from scipy import fft as sp_fft
 from scipy import linalg as sp_linalg
 from scipy import signal as sp_signal
 from scipy.optimize import OptimizeResult, least_squares
+from threadpoolctl import threadpool_limits
 
 from beltid.errors import InputError
 
@@ -65,8 +67,9 @@ __all__ = [
 
 TWO_PI = 2.0 * np.pi
 
-#: Half-width of the main lobe of each window, in bins of the unpadded record (1/T each).
-MAIN_LOBE_BINS = {"boxcar": 1.0, "rect": 1.0, "hann": 2.0, "hamming": 2.0, "blackman": 3.0,
+#: Half-width of the main lobe of each window, in bins of the unpadded record (1/T each); for
+#: 'half-hann', which has no nulls, the distance at which two equal peaks are clearly resolved.
+MAIN_LOBE_BINS = {"half-hann": 1.5, "boxcar": 1.0, "rect": 1.0, "hann": 2.0, "hamming": 2.0, "blackman": 3.0,
                   "blackmanharris": 4.0, "nuttall": 4.0, "flattop": 5.0}
 
 #: A mode whose spectral peak is below this fraction of the largest one is not reported, whatever the
@@ -75,6 +78,20 @@ MAIN_LOBE_BINS = {"boxcar": 1.0, "rect": 1.0, "hann": 2.0, "hamming": 2.0, "blac
 DYNAMIC_RANGE = 1e-6
 
 _MIN_SAMPLES = 32
+
+
+def _one_blas_thread(func):
+    """Run ``func`` with BLAS limited to one thread. The dense problems here (N x p Jacobians with
+    p < 50, Hankel matrices of a few hundred rows) are too small to gain from threads, and on small
+    machines thread start-up and spinning made them several times slower (measured: 0.94 s against
+    0.34 s for three 20000-sample sensors on 2 cores). Nested calls are harmless."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with threadpool_limits(limits=1, user_api="blas"):
+            return func(*args, **kwargs)
+
+    return wrapper
 
 #: Independent looks per 1/T of band when the maximum is taken over a zero-padded (continuous)
 #: frequency axis; calibrated on white noise so that the false-alarm rate is the one asked for.
@@ -140,6 +157,16 @@ def _check_not_constant(y, *, source="", name="signal"):
 
 
 def _window(name, n):
+    """Spectral window of ``n`` samples: any scipy window name, or 'half-hann'.
+
+    'half-hann' = (1 + cos(pi n / N)) / 2, the falling half of a Hann window: it keeps the start of a
+    free response (where its amplitude, and so its information, is largest) and tapers the end. The
+    magnitude of its transform falls monotonically (no sidelobes to take for peaks). A full Hann
+    window throws the start away: for a mode that decays within the record it loses most of the
+    signal, and weakly damped higher modes then sink below the floor.
+    """
+    if name == "half-hann":
+        return 0.5 * (1.0 + np.cos(np.pi * np.arange(n) / n))
     name = "boxcar" if name in ("rect", "rectangular", None) else name
     return sp_signal.get_window(name, n, fftbins=True)
 
@@ -255,10 +282,13 @@ class SpectralPeaks:
 
 
 def find_spectral_peaks(f, amp, floor, *, threshold, fmin=0.0, fmax=np.inf, min_separation_Hz=0.0,
-                        sidelobe_guard_Hz=0.0, sidelobe_level=10 ** (-25 / 20), max_peaks=None):
+                        sidelobe_guard_Hz=0.0, sidelobe_level=10 ** (-25 / 20), prominence_window_Hz=None,
+                        max_peaks=None):
     """Local maxima of ``amp`` in [fmin, fmax] that exceed ``threshold * floor`` (threshold: scalar or
     per bin).
 
+    With ``prominence_window_Hz`` the peak's prominence (its height above the higher of the lowest
+    points on either side, searched up to that distance) must exceed ``threshold * floor`` too.
     Within ``min_separation_Hz`` only the highest local maximum is kept. A maximum within
     ``sidelobe_guard_Hz`` of a higher peak and below ``sidelobe_level`` times it (Hann's first
     sidelobe is at -31 dB) is taken for a sidelobe and dropped; a real weak mode that close to a
@@ -272,6 +302,12 @@ def find_spectral_peaks(f, amp, floor, *, threshold, fmin=0.0, fmax=np.inf, min_
     idx = inner[is_max]
     thr = np.broadcast_to(np.asarray(threshold, dtype=float), amp.shape)
     idx = idx[(f[idx] >= fmin) & (f[idx] <= fmax) & (amp[idx] > thr[idx] * floor[idx])]
+    if idx.size and prominence_window_Hz:
+        # the peak must also stand threshold * floor above the higher of the valleys on either side
+        # (its prominence): a noise ripple riding on the leakage skirt of a strong mode does not
+        wlen = 2 * int(np.ceil(prominence_window_Hz / (f[1] - f[0]))) + 1
+        prom = sp_signal.peak_prominences(amp, idx, wlen=wlen)[0]
+        idx = idx[prom > thr[idx] * floor[idx]]
     if idx.size == 0:
         e = np.empty(0)
         return SpectralPeaks(e, e, e, e)
@@ -345,6 +381,7 @@ def _decimate(y, fs, q):
     return yf[::q], fs / q
 
 
+@_one_blas_thread
 def esprit(y, fs, order=None, *, fmax=None, n_max=1536, noise_sigma=None, max_order=40):
     """ESPRIT estimate of the poles of a sum of damped exponentials in the uniformly sampled ``y``.
 
@@ -451,6 +488,7 @@ def _unpack(x, K, offset):
     return p[:, 0], p[:, 1], p[:, 2], p[:, 3], (x[4 * K] if offset else 0.0)
 
 
+@_one_blas_thread
 def fit_damped_sinusoids(t, y, f0, zeta0=0.01, offset=True, *, t_ref=None, max_shift_Hz=None,
                          max_nfev=None, source="", name=""):
     """Nonlinear least-squares fit of (S1) to ``y(t)``: frequencies, damping ratios, amplitudes, phases.
@@ -599,7 +637,8 @@ def fit_damped_sinusoids(t, y, f0, zeta0=0.01, offset=True, *, t_ref=None, max_s
     )
 
 
-def first_estimates(t, y, n_modes=1, fmin=None, fmax=None, *, window="hann", pad=8):
+@_one_blas_thread
+def first_estimates(t, y, n_modes=1, fmin=None, fmax=None, *, window="half-hann", pad=8):
     """Start values (f0 in Hz, undamped; zeta0) of the ``n_modes`` strongest spectral peaks in
     [fmin, fmax], refined by ESPRIT, sorted by frequency; for :func:`fit_damped_sinusoids`.
 
@@ -725,8 +764,8 @@ def _spectrum_stage(y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_pea
     mask = _peak_mask(f, amp > thr * floor0, lobe_Hz)
     floor = noise_floor(f, amp, mask=mask, record_s=T)
     peaks = find_spectral_peaks(f, amp, floor, threshold=thr, fmin=fmin, fmax=fmax,
-                                min_separation_Hz=0.75 * lobe_Hz, sidelobe_guard_Hz=3.0 * lobe_Hz,
-                                max_peaks=max_peaks)
+                                min_separation_Hz=0.75 * lobe_Hz, sidelobe_guard_Hz=6.0 * lobe_Hz,
+                                prominence_window_Hz=6.0 * lobe_Hz, max_peaks=max_peaks)
     return _SpectrumStage(f, amp, floor, thr, peaks, lobe_Hz)
 
 
@@ -765,22 +804,98 @@ def _refine_by_esprit(y, fs, T, f_peaks, *, fmax_fit, lobe_Hz, extra_order=4):
     return f0, z0
 
 
-def _mode_spectral_peaks(fit, t, fs, window, pad, search_Hz):
-    """Height of each fitted mode's own amplitude spectrum at its peak (unit of y)."""
+@dataclass
+class _Segment:
+    """The first ``n`` samples of a record, with the detection settings for that length."""
+
+    n: int
+    T: float
+    lobe: float
+    fit_lo: float
+    thr_band: float
+    thr_fit: float
+
+    def threshold_at(self, f, fmin, fmax):
+        return np.where((f >= fmin) & (f <= fmax), self.thr_band, self.thr_fit)
+
+
+def _segments(N, fs, fmin, fmax, window, p_false_alarm, levels=4, min_samples=128):
+    """The record and its first halves: 1, 1/2, 1/4, 1/8 of it (as long as >= ``min_samples``).
+
+    A strongly damped mode has died out long before the end of a long record, while the noise goes
+    on: its peak in the spectrum of the whole record can sink below the floor although the mode is
+    well determined. In the spectrum of the first part it stands clear. Each length is one more look
+    for a false alarm, so the false-alarm probability is shared between them.
+    """
+    ns = [N // 2**j for j in range(levels) if N // 2**j >= min_samples] or [N]
+    p = p_false_alarm / len(ns)
+    out = []
+    for n in ns:
+        T = n / fs
+        lo, hi = 1.5 / T, 0.45 * fs
+        thr_band = detection_threshold(max(fmax - max(fmin, lo), 1.0 / T) * T, p)
+        thr_fit = max(detection_threshold((hi - lo) * T, p), thr_band)
+        out.append(_Segment(n, T, MAIN_LOBE_BINS.get(window, 2.0) / T, lo, thr_band, thr_fit))
+    return out
+
+
+def _segment_spectrum(y, fs, seg, *, window, pad):
+    """Spectrum of y[:n] and its noise floor, masking bins clearly above a first, global floor."""
+    f, amp = amplitude_spectrum(y[: seg.n], fs, window=window, pad=pad)
+    band = (f >= seg.fit_lo) & (f <= fs / 2)
+    g = np.median(amp[band]) if band.any() else np.median(amp)
+    mask = _peak_mask(f, amp > seg.thr_fit * g, seg.lobe)
+    return f, amp, noise_floor(f, amp, mask=mask, record_s=seg.T)
+
+
+def _candidates(f, amp, floor, seg, fmin, fmax, fs):
+    return find_spectral_peaks(f, amp, floor, threshold=seg.threshold_at(f, fmin, fmax), fmin=seg.fit_lo,
+                               fmax=0.45 * fs, min_separation_Hz=0.75 * seg.lobe,
+                               sidelobe_guard_Hz=6.0 * seg.lobe, prominence_window_Hz=6.0 * seg.lobe)
+
+
+def _union(existing, new_f, new_a, lobe):
+    """Add the frequencies of ``new_f`` farther than ``lobe`` from every one in ``existing``."""
+    keep = []
+    for fk, ak in sorted(zip(new_f, new_a), key=lambda p: -p[1]):
+        ref = np.r_[existing, keep]
+        if ref.size == 0 or np.min(np.abs(ref - fk)) > lobe:
+            keep.append(fk)
+    return np.array(keep, dtype=float)
+
+
+def _mode_snr(fit, y_res, t, fs, segs, fmin, fmax, *, window, pad):
+    """Each fitted mode's own spectral peak over the residual noise floor, on every segment.
+
+    Returns ``(snr, ratio, floor_full)``: per mode the snr on the segment where snr / threshold is
+    largest, that largest ratio (a mode is significant when it exceeds 1), and the residual floor
+    of the whole record (for the plot).
+    """
     K = fit.frequencies_Hz.size
-    if K == 0:
-        return np.empty(0)
     tau = t - fit.t_ref
     wd = TWO_PI * fit.damped_frequencies_Hz
     Y = (fit.amplitudes[:, None] * np.exp(-np.outer(fit.decay_rates, tau))
          * np.cos(np.outer(wd, tau) + fit.phases_rad[:, None]))          # K x N, one row per mode
-    f, amp = amplitude_spectrum(Y, fs, window=window, pad=pad)
-    near = np.abs(f[None, :] - fit.damped_frequencies_Hz[:, None]) <= search_Hz
-    return np.max(np.where(near, amp, 0.0), axis=1)
+    fd = fit.damped_frequencies_Hz
+    best_snr, best_ratio, floor_full = np.zeros(K), np.zeros(K), None
+    for seg in segs:  # <= 4 segment lengths
+        fr, famp, floor = _segment_spectrum(y_res, fs, seg, window=window, pad=pad)
+        if floor_full is None:
+            floor_full = (fr, floor)
+        f, amp = amplitude_spectrum(Y[:, : seg.n], fs, window=window, pad=pad)
+        near = np.abs(f[None, :] - fd[:, None]) <= seg.lobe
+        peak = np.max(np.where(near, amp, 0.0), axis=1)
+        fl = np.maximum(np.interp(fd, fr, floor), DYNAMIC_RANGE * max(peak.max(), np.finfo(float).tiny))
+        snr = peak / fl
+        ratio = np.where(fd >= seg.fit_lo, snr / seg.threshold_at(fd, fmin, fmax), 0.0)
+        better = ratio > best_ratio
+        best_snr = np.where(better, snr, best_snr)
+        best_ratio = np.where(better, ratio, best_ratio)
+    return best_snr, best_ratio, floor_full
 
 
-def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_modes, name, source):
-    """Candidates -> ESPRIT -> joint NLS -> residual check, iterated.
+def _fit_sensor(t, y, fs, fmin, fmax, *, window, pad, p_false_alarm, max_modes, name, source):
+    """Candidates -> ESPRIT -> joint NLS -> residual check, iterated, for one sensor.
 
     Returns ``(fit, snr, spectrum, warnings)``; ``fit`` is None when no mode stands above the floor.
     Every significant peak in [1.5/T, 0.45 fs] is fitted (modes outside [fmin, fmax] too, so they do
@@ -788,28 +903,27 @@ def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_mode
     one outside against the (higher) threshold of the whole fitted band.
     """
     warns = []
-    fit_lo, fit_hi = 1.5 / T, 0.45 * fs
-    st = _spectrum_stage(y, fs, T, fit_lo, fit_hi, window=window, pad=pad, p_false_alarm=p_false_alarm)
-    lobe = st.lobe_Hz
-    thr_band = detection_threshold((fmax - fmin) * T, p_false_alarm)
-    thr_fit = max(st.threshold, thr_band)
-
-    def threshold_at(f):
-        return np.where((f >= fmin) & (f <= fmax), thr_band, thr_fit)
-
-    def candidates(fr, amp, floor):
-        return find_spectral_peaks(fr, amp, floor, threshold=threshold_at(fr), fmin=fit_lo, fmax=fit_hi,
-                                   min_separation_Hz=0.75 * lobe, sidelobe_guard_Hz=6.0 * lobe)
-
-    pk = candidates(st.f, st.amp, st.floor)
-    if len(pk) > max_modes:  # keep the in-band peaks first, then the strongest others
-        prio = pk.amplitude * np.where((pk.frequency_Hz >= fmin) & (pk.frequency_Hz <= fmax), 1e30, 1.0)
-        sel = np.sort(np.argsort(prio)[::-1][:max_modes])
-        warns.append(f"sensor '{name}': {len(pk)} spectral peaks above the noise floor; "
+    segs = _segments(t.size, fs, fmin, fmax, window, p_false_alarm)
+    full = segs[0]
+    lobe = full.lobe
+    f_spec, a_spec, floor0 = _segment_spectrum(y, fs, full, window=window, pad=pad)
+    cand_f = np.empty(0)
+    cand_a = np.empty(0)
+    for seg in segs:
+        f, amp, floor = (f_spec, a_spec, floor0) if seg is full else _segment_spectrum(
+            y, fs, seg, window=window, pad=pad)
+        pk = _candidates(f, amp, floor, seg, fmin, fmax, fs)
+        add = _union(cand_f, pk.frequency_Hz, pk.amplitude / pk.floor, seg.lobe)
+        cand_f = np.r_[cand_f, add]
+        cand_a = np.r_[cand_a, np.interp(add, pk.frequency_Hz, pk.snr) if add.size else add]
+    if cand_f.size > max_modes:  # keep the in-band peaks first, then the strongest others
+        prio = cand_a * np.where((cand_f >= fmin) & (cand_f <= fmax), 1e30, 1.0)
+        sel = np.argsort(prio)[::-1][:max_modes]
+        warns.append(f"sensor '{name}': {cand_f.size} spectral peaks above the noise floor; "
                      f"only the {max_modes} strongest (in-band first) fitted")
-        pk = SpectralPeaks(*(a[sel] for a in (pk.frequency_Hz, pk.amplitude, pk.floor, pk.snr)))
-    f0, z0 = _refine_by_esprit(y, fs, T, pk.frequency_Hz, fmax_fit=fit_hi, lobe_Hz=lobe)
-    fit, snr, floor_res = None, np.empty(0), st.floor
+        cand_f = cand_f[sel]
+    f0, z0 = _refine_by_esprit(y, fs, full.T, cand_f, fmax_fit=0.45 * fs, lobe_Hz=lobe)
+    fit, snr, floor_res = None, np.empty(0), (f_spec, floor0)
     rejected, restarts = np.empty(0), 0
     for _ in range(8):  # passes: fit, drop insignificant modes, add modes found in the residual
         if f0.size == 0:
@@ -824,16 +938,11 @@ def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_mode
         shift = np.minimum(lobe, 0.45 * near)
         fit = fit_damped_sinusoids(t, y, f0, z0, offset=True, max_shift_Hz=shift, source=source, name=name)
         fd = fit.frequencies_Hz
-        fr, famp = amplitude_spectrum(fit.residuals, fs, window=window, pad=pad)
-        band = (fr >= fit_lo) & (fr <= fs / 2)
-        g = np.full_like(famp, np.median(famp[band]))
-        floor_res = noise_floor(fr, famp, mask=_peak_mask(fr, famp > thr_fit * g, lobe), record_s=T)
-        peaks_k = _mode_spectral_peaks(fit, t, fs, window, pad, lobe)
-        fl_k = np.interp(fit.damped_frequencies_Hz, fr, floor_res)
-        fl_k = np.maximum(fl_k, DYNAMIC_RANGE * (peaks_k.max() if peaks_k.size else 0.0))
-        snr = peaks_k / fl_k
-        keep = (snr > threshold_at(fd)) & np.isfinite(fd) & (fd > 0)
+        snr, ratio, floor_res = _mode_snr(fit, fit.residuals, t, fs, segs, fmin, fmax, window=window, pad=pad)
+        keep = (ratio > 1.0) & np.isfinite(fd) & (fd > 0)
         keep &= (fit.damping_ratios > -0.1) & (fit.damping_ratios < 0.6)
+        if restarts >= 2:  # still at a search bound after two restarts: not a mode
+            keep &= ~fit.at_bound
         # two fitted modes closer than half a main lobe are one mode split in two: keep the stronger
         for i in np.argsort(snr)[::-1]:
             if keep[i]:
@@ -849,24 +958,27 @@ def _fit_sensor(t, y, fs, T, fmin, fmax, *, window, pad, p_false_alarm, max_mode
             restarts += 1
             f0, z0 = fd.copy(), np.clip(fit.damping_ratios, 1e-4, 0.3)
             continue
-        new = candidates(fr, famp, floor_res)
-        if len(new):
-            far = np.min(np.abs(np.subtract.outer(new.frequency_Hz, fd)), axis=1) > 2.0 * lobe
-            if rejected.size:  # do not try again what a fit has already found insignificant
-                far &= np.min(np.abs(np.subtract.outer(new.frequency_Hz, rejected)), axis=1) > lobe
-            far &= new.amplitude > DYNAMIC_RANGE * peaks_k.max()
-            fnew = new.frequency_Hz[far]
-            if fnew.size and fd.size + fnew.size <= max_modes:
-                fn, zn = _refine_by_esprit(fit.residuals, fs, T, fnew, fmax_fit=fit_hi, lobe_Hz=lobe)
-                f0 = np.r_[fd, fn]
-                z0 = np.r_[np.clip(fit.damping_ratios, 1e-4, 0.3), zn]
-                continue
+        new_f = np.empty(0)
+        biggest = float(np.max(fit.amplitudes)) if fd.size else 0.0
+        for seg in segs:
+            fr, famp, fl = _segment_spectrum(fit.residuals, fs, seg, window=window, pad=pad)
+            pk = _candidates(fr, famp, fl, seg, fmin, fmax, fs)
+            ok = pk.amplitude > DYNAMIC_RANGE * biggest
+            add = _union(np.r_[fd, new_f], pk.frequency_Hz[ok], pk.snr[ok], 2.0 * seg.lobe)
+            if rejected.size and add.size:  # do not try again what a fit has found insignificant
+                add = add[np.min(np.abs(np.subtract.outer(add, rejected)), axis=1) > seg.lobe]
+            new_f = np.r_[new_f, add]
+        if new_f.size and fd.size + new_f.size <= max_modes:
+            fn, zn = _refine_by_esprit(fit.residuals, fs, full.T, new_f, fmax_fit=0.45 * fs, lobe_Hz=lobe)
+            f0 = np.r_[fd, fn]
+            z0 = np.r_[np.clip(fit.damping_ratios, 1e-4, 0.3), zn]
+            continue
         break
     else:
         warns.append(f"sensor '{name}': the set of modes did not settle after 8 passes; last fit reported")
-    spec = SensorSpectrum(sensor=name, frequency_Hz=st.f, amplitude=st.amp,
-                          noise_floor=floor_res if fit is not None else st.floor,
-                          threshold=thr_band, peak_frequency_Hz=np.empty(0), peak_amplitude=np.empty(0),
+    spec = SensorSpectrum(sensor=name, frequency_Hz=f_spec, amplitude=a_spec,
+                          noise_floor=np.interp(f_spec, *floor_res), threshold=full.thr_band,
+                          peak_frequency_Hz=np.empty(0), peak_amplitude=np.empty(0),
                           peak_mode=np.empty(0, int), fmin=fmin, fmax=fmax)
     return fit, snr, spec, warns
 
@@ -916,8 +1028,9 @@ def _number_modes(freqs, T, numbering, warns):
     return out
 
 
+@_one_blas_thread
 def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numbering="rank", source="",
-                        p_false_alarm=0.01, max_modes=12, window="hann", pad=8):
+                        p_false_alarm=0.01, max_modes=12, window="half-hann", pad=8):
     """Natural frequencies (Hz), damping ratios and amplitudes of a span free response, per sensor.
 
     ``t``: uniform time axis (s); ``channels``: sensor name -> displacement (m), e.g. the
@@ -971,7 +1084,7 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
 
     warnings, fits, spectra, per, snrs = [], {}, {}, {}, {}
     for name, y in ys.items():
-        fit, snr, spec, w = _fit_sensor(t, y, fs, T, fmin, fmax, window=window, pad=pad,
+        fit, snr, spec, w = _fit_sensor(t, y, fs, fmin, fmax, window=window, pad=pad,
                                            p_false_alarm=p_false_alarm, max_modes=max_modes,
                                            name=name, source=source)
         warnings += w

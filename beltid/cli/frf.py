@@ -1,0 +1,198 @@
+"""``beltid frf``: FRF table (DATA.md §3) from force/response time series by H1/H2, or from UFF 58."""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings as _warnings
+
+import click
+
+from beltid.cli.options import check_plot_path, guarded
+from beltid.errors import InputError
+
+_UFF_EXT = (".uff", ".unv")
+
+
+def _fmt_num(x) -> str:
+    return repr(float(x))
+
+
+def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence: bool) -> str:
+    """The frf table ``frequency_Hz,re,im[,tension_N][,sensor][,coherence]`` (receptance, m/N)."""
+    cols = ["frequency_Hz", "re", "im"]
+    if with_tension:
+        cols.append("tension_N")
+    if with_sensor:
+        cols.append("sensor")
+    if with_coherence:
+        cols.append("coherence")
+    lines = [",".join(cols)]
+    for fr in frfs:
+        for i in range(len(fr.frequency_Hz)):
+            row = [_fmt_num(fr.frequency_Hz[i]), _fmt_num(fr.H[i].real), _fmt_num(fr.H[i].imag)]
+            if with_tension:
+                row.append("" if fr.tension_N is None else f"{fr.tension_N:g}")
+            if with_sensor:
+                row.append(str(fr.sensor or ""))
+            if with_coherence:
+                row.append("" if fr.coherence is None else _fmt_num(fr.coherence[i]))
+            lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
+
+
+def _as_receptance(frf):
+    """The FRF as receptance (m/N), DATA.md's frf table; lines at 0 Hz are dropped if needed."""
+    import numpy as np
+
+    from beltid.identify.circle_fit import convert_frf
+    from beltid.io.types import FRF
+
+    if frf.kind == "receptance":
+        return frf
+    f = np.asarray(frf.frequency_Hz, float)
+    keep = f > 0
+    H = convert_frf(f[keep], np.asarray(frf.H)[keep], frf.kind, "receptance")
+    coh = None if frf.coherence is None else np.asarray(frf.coherence)[keep]
+    return FRF(f[keep], H, "receptance", frf.tension_N, frf.sensor, coh, frf.source,
+               dict(frf.provenance))
+
+
+@click.command("frf")
+@click.argument("source", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--tension-N", "tension_N", type=float, default=None,
+              help="Span tension in N, written to the tension_N column.")
+@click.option("--sensor", "sensors", multiple=True, metavar="NAME",
+              help="Only these sensors (disp_<NAME>_m columns); repeatable. Default: all.")
+@click.option("--sensor-from-columns", is_flag=True,
+              help="Always write the sensor column, named from the disp_<sensor>_m columns "
+                   "(it is written anyway when there are several sensors).")
+@click.option("--segment-s", type=float, default=None,
+              help="Welch segment length in s; the line spacing is 1/segment. "
+                   "Default: 10 segments over the record.")
+@click.option("--overlap", type=float, default=0.5, show_default=True,
+              help="Fractional overlap of the segments, in [0, 1).")
+@click.option("--window", default="hann", show_default=True,
+              help="Window (any scipy.signal.get_window name, e.g. hann, hamming, boxcar).")
+@click.option("--estimator", type=click.Choice(["h1", "h2"]), default="h1", show_default=True,
+              help="h1 = S_fx/S_ff (noise on the response), h2 = S_xx/S_xf (noise on the force).")
+@click.option("--f-max-Hz", "f_max_Hz", type=float, default=None,
+              help="Drop lines above this frequency (Hz).")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+              help="Write the FRF table to this file instead of standard output "
+                   "(.uff/.unv: UFF dataset 58).")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json", "table"]), default="csv",
+              show_default=True,
+              help="csv: the frf table; json: the FRFs as arrays; table: a summary.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Write magnitude/phase/coherence (PNG, PDF or SVG by extension).")
+@guarded
+def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap, window,
+            estimator, f_max_Hz, output, fmt, plot_path):
+    """FRF table (frequency_Hz,re,im[,tension_N,sensor,coherence]; receptance in m/N) from a
+    force/response time series (time_s,force_N,disp_<sensor>_m...; velocity vel_<s>_m_s and
+    acceleration acc_<s>_m_s2 channels are converted), by Welch-averaged H1 = S_fx/S_ff (or H2),
+    with the coherence. A .uff/.unv file (dataset 58) is converted instead. '-' reads stdin.
+    """
+    import numpy as np
+
+    check_plot_path(plot_path)
+    is_uff = str(source).lower().endswith(_UFF_EXT)
+    info = {}
+    with _warnings.catch_warnings(record=True) as caught:
+        _warnings.simplefilter("always")
+        if is_uff:
+            from beltid.io.uff import read_uff
+
+            frfs = read_uff(source)
+            if sensors:
+                frfs = [fr for fr in frfs if fr.sensor in sensors]
+                if not frfs:
+                    raise InputError(f"no FRF for sensor(s) {', '.join(sensors)}", path=source)
+            if tension_N is not None:
+                for fr in frfs:
+                    if fr.tension_N is None:
+                        fr.tension_N = tension_N
+            click.echo(f"beltid: read {len(frfs)} FRF(s) from {source}", err=True)
+        else:
+            from beltid.identify.h1 import frf_from_timeseries, welch_settings
+            from beltid.io import read_timeseries
+
+            ts = read_timeseries(source, required=("time_s", "force_N"), tension_N=tension_N,
+                                 need_sensors=False)
+            try:
+                frfs = frf_from_timeseries(ts, sensors=list(sensors) or None,
+                                           estimator=estimator, segment_s=segment_s,
+                                           overlap=overlap, window=window, f_max_Hz=f_max_Hz)
+            except ValueError as exc:  # e.g. an unknown window name from scipy
+                if isinstance(exc, InputError):
+                    raise
+                raise InputError(f"cannot estimate the FRF: {exc}", path=ts.source) from exc
+            st = welch_settings(len(ts.time_s), ts.fs_Hz, segment_s=segment_s, overlap=overlap,
+                                window=window, source=ts.source)
+            info = st.to_dict()
+            info["estimator"] = estimator
+            click.echo(f"beltid: {estimator.upper()} of {len(frfs)} sensor(s): {st.n_segments} "
+                       f"segments of {st.segment_s:.4g} s ({window} window, "
+                       f"{100 * st.overlap:.0f} % overlap), line spacing {st.df_Hz:.4g} Hz, "
+                       f"{st.n_effective:.1f} effective averages", err=True)
+    for w in caught:
+        click.echo(f"beltid: warning: {w.message}", err=True)
+    frfs = [_as_receptance(fr) for fr in frfs]
+    if plot_path:
+        from beltid.report.plot_frf import plot_frf
+
+        try:
+            plot_frf(frfs, plot_path, title=str(source))
+        except ValueError as exc:
+            raise InputError(f"cannot write the plot: {exc}", path=plot_path) from exc
+        click.echo(f"beltid: wrote figure {plot_path}", err=True)
+
+    with_t = any(fr.tension_N is not None for fr in frfs)
+    with_s = sensor_from_columns or len({fr.sensor for fr in frfs}) > 1
+    with_c = any(fr.coherence is not None for fr in frfs)
+    if output and str(output).lower().endswith(_UFF_EXT):
+        from beltid.io.uff import write_uff
+
+        write_uff(output, frfs)
+        click.echo(f"beltid: wrote {len(frfs)} FRF(s) to {output}", err=True)
+        table = None
+    else:
+        table = frf_table_csv(frfs, with_tension=with_t, with_sensor=with_s, with_coherence=with_c)
+        if output:
+            try:
+                with open(output, "w", encoding="utf-8", newline="") as fh:
+                    fh.write(table)
+            except OSError as exc:
+                raise InputError(f"cannot be written ({exc.strerror})", path=output) from exc
+            click.echo(f"beltid: wrote the FRF table to {output}", err=True)
+
+    if fmt == "csv":
+        if not output:
+            click.echo(table, nl=False)
+    elif fmt == "json":
+        doc = {"command": "frf", "source": str(source), "settings": info, "frfs": [
+            {"tension_N": fr.tension_N, "sensor": fr.sensor, "kind": fr.kind, "unit": "m/N",
+             "frequency_Hz": np.asarray(fr.frequency_Hz).tolist(),
+             "re": np.asarray(fr.H).real.tolist(), "im": np.asarray(fr.H).imag.tolist(),
+             "coherence": None if fr.coherence is None else np.asarray(fr.coherence).tolist()}
+            for fr in frfs]}
+        click.echo(json.dumps(doc, indent=1))
+    else:
+        out = [f"frf: {len(frfs)} FRF(s) from {source}"]
+        if info:
+            out.append(f"  {info['estimator'].upper()}, {info['n_segments']} segments of "
+                       f"{info['segment_s']:.4g} s, {info['window']} window, overlap "
+                       f"{info['overlap']:.2f}, line spacing {info['df_Hz']:.4g} Hz")
+        out.append(f"  {'tension_N':>9}  {'sensor':<10} {'lines':>6} {'f_min_Hz':>9} "
+                   f"{'f_max_Hz':>9} {'peak_Hz':>9} {'|H|max_m/N':>11} {'coh_median':>10}")
+        for fr in frfs:
+            mag = np.abs(fr.H)
+            i = int(np.argmax(mag))
+            coh = "-" if fr.coherence is None else f"{np.median(fr.coherence):.3f}"
+            out.append(f"  {('-' if fr.tension_N is None else f'{fr.tension_N:g}'):>9}  "
+                       f"{str(fr.sensor or '-'):<10} {len(fr.frequency_Hz):>6} "
+                       f"{fr.frequency_Hz.min():>9.4g} {fr.frequency_Hz.max():>9.4g} "
+                       f"{fr.frequency_Hz[i]:>9.5g} {mag[i]:>11.4g} {coh:>10}")
+        click.echo("\n".join(out))
+    sys.stdout.flush()

@@ -1,0 +1,724 @@
+#!/usr/bin/env python
+"""Exudyn reference models of the rig, for comparison with beltid's ANCF simulator.
+
+Run ``python benchmarks/exudyn_models.py`` (add ``--quick`` for one tension, ``--help`` for more).
+Exudyn is an optional dependency (the ``bench`` extra: ``pip install exudyn``); it is imported
+lazily, and without it the script says so and exits with status 0.
+
+Models (whole-belt SI values of MODEL.md and the rig: rho = 0.096 kg/m, EA = 5*30400 N,
+EI = 5*9.6e-3 N m^2)
+------------------------------------------------------------------------------------------------
+(a) :func:`build_span` -- a pinned-pinned span of ``L_sp = 0.515 m`` of Exudyn's
+    ``ObjectANCFCable2D`` (the planar ANCF cable element without shear, the element of MODEL.md
+    section 1), pre-stretched between two pins so that its axial force is exactly F
+    (Exudyn's strain is ``|r'| - 1``, so the stretch is ``1 + F/EA``). ``parameters="deformed"``
+    (default) gives the element ``rho*lambda`` so that the mass per *stretched* length is rho, the
+    convention of equation (11).
+(b) :func:`build_drive` -- the two-pulley drive: a closed belt round pulleys of R = 0.027 m at the
+    centre distance C = 0.515 m (belt path 2C + 2 pi R = 1.1996 m, the 1.2 m belt), 32 elements
+    (default graded as in beltid: ``max(2, n//6)`` elements per wrap, spans graded 3:1 towards the
+    tangent points), penalty contact ``ObjectContactFrictionCircleCable2D`` between every element
+    and both pulleys. Pulley 1 is held; pulley 2 sits on a slider along x loaded by 2F (how the
+    rig sets the span tension F); pulley angles are held (``pulleys="fixed"``, beltid's default).
+    The unstretched belt length is adjusted (2-3 static solves) so that the equilibrium centre
+    distance is C, as beltid does.
+
+    Contact: Exudyn's force per contact segment is ``k_seg * gap`` with the gap of the *chord*
+    between two cable points; ``k_seg = k_P * (segment length)`` turns beltid's penalty per unit
+    length ``k_P = F / (1e-4 R^2)`` into Exudyn's per-segment value (likewise the friction
+    stiffness ``k_T = k_P``). Statics is frictionless with a static-only spring holding the belt
+    material point on the symmetry axis at the far side of pulley 1 (the frictionless belt can
+    otherwise slide round the pulleys); the dynamics (and ``friction="stick"`` eigenvalues) use
+    Coulomb friction mu = 1.2 with the stick anchors set at the equilibrium.
+
+Measurements
+------------
+- :func:`linear_frequencies`: the undamped eigenfrequencies of the system linearised at the
+  static equilibrium: Exudyn's mass matrix and tangent stiffness (static solver Jacobian), held
+  coordinates removed, ``scipy.linalg.eig``; the upper-span modes 1-3 of the drive are picked out
+  by their eigenvectors (share of the upper span's transverse motion, number of half waves).
+- :func:`free_response` + :func:`response_frequencies`: the upper span is released from a
+  transverse displacement (sum of its first three sine modes), Exudyn integrates 0.5 s (explicit
+  ``RK44`` or implicit ``GeneralizedAlpha``), the transverse displacement of the belt point at
+  0.2 L_sp is recorded and its spectrum peaks (Hann window, zero padding, parabolic interpolation,
+  then a nonlinear least-squares fit of three sinusoids) give the span frequencies.
+- Wall times of every call (``time.perf_counter``), in the process that runs them.
+
+Figures measured on this machine (Exudyn 1.13.6, 2 cores) are in ``MEASURED`` at the end of the
+file and printed with ``--measured``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+RIG = dict(rho=0.096, EA=5 * 30400.0, EI=5 * 9.6e-3, span_length=0.515, center_distance=0.515,
+           pulley_radius=0.027, mu=1.2, pulley_mass=0.36, pulley_inertia=1.3e-4, slider_mass=10.0,
+           penetration_ratio=1e-4)
+TENSIONS = (198.0, 396.0, 693.0)
+SENSOR_FRACTION = 0.2          # free response sensor: 0.2 L_sp from the left end of the span
+
+
+# ------------------------------------------------------------------------------------------------
+# Exudyn import (lazy, optional)
+# ------------------------------------------------------------------------------------------------
+
+def exudyn_available() -> bool:
+    """True when ``import exudyn`` works."""
+    try:
+        import exudyn  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _exu():
+    try:
+        import exudyn
+    except ImportError as exc:  # pragma: no cover - exercised only without exudyn
+        raise ImportError("exudyn is not installed: `pip install exudyn` (the 'bench' extra of "
+                          "beltid) to run the Exudyn comparison") from exc
+    return exudyn
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence Exudyn's console output and its deprecation warnings."""
+    exu = _exu()
+    old = exu.config.printToConsole
+    exu.config.printToConsole = False
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            yield exu
+        finally:
+            exu.config.printToConsole = old
+
+
+def _settings(exu, static=False):
+    ss = exu.SimulationSettings()
+    ss.solution.file.write = False
+    ss.solution.sensors.active = True
+    ss.solution.sensors.writePeriod = 0.0
+    ss.displayStatistics = False
+    ss.displayComputationTime = False
+    ss.linearSolverType = exu.LinearSolverType.EigenSparse
+    ss.staticSolver.verboseMode = 0
+    ss.timeIntegration.verboseMode = 0
+    if static:
+        ss.staticSolver.useLoadFactor = False
+        ss.staticSolver.newton.relativeTolerance = 1e-10
+        ss.staticSolver.newton.absoluteTolerance = 1e-10
+        ss.staticSolver.discontinuous.maxIterations = 50
+        ss.staticSolver.discontinuous.ignoreMaxIterations = False
+    return ss
+
+
+# ------------------------------------------------------------------------------------------------
+# model container
+# ------------------------------------------------------------------------------------------------
+
+@dataclass
+class ExudynModel:
+    """An assembled Exudyn system plus what the measurements need to know about it.
+
+    ``held``: ODE2 indices held fixed in the eigenvalue analysis (pins, pulley centres/angles).
+    ``upper_y`` / ``lower_y``: ODE2 indices of the transverse coordinate of the nodes strictly
+    inside the upper / lower span, with their positions ``upper_x`` along the span.
+    """
+
+    kind: str
+    tension: float
+    SC: object
+    mbs: object
+    held: np.ndarray
+    upper_y: np.ndarray
+    upper_x: np.ndarray
+    lower_y: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    span_length: float = RIG["span_length"]
+    info: dict = field(default_factory=dict)
+
+
+def _progression(n, g):
+    if n <= 2 or g == 1.0:
+        return np.full(n, 1.0 / n)
+    half = (n + 1) // 2
+    r = g ** (1.0 / max(half - 1, 1))
+    w = r ** np.arange(half)
+    w = np.concatenate([w, w[: n - half][::-1]])
+    return w / w.sum()
+
+
+def drive_path_coordinates(C, R, n_elements, mesh="graded", arc_elements=None, span_grading=3.0):
+    """Path coordinates (n_el + 1,) of the element boundaries round the loop, from the left
+    tangent point of the upper span (clockwise: upper span, wrap on pulley 2, lower span, wrap on
+    pulley 1). ``mesh="graded"`` follows beltid's default rule; ``"uniform"``: equal elements."""
+    L = [C, math.pi * R, C, math.pi * R]
+    if mesh == "uniform":
+        return np.linspace(0.0, sum(L), n_elements + 1)
+    if mesh != "graded":
+        raise ValueError(f"mesh must be 'graded' or 'uniform', got {mesh!r}")
+    na = max(2, n_elements // 6) if arc_elements is None else int(arc_elements)
+    ns = n_elements - 2 * na
+    if ns < 2:
+        raise ValueError(f"{n_elements} elements leave too few for the spans")
+    counts = [ns // 2, na, ns - ns // 2, na]
+    grading = [span_grading, 1.0, span_grading, 1.0]
+    b = [0.0]
+    for Ls, k, g in zip(L, counts, grading):
+        b.extend(b[-1] + np.cumsum(Ls * _progression(k, g)))
+    return np.asarray(b)
+
+
+def _loop_path(s, C, R):
+    """Positions (n, 2), unit tangents (n, 2) and segment ids (0 upper, 1 arc 2, 2 lower, 3 arc 1)."""
+    a = math.pi * R
+    b = np.array([0.0, C, C + a, 2 * C + a, 2 * C + 2 * a])
+    s = np.mod(np.asarray(s, float), b[-1])
+    seg = np.clip(np.searchsorted(b, s, side="right") - 1, 0, 3)
+    u = s - b[seg]
+    p = np.zeros((s.size, 2))
+    t = np.zeros((s.size, 2))
+    m = seg == 0
+    p[m] = np.c_[u[m], np.full(m.sum(), R)]
+    t[m] = [1.0, 0.0]
+    m = seg == 1
+    ph = np.pi / 2 - u[m] / R
+    p[m] = np.c_[C + R * np.cos(ph), R * np.sin(ph)]
+    t[m] = np.c_[np.sin(ph), -np.cos(ph)]
+    m = seg == 2
+    p[m] = np.c_[C - u[m], np.full(m.sum(), -R)]
+    t[m] = [-1.0, 0.0]
+    m = seg == 3
+    ph = -np.pi / 2 - u[m] / R
+    p[m] = np.c_[R * np.cos(ph), R * np.sin(ph)]
+    t[m] = np.c_[np.sin(ph), -np.cos(ph)]
+    return p, t, seg
+
+
+# ------------------------------------------------------------------------------------------------
+# (a) pinned-pinned span
+# ------------------------------------------------------------------------------------------------
+
+def build_span(tension, n_elements=16, *, rho=RIG["rho"], EA=RIG["EA"], EI=RIG["EI"],
+               span_length=RIG["span_length"], parameters="deformed"):
+    """Pinned-pinned pre-stretched span of Exudyn ANCFCable2D elements (already in equilibrium)."""
+    with _quiet() as exu:
+        from exudyn.itemInterface import (Cable2D, CoordinateConstraint, MarkerNodeCoordinate,
+                                          NodePointGround, Point2DS1)
+        F, L, n = float(tension), float(span_length), int(n_elements)
+        lam = 1.0 + F / EA
+        m = rho * lam if parameters == "deformed" else rho
+        SC = exu.SystemContainer()
+        mbs = SC.AddSystem()
+        nodes = [mbs.AddNode(Point2DS1(referenceCoordinates=[i * L / n, 0.0, lam, 0.0]))
+                 for i in range(n + 1)]
+        elems = [mbs.AddObject(Cable2D(length=L / n / lam, massPerLength=m, bendingStiffness=EI,
+                                       axialStiffness=EA, nodeNumbers=[nodes[i], nodes[i + 1]]))
+                 for i in range(n)]
+        nG = mbs.AddNode(NodePointGround())
+        mG = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nG, coordinate=0))
+        for nd in (nodes[0], nodes[-1]):
+            for c in (0, 1):
+                mc = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nd, coordinate=c))
+                mbs.AddObject(CoordinateConstraint(markerNumbers=[mG, mc]))
+        mbs.Assemble()
+        idx = np.array([mbs.GetNodeODE2Index(nd) for nd in nodes])
+        held = np.r_[idx[0] + np.arange(2), idx[-1] + np.arange(2)]
+        return ExudynModel(kind="span", tension=F, SC=SC, mbs=mbs, held=held,
+                           upper_y=idx[1:-1] + 1, upper_x=np.arange(1, n) * L / n,
+                           span_length=L,
+                           info=dict(nodes=nodes, elements=elems, stretch=lam, n_elements=n,
+                                     position_dofs=np.r_[idx, idx + 1]))
+
+
+# ------------------------------------------------------------------------------------------------
+# (b) two-pulley drive
+# ------------------------------------------------------------------------------------------------
+
+def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded", arc_elements=None,
+                span_grading=3.0, n_segments=8, rho=RIG["rho"], EA=RIG["EA"], EI=RIG["EI"],
+                pulley_radius=RIG["pulley_radius"], center_distance=RIG["center_distance"],
+                mu=RIG["mu"], contact_stiffness=None, friction_stiffness=None,
+                friction_damping=0.0, contact_damping=0.0, pulley_mass=RIG["pulley_mass"],
+                pulley_inertia=RIG["pulley_inertia"], slider_mass=RIG["slider_mass"],
+                pulleys="fixed"):
+    """Closed ANCF belt on two pulleys with penalty contact and a slider force 2F (not yet solved:
+    call :func:`solve_static`).
+
+    ``contact_stiffness`` k_P and ``friction_stiffness`` k_T per unit belt length (N/m^2; default
+    k_P = F/(1e-4 R^2), k_T = k_P), ``friction_damping`` c_T and ``contact_damping`` c_P per unit
+    length (N s/m^2). ``path_coordinates``: element boundaries along the loop (n_el + 1,) starting
+    at the left tangent point of the upper span (default from ``mesh``).
+    """
+    if pulleys not in ("fixed", "free"):
+        raise ValueError(f"pulleys must be 'fixed' or 'free', got {pulleys!r}")
+    with _quiet() as exu:
+        from exudyn.itemInterface import (Cable2D, CartesianSpringDamper, CoordinateConstraint,
+                                          LoadCoordinate, MarkerBodyCable2DShape,
+                                          MarkerBodyPosition, MarkerBodyRigid,
+                                          MarkerNodeCoordinate, MarkerNodePosition,
+                                          NodeGenericData, NodePointGround, NodeRigidBody2D,
+                                          ObjectContactFrictionCircleCable2D, ObjectRigidBody2D,
+                                          Point2DS1)
+        F, R, C = float(tension), float(pulley_radius), float(center_distance)
+        lam = 1.0 + F / EA
+        kP = F / (RIG["penetration_ratio"] * R**2) if contact_stiffness is None else contact_stiffness
+        kT = kP if friction_stiffness is None else friction_stiffness
+        s = (drive_path_coordinates(C, R, n_elements, mesh, arc_elements, span_grading)
+             if path_coordinates is None else np.asarray(path_coordinates, float))
+        n = s.size - 1
+        total = 2 * C + 2 * math.pi * R
+        if abs(s[-1] - s[0] - total) > 1e-9 * total:
+            raise ValueError("path_coordinates must span the loop length 2C + 2 pi R")
+        p, t, seg = _loop_path(s[:-1], C, R)
+        SC = exu.SystemContainer()
+        mbs = SC.AddSystem()
+        nodes = [mbs.AddNode(Point2DS1(referenceCoordinates=[p[i, 0], p[i, 1],
+                                                             lam * t[i, 0], lam * t[i, 1]]))
+                 for i in range(n)]
+        elems = [mbs.AddObject(Cable2D(length=(s[i + 1] - s[i]) / lam, massPerLength=rho,
+                                       bendingStiffness=EI, axialStiffness=EA,
+                                       nodeNumbers=[nodes[i], nodes[(i + 1) % n]]))
+                 for i in range(n)]
+        nG = mbs.AddNode(NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+        mGc = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nG, coordinate=0))
+        mGp = mbs.AddMarker(MarkerNodePosition(nodeNumber=nG))
+        pulley_nodes, pulley_markers, constraints = [], [], []
+        for k, cx in enumerate((0.0, C)):
+            nP = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[cx, 0.0, 0.0]))
+            oP = mbs.AddObject(ObjectRigidBody2D(mass=pulley_mass + (slider_mass if k else 0.0),
+                                                 inertia=pulley_inertia, nodeNumber=nP))
+            held_c = ([0, 1] if k == 0 else [1]) + ([2] if pulleys == "fixed" else [])
+            for c in held_c:
+                mc = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nP, coordinate=c))
+                constraints.append(mbs.AddObject(CoordinateConstraint(markerNumbers=[mGc, mc])))
+            if k == 1:
+                mx = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nP, coordinate=0))
+                mbs.AddLoad(LoadCoordinate(markerNumber=mx, load=2.0 * F))
+            pulley_nodes.append((nP, held_c))
+            pulley_markers.append((mbs.AddMarker(MarkerBodyRigid(bodyNumber=oP)), cx))
+        contacts = []
+        for i, e in enumerate(elems):
+            mC = mbs.AddMarker(MarkerBodyCable2DShape(bodyNumber=e, numberOfSegments=n_segments))
+            lseg = (s[i + 1] - s[i]) / n_segments
+            ss_ = np.linspace(s[i], s[i + 1], n_segments + 1)
+            pm, _, _ = _loop_path(0.5 * (ss_[:-1] + ss_[1:]), C, R)
+            for mP, cx in pulley_markers:
+                d = np.hypot(pm[:, 0] - cx, pm[:, 1])
+                gap0 = np.where(d < R * (1 + 1e-6) + 1e-9, -1e-9, 0.1)  # initial contact state
+                nD = mbs.AddNode(NodeGenericData(
+                    initialCoordinates=list(gap0) + [-2.0] * n_segments + [0.0] * n_segments,
+                    numberOfDataCoordinates=3 * n_segments))
+                contacts.append(mbs.AddObject(ObjectContactFrictionCircleCable2D(
+                    markerNumbers=[mP, mC], nodeNumber=nD, numberOfContactSegments=n_segments,
+                    contactStiffness=kP * lseg, contactDamping=contact_damping * lseg,
+                    frictionVelocityPenalty=friction_damping * lseg,
+                    frictionStiffness=kT * lseg, frictionCoefficient=mu, circleRadius=R,
+                    useSegmentNormals=False)))
+        # static-only regulariser: the material point on the symmetry axis behind pulley 1
+        # (path coordinate 2C + 3 pi R / 2) held at y = 0 by a y-spring (zero force by symmetry)
+        s_far = 2 * C + 1.5 * math.pi * R
+        j = int(np.clip(np.searchsorted(s, s_far, side="right") - 1, 0, n - 1))
+        xi_loc = (s_far - s[j]) / lam
+        mF = mbs.AddMarker(MarkerBodyPosition(bodyNumber=elems[j], localPosition=[xi_loc, 0.0, 0.0]))
+        reg = mbs.AddObject(CartesianSpringDamper(markerNumbers=[mGp, mF],
+                                                  stiffness=[0.0, EA / total, 0.0],
+                                                  damping=[0.0, 0.0, 0.0]))
+        mbs.Assemble()
+        idx = np.array([mbs.GetNodeODE2Index(nd) for nd in nodes])
+        held = []
+        for nP, held_c in pulley_nodes:
+            held += [mbs.GetNodeODE2Index(nP) + c for c in held_c]
+        s_nodes = s[:-1]
+        upper = (seg == 0) & (s_nodes > 1e-12)
+        lower = (seg == 2) & (s_nodes > C + math.pi * R + 1e-12)
+        return ExudynModel(
+            kind="drive", tension=F, SC=SC, mbs=mbs, held=np.array(held),
+            upper_y=idx[upper] + 1, upper_x=s_nodes[upper], lower_y=idx[lower] + 1,
+            span_length=C,
+            info=dict(nodes=nodes, elements=elems, contacts=contacts, regulariser=reg,
+                      path=s, stretch=lam, mu=mu, kT=kT, friction_damping=friction_damping,
+                      n_segments=n_segments, pulley2_x=mbs.GetNodeODE2Index(pulley_nodes[1][0]),
+                      reference_lengths=np.diff(s) / lam, n_elements=n,
+                      position_dofs=np.r_[idx, idx + 1],
+                      contact_stiffness_per_length=kP))
+
+
+def _set_friction(model, on):
+    mbs, info = model.mbs, model.info
+    for c in info["contacts"]:
+        seg_len = None
+        mbs.SetObjectParameter(c, "frictionCoefficient", info["mu"] if on else 0.0)
+        if seg_len is None:
+            k = mbs.GetObjectParameter(c, "contactStiffness") / info["contact_stiffness_per_length"]
+        mbs.SetObjectParameter(c, "frictionStiffness", info["kT"] * k if on else 0.0)
+        mbs.SetObjectParameter(c, "frictionVelocityPenalty",
+                               info["friction_damping"] * k if on else 0.0)
+
+
+def solve_static(model, match_center_distance=True, max_solves=6):
+    """Static equilibrium (updates the initial state of the model).
+
+    Drive: frictionless with the regulariser; with ``match_center_distance`` the unstretched belt
+    length is corrected until the equilibrium centre distance is C (to 1e-8 relative). Afterwards
+    the regulariser is switched off and friction restored. Returns a dict with ``wall_time_s``,
+    ``solves``, ``center_distance_m``, ``tension_upper_N``, ``tension_lower_N`` (axial force at
+    mid-span) and ``regulariser_force_N``.
+    """
+    with _quiet() as exu:
+        mbs = model.mbs
+        t0 = time.perf_counter()
+        ss = _settings(exu, static=True)
+        if model.kind == "span":
+            ok = exu.SolveStatic(mbs, ss, updateInitialValues=True)
+            return dict(success=bool(ok), wall_time_s=time.perf_counter() - t0, solves=1)
+        info = model.info
+        _set_friction(model, False)
+        mbs.SetObjectParameter(info["regulariser"], "activeConnector", True)
+        C = model.span_length
+        lam = info["stretch"]
+        Lref = info["reference_lengths"].copy()
+        solves, dC = 0, np.inf
+        for _ in range(max_solves):
+            ok = exu.SolveStatic(mbs, ss, updateInitialValues=True)
+            solves += 1
+            if not ok:
+                break
+            q = np.asarray(mbs.systemData.GetODE2Coordinates())
+            dC = C - (C + q[info["pulley2_x"]])
+            if not match_center_distance or abs(dC) < 1e-8 * C:
+                break
+            # lengthen the belt by 2 dC / lambda (unstretched), spread in proportion
+            Lref *= 1.0 + (2.0 * dC / lam) / Lref.sum()
+            for e, L in zip(info["elements"], Lref):
+                mbs.SetObjectParameter(e, "length", float(L))
+        info["reference_lengths"] = Lref
+        out = dict(success=bool(ok), wall_time_s=time.perf_counter() - t0, solves=solves,
+                   center_distance_m=float(C - dC),
+                   unstretched_belt_length_m=float(Lref.sum()),
+                   regulariser_force_N=float(np.asarray(mbs.GetObjectOutput(
+                       info["regulariser"], exu.OutputVariableType.Force))[1]))
+        out.update(_span_tensions(model))
+        mbs.SetObjectParameter(info["regulariser"], "activeConnector", False)
+        _set_friction(model, True)
+        return out
+
+
+def _span_tensions(model):
+    exu = _exu()
+    mbs, info = model.mbs, model.info
+    s, C, R = info["path"], model.span_length, None
+    out = {}
+    for name, s_mid in (("tension_upper_N", 0.5 * C),
+                        ("tension_lower_N", 1.5 * C + math.pi * RIG["pulley_radius"])):
+        j = int(np.searchsorted(s, s_mid, side="right") - 1)
+        xloc = (s_mid - s[j]) / info["stretch"]
+        out[name] = float(mbs.GetObjectOutputBody(info["elements"][j],
+                                                  exu.OutputVariableType.ForceLocal,
+                                                  localPosition=[xloc, 0.0, 0.0]))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# linearised frequencies
+# ------------------------------------------------------------------------------------------------
+
+def _linear_matrices(model):
+    """Mass matrix and tangent stiffness (dense) at the model's initial state."""
+    with _quiet() as exu:
+        mbs = model.mbs
+        ss = _settings(exu, static=True)
+        solver = exu.MainSolverStatic()
+        solver.InitializeSolver(mbs, ss)
+        solver.ComputeMassMatrix(mbs)
+        M = np.array(solver.GetSystemMassMatrix())
+        solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1.0, scalarFactor_ODE2_t=0.0,
+                                      scalarFactor_ODE1=0.0)
+        n = M.shape[0]
+        K = np.array(solver.GetSystemJacobian())[:n, :n]
+        solver.FinalizeSolver(mbs, ss)
+        return M, K
+
+
+def _stick_state(model):
+    """Let Exudyn set the stick anchors at the current state: one dynamic step of 1e-12 s."""
+    with _quiet() as exu:
+        mbs = model.mbs
+        ss = _settings(exu)
+        ss.timeIntegration.endTime = 1e-12
+        ss.timeIntegration.numberOfSteps = 1
+        ss.timeIntegration.generalizedAlpha.spectralRadius = 1.0
+        exu.SolveDynamic(mbs, ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        state = mbs.systemData.GetSystemState(configuration=exu.ConfigurationType.Current)
+        mbs.systemData.SetSystemState(state, configuration=exu.ConfigurationType.Initial)
+
+
+def linear_frequencies(model, n_modes=3, friction="none"):
+    """Undamped eigenfrequencies (Hz) linearised about the model's (static) initial state.
+
+    Returns ``dict(span_hz=(f_1, .., f_n_modes), share=(upper-span share of each), all_hz=...,
+    wall_time_s=...)``. ``friction="stick"`` (drive only) linearises with the belt sticking to the
+    pulleys (Exudyn's friction stiffness, anchors at the equilibrium); ``"none"``: frictionless
+    contact (the sticking spring is then absent and the belt's sliding round the pulleys is a
+    zero-frequency mode, which is skipped).
+    """
+    import scipy.linalg as sla
+
+    t0 = time.perf_counter()
+    if model.kind == "drive" and friction == "stick":
+        _stick_state(model)
+    elif model.kind == "drive":
+        _set_friction(model, False)
+    M, K = _linear_matrices(model)
+    if model.kind == "drive" and friction != "stick":
+        _set_friction(model, True)
+    keep = np.setdiff1d(np.arange(M.shape[0]), model.held)
+    w2, V = sla.eig(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)])
+    order = np.argsort(w2.real)
+    w2, V = w2.real[order], V[:, order].real
+    f_all = np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
+    pos = {g: i for i, g in enumerate(keep)}
+    up = np.array([pos[g] for g in model.upper_y])
+    lo = np.array([pos[g] for g in model.lower_y], int)
+    # classify: share of the upper span's transverse motion, half waves (sign changes + 1)
+    picks, shares = [], []
+    fmin = 0.5  # Hz: below are the zero modes (frictionless sliding of the belt round the pulleys)
+    posd = np.array([pos[g] for g in model.info["position_dofs"] if g in pos])
+    for i_mode in range(1, n_modes + 1):
+        best = None
+        for k in np.flatnonzero(f_all > fmin):
+            v = V[:, k]
+            tot = float(v[posd] @ v[posd])
+            share = float(v[up] @ v[up]) / tot
+            if share < 0.3:
+                continue
+            vu = v[up]
+            big = vu[np.abs(vu) > 0.05 * np.abs(vu).max()]
+            half_waves = int(np.sum(np.diff(np.sign(big)) != 0)) + 1
+            if half_waves != i_mode:
+                continue
+            if best is None or share > best[1] + 0.2 or (abs(share - best[1]) <= 0.2
+                                                          and f_all[k] < f_all[best[0]]):
+                best = (k, share)
+        picks.append(np.nan if best is None else f_all[best[0]])
+        shares.append(np.nan if best is None else best[1])
+    return dict(span_hz=tuple(float(f) for f in picks), share=tuple(shares),
+                all_hz=f_all[f_all > fmin], wall_time_s=time.perf_counter() - t0,
+                n_lower_share=len(lo))
+
+
+# ------------------------------------------------------------------------------------------------
+# free response
+# ------------------------------------------------------------------------------------------------
+
+def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-4, 3e-4),
+                  rho_inf=0.9, sensor_fraction=SENSOR_FRACTION):
+    """Release the (statically solved) model from a transverse displacement of the upper span,
+    ``y = sum_i a_i sin(i pi x / L_sp)`` (also on the slopes), and integrate ``t_end`` s with
+    Exudyn's ``solver`` ("RK44" explicit, "GeneralizedAlpha" implicit with ``rho_inf``) at the fixed
+    step ``h``. Returns ``dict(t, y (transverse displacement at the sensor), wall_time_s,
+    n_steps, solver, h)``."""
+    with _quiet() as exu:
+        from exudyn.itemInterface import SensorNode
+
+        mbs = model.mbs
+        info = model.info
+        L = model.span_length
+        x = model.upper_x
+        nodes = info["nodes"]
+        q0 = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial)).copy()
+        i_modes = np.arange(1, len(amplitudes) + 1)
+        a = np.asarray(amplitudes, float)
+        lam = info["stretch"]
+        dy = (a[None, :] * np.sin(np.pi * np.outer(x, i_modes) / L)).sum(1)
+        dslope = (a[None, :] * (np.pi * i_modes / L) * np.cos(np.pi * np.outer(x, i_modes) / L)).sum(1)
+        q = q0.copy()
+        q[model.upper_y] += dy
+        q[model.upper_y + 2] += dslope * lam   # y' component of r' = dr/dX
+        # sensor: the node nearest sensor_fraction * L on the upper span
+        k = int(np.argmin(np.abs(x - sensor_fraction * L)))
+        node_k = _node_of_ode2(model, model.upper_y[k] - 1)
+        sens = mbs.AddSensor(SensorNode(nodeNumber=nodes[node_k], storeInternal=True,
+                                        writeToFile=False,
+                                        outputVariableType=exu.OutputVariableType.Position))
+        mbs.Assemble()
+        mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
+        ss = _settings(exu)
+        n_steps = int(round(t_end / h))
+        ss.timeIntegration.endTime = t_end
+        ss.timeIntegration.numberOfSteps = n_steps
+        ss.timeIntegration.generalizedAlpha.spectralRadius = rho_inf
+        ss.timeIntegration.newton.useModifiedNewton = True
+        ss.timeIntegration.explicitIntegration.computeEndOfStepAccelerations = False
+        ss.solution.sensors.writePeriod = 0.0
+        stype = {"RK44": exu.DynamicSolverType.RK44,
+                 "GeneralizedAlpha": exu.DynamicSolverType.GeneralizedAlpha}[solver]
+        t0 = time.perf_counter()
+        ok = exu.SolveDynamic(mbs, ss, solverType=stype)
+        wall = time.perf_counter() - t0
+        data = np.asarray(mbs.GetSensorStoredData(sens))
+        # restore the equilibrium as initial state for further runs
+        mbs.systemData.SetODE2Coordinates(q0.tolist(), configuration=exu.ConfigurationType.Initial)
+        y0 = q0[model.upper_y[k]] + float(mbs.GetNodeParameter(nodes[node_k], "referenceCoordinates")[1])
+        return dict(t=data[:, 0], y=data[:, 2] - y0, wall_time_s=wall, n_steps=n_steps,
+                    solver=solver, h=h, success=bool(ok), sensor_x=float(x[k]))
+
+
+def _node_of_ode2(model, ode2_index):
+    for i, nd in enumerate(model.info["nodes"]):
+        if model.mbs.GetNodeODE2Index(nd) == ode2_index:
+            return i
+    raise KeyError(ode2_index)
+
+
+def response_frequencies(t, y, f_guess, pad=16):
+    """Frequencies (Hz) of the modes near ``f_guess`` in a free response: Hann-windowed,
+    zero-padded FFT peaks refined by parabolic interpolation, then a nonlinear least-squares fit of
+    ``sum_i A_i cos(2 pi f_i t) + B_i sin(2 pi f_i t)`` (+ offset) to the record."""
+    from scipy.optimize import least_squares
+
+    t = np.asarray(t, float)
+    y = np.asarray(y, float) - np.mean(y)
+    dt = float(np.median(np.diff(t)))
+    nfft = int(2 ** math.ceil(math.log2(len(y) * pad)))
+    Y = np.abs(np.fft.rfft(y * np.hanning(len(y)), nfft))
+    fr = np.fft.rfftfreq(nfft, dt)
+    peaks = []
+    for f0 in f_guess:
+        band = np.flatnonzero(np.abs(fr - f0) < 0.15 * f0)
+        k = band[np.argmax(Y[band])]
+        a, b, c = np.log(Y[k - 1:k + 2] + 1e-300)
+        peaks.append(fr[k] + 0.5 * (a - c) / (a - 2 * b + c) * (fr[1] - fr[0]))
+    peaks = np.array(peaks)
+
+    def model_(p):
+        f = p[:len(peaks)]
+        A = p[len(peaks):]
+        out = np.full_like(t, A[-1])
+        for i, fi in enumerate(f):
+            out += A[2 * i] * np.cos(2 * np.pi * fi * t) + A[2 * i + 1] * np.sin(2 * np.pi * fi * t)
+        return out
+
+    def linear_amps(f):
+        cols = [np.ones_like(t)]
+        for fi in f:
+            cols[:0] = []
+        B = np.column_stack([g(2 * np.pi * fi * t) for fi in f for g in (np.cos, np.sin)]
+                            + [np.ones_like(t)])
+        return np.linalg.lstsq(B, y, rcond=None)[0]
+
+    p0 = np.r_[peaks, linear_amps(peaks)]
+    sol = least_squares(lambda p: model_(p) - y, p0, x_scale="jac")
+    return tuple(float(f) for f in sol.x[:len(peaks)])
+
+
+# ------------------------------------------------------------------------------------------------
+# the measurements of the comparison
+# ------------------------------------------------------------------------------------------------
+
+def pinned_span_frequencies(EI, rho, tension, span_length, modes=(1, 2, 3)):
+    """MODEL.md equation (11)."""
+    i = np.asarray(modes, float)
+    return np.sqrt(EI / rho * (np.pi * i**2 / (2 * span_length**2)) ** 2
+                   + tension / rho * (i / (2 * span_length)) ** 2)
+
+
+def span_frequencies(tension, n_elements=16):
+    """Span model: build, eigenfrequencies 1-3 and wall time."""
+    t0 = time.perf_counter()
+    m = build_span(tension, n_elements)
+    t1 = time.perf_counter()
+    lf = linear_frequencies(m)
+    return dict(span_hz=lf["span_hz"], build_s=t1 - t0, eigen_s=lf["wall_time_s"],
+                eq11_hz=tuple(pinned_span_frequencies(RIG["EI"], RIG["rho"], tension,
+                                                      RIG["span_length"])))
+
+
+def drive_frequencies(tension, n_elements=32, friction="none", **kw):
+    """Drive model: build, static solve, eigenfrequencies of upper-span modes 1-3, wall times."""
+    t0 = time.perf_counter()
+    m = build_drive(tension, n_elements, **kw)
+    t1 = time.perf_counter()
+    st = solve_static(m)
+    lf = linear_frequencies(m, friction=friction)
+    return dict(span_hz=lf["span_hz"], share=lf["share"], build_s=t1 - t0,
+                static_s=st["wall_time_s"], eigen_s=lf["wall_time_s"], static=st, model=m)
+
+
+def run_free_response(model, t_end=0.5, solver="RK44", h=None, f_guess=None, **kw):
+    """Free response of ``model`` and the span frequencies from it (``h`` default: 2e-5 s for RK44,
+    1e-4 s for GeneralizedAlpha)."""
+    h = (2e-5 if solver == "RK44" else 1e-4) if h is None else h
+    r = free_response(model, t_end=t_end, h=h, solver=solver, **kw)
+    if f_guess is None:
+        f_guess = pinned_span_frequencies(RIG["EI"], RIG["rho"], model.tension, model.span_length)
+    r["span_hz"] = response_frequencies(r["t"], r["y"], f_guess)
+    return r
+
+
+MEASURED = """(filled in from the runs documented in the report)"""
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="one tension (198 N) only")
+    ap.add_argument("--no-time-integration", action="store_true")
+    ap.add_argument("--measured", action="store_true", help="print the figures recorded in the file")
+    args = ap.parse_args(argv)
+    if args.measured:
+        print(MEASURED)
+        return 0
+    if not exudyn_available():
+        print("NOTE: exudyn is not installed, so the Exudyn comparison is skipped. Install it with "
+              "`pip install exudyn` (beltid's 'bench' extra).")
+        return 0
+    exu = _exu()
+    print(f"Exudyn {exu.GetVersionString()}")
+    tensions = TENSIONS[:1] if args.quick else TENSIONS
+    print("\n(a) pinned-pinned span, 16 elements: eigenfrequencies (Hz) vs equation (11)")
+    for F in tensions:
+        r = span_frequencies(F)
+        rel = np.array(r["span_hz"]) / np.array(r["eq11_hz"]) - 1
+        print(f"  F = {F:5.0f} N: " + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
+              + f"   (eq. 11: {', '.join(f'{f:.3f}' for f in r['eq11_hz'])}; rel. diff "
+              + ", ".join(f"{d:+.1e}" for d in rel) + f")   build {r['build_s']*1e3:.1f} ms, "
+              f"eigen {r['eigen_s']*1e3:.1f} ms")
+    print("\n(b) two-pulley drive, 32 elements: upper-span eigenfrequencies (Hz)")
+    models = {}
+    for F in tensions:
+        for fr in ("none", "stick"):
+            r = drive_frequencies(F, friction=fr)
+            st = r["static"]
+            print(f"  F = {F:5.0f} N, friction {fr:5s}: "
+                  + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
+                  + f"   static {st['wall_time_s']:.3f} s ({st['solves']} solves, C = "
+                  f"{st['center_distance_m']:.6f} m, T_up/T_low = {st['tension_upper_N']:.2f}/"
+                  f"{st['tension_lower_N']:.2f} N), eigen {r['eigen_s']:.3f} s")
+            if fr == "none":
+                models[F] = r["model"]
+    if not args.no_time_integration:
+        print("\n(c) free response of the drive, 0.5 s: span frequencies from the record (Hz)")
+        for F in tensions:
+            for solver, hs in (("RK44", (2e-5, 1e-5)), ("GeneralizedAlpha", (2e-4, 1e-4))):
+                for h in hs:
+                    m = build_drive(F)
+                    solve_static(m)
+                    r = run_free_response(m, solver=solver, h=h)
+                    print(f"  F = {F:5.0f} N, {solver:16s} h = {h:.0e} s: "
+                          + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
+                          + f"   {r['n_steps']} steps, {r['wall_time_s']:.2f} s"
+                          + ("" if r["success"] else "  (solver reported failure)"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
