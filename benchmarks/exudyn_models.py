@@ -462,11 +462,19 @@ def _stick_state(model):
         mbs.systemData.SetSystemState(state, configuration=exu.ConfigurationType.Initial)
 
 
-def linear_frequencies(model, n_modes=3, friction="none"):
+def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
     """Undamped eigenfrequencies (Hz) linearised about the model's (static) initial state.
 
-    Returns ``dict(span_hz=(f_1, .., f_n_modes), share=(upper-span share of each), all_hz=...,
-    wall_time_s=...)``. ``friction="stick"`` (drive only) linearises with the belt sticking to the
+    Each mode r gets the span order k of the sine ``sin(k pi x / L_sp)`` that carries most of its
+    upper-span transverse displacement and the weight s_r, the share of its kinetic energy in the
+    upper span's transverse (y, y') coordinates. ``method="weighted"`` (beltid's default, the
+    same definition as ``beltid.ancf.upper_span_frequencies``): f_k is the s_r-weighted mean over
+    the modes of order k with at least half the largest weight -- in the symmetric drive each
+    span mode comes as a pair (upper and lower span moving in and out of phase, ~50/50), and this
+    is the pair's centre; ``"dominant"``: the mode of order k with the largest s_r.
+
+    Returns ``dict(span_hz=(f_1, .., f_n_modes), share=(summed weights), all_hz, all_share,
+    all_order, wall_time_s)``. ``friction="stick"`` (drive only) linearises with the belt sticking to the
     pulleys (Exudyn's friction stiffness, anchors at the equilibrium); ``"none"``: frictionless
     contact (the sticking spring is then absent and the belt's sliding round the pulleys is a
     zero-frequency mode, which is skipped).
@@ -487,33 +495,40 @@ def linear_frequencies(model, n_modes=3, friction="none"):
     w2, V = w2.real[order], V[:, order].real
     f_all = np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
     pos = {g: i for i, g in enumerate(keep)}
+    Mk = M[np.ix_(keep, keep)]
     up = np.array([pos[g] for g in model.upper_y])
-    lo = np.array([pos[g] for g in model.lower_y], int)
-    # classify: share of the upper span's transverse motion, half waves (sign changes + 1)
-    picks, shares = [], []
+    up_slope = np.array([pos[g] for g in model.upper_y + 2])
     fmin = 0.5  # Hz: below are the zero modes (frictionless sliding of the belt round the pulleys)
-    posd = np.array([pos[g] for g in model.info["position_dofs"] if g in pos])
-    for i_mode in range(1, n_modes + 1):
-        best = None
-        for k in np.flatnonzero(f_all > fmin):
-            v = V[:, k]
-            tot = float(v[posd] @ v[posd])
-            share = float(v[up] @ v[up]) / tot
-            if share < 0.3:
-                continue
-            vu = v[up]
-            big = vu[np.abs(vu) > 0.05 * np.abs(vu).max()]
-            half_waves = int(np.sum(np.diff(np.sign(big)) != 0)) + 1
-            if half_waves != i_mode:
-                continue
-            if best is None or share > best[1] + 0.2 or (abs(share - best[1]) <= 0.2
-                                                          and f_all[k] < f_all[best[0]]):
-                best = (k, share)
-        picks.append(np.nan if best is None else f_all[best[0]])
-        shares.append(np.nan if best is None else best[1])
-    return dict(span_hz=tuple(float(f) for f in picks), share=tuple(shares),
-                all_hz=f_all[f_all > fmin], wall_time_s=time.perf_counter() - t0,
-                n_lower_share=len(lo))
+    sel = np.flatnonzero(f_all > fmin)[: 4 * n_modes + 12]
+    Vs = V[:, sel]
+    MV = Mk @ Vs
+    P = np.r_[up, up_slope]
+    share = np.einsum("ij,ij->j", Vs[P], MV[P]) / np.einsum("ij,ij->j", Vs, MV)
+    # order of each mode: the sine sin(k pi x / L) carrying most of the upper-span displacement
+    x = np.r_[0.0, model.upper_x, model.span_length] / model.span_length
+    U = np.vstack([np.zeros(len(sel)), Vs[up], np.zeros(len(sel))])
+    B = np.sin(np.pi * np.outer(x, np.arange(1, 21)))
+    coef = np.linalg.lstsq(B, U, rcond=None)[0]
+    order = np.argmax(coef**2, axis=0) + 1
+    f_sel = f_all[sel]
+    picks, shares = [], []
+    for k in range(1, n_modes + 1):
+        w = np.where((order == k) & (share >= 0.05), share, 0.0)
+        if not np.any(w > 0):
+            picks.append(np.nan)
+            shares.append(np.nan)
+            continue
+        if method == "dominant":
+            j = int(np.argmax(w))
+            picks.append(f_sel[j])
+            shares.append(w[j])
+        else:
+            m_ = w >= 0.5 * w.max()
+            picks.append(float((w[m_] * f_sel[m_]).sum() / w[m_].sum()))
+            shares.append(float(w[m_].sum()))
+    return dict(span_hz=tuple(float(f) for f in picks), share=tuple(float(v) for v in shares),
+                all_hz=f_sel, all_share=share, all_order=order,
+                wall_time_s=time.perf_counter() - t0)
 
 
 # ------------------------------------------------------------------------------------------------

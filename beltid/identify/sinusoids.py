@@ -115,8 +115,10 @@ def _as_signal(y, *, source="", name="signal"):
     return y
 
 
-def _check_time(t, *, source="", uniform=True):
-    """Validate the time axis (s); return (t, fs_Hz). ``uniform``: small jitter only, no gaps."""
+def _check_time(t, *, source=""):
+    """Validate the time axis (s): finite, strictly increasing, no gaps (a step over 1.5 median
+    steps). Returns ``(t, fs_Hz, jitter)``, jitter the largest relative deviation of a step from
+    the median (tolerated: the spectrum and ESPRIT assume uniform steps, the fit uses the times)."""
     t = np.asarray(t, dtype=float)
     if t.ndim != 1:
         raise InputError(f"time axis: expected a 1-D series, got shape {t.shape}", path=source or None)
@@ -127,21 +129,20 @@ def _check_time(t, *, source="", uniform=True):
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(f"time axis: non-finite value at sample {i}", path=source or None,
-                         column="time_s", row=i + 1)
+                         column="time_s")
     dt = np.diff(t)
     if (dt <= 0).any():
         i = int(np.argmax(dt <= 0)) + 1
         raise InputError(f"time axis is not strictly increasing at sample {i}", path=source or None,
-                         column="time_s", row=i + 1)
+                         column="time_s")
     dt_med = float(np.median(dt))
-    if uniform:
-        dev = np.abs(dt - dt_med) / dt_med
-        if (dev > 0.05).any():
-            i = int(np.argmax(dev > 0.05)) + 1
-            raise InputError(f"time axis is not uniformly sampled (step {dt[i - 1]:.6g} s against "
-                             f"median {dt_med:.6g} s at sample {i}): gaps are not allowed",
-                             path=source or None, column="time_s", row=i + 1)
-    return t, 1.0 / dt_med
+    dev = np.abs(dt - dt_med) / dt_med
+    if (dev > 0.5).any():
+        i = int(np.argmax(dev > 0.5)) + 1
+        raise InputError(f"time axis is not uniformly sampled (step {dt[i - 1]:.6g} s against "
+                         f"median {dt_med:.6g} s at sample {i}): gaps are not allowed",
+                         path=source or None, column="time_s")
+    return t, 1.0 / dt_med, float(dev.max())
 
 
 def _check_not_constant(y, *, source="", name="signal"):
@@ -645,7 +646,7 @@ def first_estimates(t, y, n_modes=1, fmin=None, fmax=None, *, window="half-hann"
     ``t`` uniform (s). Returns ``(f0, zeta0)`` arrays (possibly shorter than ``n_modes`` if fewer
     peaks stand above the noise floor; empty if none).
     """
-    t, fs = _check_time(t)
+    t, fs, _ = _check_time(t)
     y = _as_signal(y)
     _check_not_constant(y)
     T = t.size / fs
@@ -1057,7 +1058,7 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     """
     if not isinstance(channels, dict) or not channels:
         raise InputError("no sensor channels given (expected columns disp_<sensor>_m)", path=source or None)
-    t, fs = _check_time(t, source=source)
+    t, fs, jitter = _check_time(t, source=source)
     T = t.size / fs
     fmin = 1.5 / T if fmin is None else float(fmin)
     fmax = 0.45 * fs if fmax is None else float(fmax)
@@ -1083,6 +1084,9 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
         ys[name] = y
 
     warnings, fits, spectra, per, snrs = [], {}, {}, {}, {}
+    if jitter > 0.05:
+        warnings.append(f"sampling steps deviate up to {100 * jitter:.0f} % from uniform: the spectrum "
+                        "and ESPRIT assume uniform steps (the final fit uses the actual times)")
     for name, y in ys.items():
         fit, snr, spec, w = _fit_sensor(t, y, fs, fmin, fmax, window=window, pad=pad,
                                            p_false_alarm=p_false_alarm, max_modes=max_modes,
