@@ -27,6 +27,10 @@ DEFAULT_CONFIG = {
     "simulator": {
         "elements": 32,
         "graded": True,
+        "pulleys": "free",               # revolute joints to ground (MODEL.md §2); "fixed" holds them
+        "pulley_inertia_kg_m2": 1.3e-4,
+        "friction": "penalty-stick",     # "penalty-stick" | "regularised" | "lcp" | "none"
+        "mode_pairs": "weighted",        # upper-span frequency of a top/bottom mode pair
     },
     "effects": {},
 }

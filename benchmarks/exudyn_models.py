@@ -213,7 +213,7 @@ def build_span(tension, n_elements=16, *, rho=RIG["rho"], EA=RIG["EA"], EI=RIG["
     """Pinned-pinned pre-stretched span of Exudyn ANCFCable2D elements (already in equilibrium)."""
     with _quiet() as exu:
         from exudyn.itemInterface import (Cable2D, CoordinateConstraint, MarkerNodeCoordinate,
-                                          NodePointGround, Point2DS1)
+                                          NodePointGround, Point2DS1, SensorNode)
         F, L, n = float(tension), float(span_length), int(n_elements)
         lam = 1.0 + F / EA
         m = rho * lam if parameters == "deformed" else rho
@@ -230,6 +230,10 @@ def build_span(tension, n_elements=16, *, rho=RIG["rho"], EA=RIG["EA"], EI=RIG["
             for c in (0, 1):
                 mc = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nd, coordinate=c))
                 mbs.AddObject(CoordinateConstraint(markerNumbers=[mG, mc]))
+        k_s = int(round(SENSOR_FRACTION * n))
+        sensor = mbs.AddSensor(SensorNode(nodeNumber=nodes[k_s], storeInternal=True,
+                                          writeToFile=False,
+                                          outputVariableType=exu.OutputVariableType.Position))
         mbs.Assemble()
         idx = np.array([mbs.GetNodeODE2Index(nd) for nd in nodes])
         held = np.r_[idx[0] + np.arange(2), idx[-1] + np.arange(2)]
@@ -237,7 +241,8 @@ def build_span(tension, n_elements=16, *, rho=RIG["rho"], EA=RIG["EA"], EI=RIG["
                            upper_y=idx[1:-1] + 1, upper_x=np.arange(1, n) * L / n,
                            span_length=L,
                            info=dict(nodes=nodes, elements=elems, stretch=lam, n_elements=n,
-                                     position_dofs=np.r_[idx, idx + 1]))
+                                     position_dofs=np.r_[idx, idx + 1], sensor=sensor,
+                                     sensor_node=k_s, sensor_x=k_s * L / n))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -268,7 +273,7 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
                                           MarkerNodeCoordinate, MarkerNodePosition,
                                           NodeGenericData, NodePointGround, NodeRigidBody2D,
                                           ObjectContactFrictionCircleCable2D, ObjectRigidBody2D,
-                                          Point2DS1)
+                                          Point2DS1, SensorNode)
         F, R, C = float(tension), float(pulley_radius), float(center_distance)
         lam = 1.0 + F / EA
         kP = F / (RIG["penetration_ratio"] * R**2) if contact_stiffness is None else contact_stiffness
@@ -333,13 +338,17 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
         reg = mbs.AddObject(CartesianSpringDamper(markerNumbers=[mGp, mF],
                                                   stiffness=[0.0, EA / total, 0.0],
                                                   damping=[0.0, 0.0, 0.0]))
+        s_nodes = s[:-1]
+        upper = (seg == 0) & (s_nodes > 1e-12)
+        k_s = int(np.flatnonzero(upper)[np.argmin(np.abs(s_nodes[upper] - SENSOR_FRACTION * C))])
+        sensor = mbs.AddSensor(SensorNode(nodeNumber=nodes[k_s], storeInternal=True,
+                                          writeToFile=False,
+                                          outputVariableType=exu.OutputVariableType.Position))
         mbs.Assemble()
         idx = np.array([mbs.GetNodeODE2Index(nd) for nd in nodes])
         held = []
         for nP, held_c in pulley_nodes:
             held += [mbs.GetNodeODE2Index(nP) + c for c in held_c]
-        s_nodes = s[:-1]
-        upper = (seg == 0) & (s_nodes > 1e-12)
         lower = (seg == 2) & (s_nodes > C + math.pi * R + 1e-12)
         return ExudynModel(
             kind="drive", tension=F, SC=SC, mbs=mbs, held=np.array(held),
@@ -349,7 +358,8 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
                       path=s, stretch=lam, mu=mu, kT=kT, friction_damping=friction_damping,
                       n_segments=n_segments, pulley2_x=mbs.GetNodeODE2Index(pulley_nodes[1][0]),
                       reference_lengths=np.diff(s) / lam, n_elements=n,
-                      position_dofs=np.r_[idx, idx + 1],
+                      position_dofs=np.r_[idx, idx + 1], sensor=sensor, sensor_node=k_s,
+                      sensor_x=float(s_nodes[k_s]),
                       contact_stiffness_per_length=kP))
 
 
@@ -536,15 +546,14 @@ def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
 # ------------------------------------------------------------------------------------------------
 
 def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-4, 3e-4),
-                  rho_inf=0.9, sensor_fraction=SENSOR_FRACTION):
+                  rho_inf=0.9):
     """Release the (statically solved) model from a transverse displacement of the upper span,
     ``y = sum_i a_i sin(i pi x / L_sp)`` (also on the slopes), and integrate ``t_end`` s with
     Exudyn's ``solver`` ("RK44" explicit, "GeneralizedAlpha" implicit with ``rho_inf``) at the fixed
-    step ``h``. Returns ``dict(t, y (transverse displacement at the sensor), wall_time_s,
-    n_steps, solver, h)``."""
+    step ``h``. The sensor is the belt node nearest 0.2 L_sp on the span (set by the builder).
+    Returns ``dict(t, y (transverse displacement at the sensor), wall_time_s, n_steps, solver, h,
+    success, sensor_x)``."""
     with _quiet() as exu:
-        from exudyn.itemInterface import SensorNode
-
         mbs = model.mbs
         info = model.info
         L = model.span_length
@@ -559,13 +568,6 @@ def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-
         q = q0.copy()
         q[model.upper_y] += dy
         q[model.upper_y + 2] += dslope * lam   # y' component of r' = dr/dX
-        # sensor: the node nearest sensor_fraction * L on the upper span
-        k = int(np.argmin(np.abs(x - sensor_fraction * L)))
-        node_k = _node_of_ode2(model, model.upper_y[k] - 1)
-        sens = mbs.AddSensor(SensorNode(nodeNumber=nodes[node_k], storeInternal=True,
-                                        writeToFile=False,
-                                        outputVariableType=exu.OutputVariableType.Position))
-        mbs.Assemble()
         mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
         ss = _settings(exu)
         n_steps = int(round(t_end / h))
@@ -580,12 +582,14 @@ def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-
         t0 = time.perf_counter()
         ok = exu.SolveDynamic(mbs, ss, solverType=stype)
         wall = time.perf_counter() - t0
-        data = np.asarray(mbs.GetSensorStoredData(sens))
+        data = np.asarray(mbs.GetSensorStoredData(info["sensor"]))
         # restore the equilibrium as initial state for further runs
         mbs.systemData.SetODE2Coordinates(q0.tolist(), configuration=exu.ConfigurationType.Initial)
-        y0 = q0[model.upper_y[k]] + float(mbs.GetNodeParameter(nodes[node_k], "referenceCoordinates")[1])
+        k = info["sensor_node"]
+        y0 = q0[mbs.GetNodeODE2Index(nodes[k]) + 1] + float(
+            mbs.GetNodeParameter(nodes[k], "referenceCoordinates")[1])
         return dict(t=data[:, 0], y=data[:, 2] - y0, wall_time_s=wall, n_steps=n_steps,
-                    solver=solver, h=h, success=bool(ok), sensor_x=float(x[k]))
+                    solver=solver, h=h, success=bool(ok), sensor_x=info["sensor_x"])
 
 
 def _node_of_ode2(model, ode2_index):
@@ -595,45 +599,45 @@ def _node_of_ode2(model, ode2_index):
     raise KeyError(ode2_index)
 
 
-def response_frequencies(t, y, f_guess, pad=16):
-    """Frequencies (Hz) of the modes near ``f_guess`` in a free response: Hann-windowed,
-    zero-padded FFT peaks refined by parabolic interpolation, then a nonlinear least-squares fit of
-    ``sum_i A_i cos(2 pi f_i t) + B_i sin(2 pi f_i t)`` (+ offset) to the record."""
+def response_frequencies(t, y, f_guess, fft_refine=True, pad=16):
+    """Frequencies (Hz) of a free response, by a nonlinear least-squares fit of
+    ``c + sum_i A_i cos(2 pi f_i t) + B_i sin(2 pi f_i t)`` to the record.
+
+    ``f_guess``: starting frequencies, one per sinusoid. ``fft_refine``: first replace each guess
+    by the nearest peak of the Hann-windowed, zero-padded spectrum (parabolic interpolation) --
+    for well separated modes; pass ``False`` with the linearised frequencies as guesses to fit
+    close pairs that one record cannot resolve by its spectrum (the drive's upper/lower span
+    pairs). Returns ``(frequencies, amplitudes sqrt(A_i^2 + B_i^2))``.
+    """
     from scipy.optimize import least_squares
 
     t = np.asarray(t, float)
-    y = np.asarray(y, float) - np.mean(y)
-    dt = float(np.median(np.diff(t)))
-    nfft = int(2 ** math.ceil(math.log2(len(y) * pad)))
-    Y = np.abs(np.fft.rfft(y * np.hanning(len(y)), nfft))
-    fr = np.fft.rfftfreq(nfft, dt)
-    peaks = []
-    for f0 in f_guess:
-        band = np.flatnonzero(np.abs(fr - f0) < 0.15 * f0)
-        k = band[np.argmax(Y[band])]
-        a, b, c = np.log(Y[k - 1:k + 2] + 1e-300)
-        peaks.append(fr[k] + 0.5 * (a - c) / (a - 2 * b + c) * (fr[1] - fr[0]))
-    peaks = np.array(peaks)
+    y = np.asarray(y, float)
+    f0 = np.asarray(f_guess, float)
+    if fft_refine:
+        yy = (y - y.mean()) * np.hanning(len(y))
+        dt = float(np.median(np.diff(t)))
+        nfft = int(2 ** math.ceil(math.log2(len(y) * pad)))
+        Y = np.abs(np.fft.rfft(yy, nfft))
+        fr = np.fft.rfftfreq(nfft, dt)
+        for i, f in enumerate(f0):
+            band = np.flatnonzero(np.abs(fr - f) < 0.15 * f)
+            k = band[np.argmax(Y[band])]
+            la, lb, lc = np.log(Y[k - 1:k + 2] + 1e-300)
+            f0[i] = fr[k] + 0.5 * (la - lc) / (la - 2 * lb + lc) * (fr[1] - fr[0])
 
-    def model_(p):
-        f = p[:len(peaks)]
-        A = p[len(peaks):]
-        out = np.full_like(t, A[-1])
-        for i, fi in enumerate(f):
-            out += A[2 * i] * np.cos(2 * np.pi * fi * t) + A[2 * i + 1] * np.sin(2 * np.pi * fi * t)
-        return out
+    def basis(f):
+        return np.column_stack([g(2 * np.pi * fi * t) for fi in f for g in (np.cos, np.sin)]
+                               + [np.ones_like(t)])
 
-    def linear_amps(f):
-        cols = [np.ones_like(t)]
-        for fi in f:
-            cols[:0] = []
-        B = np.column_stack([g(2 * np.pi * fi * t) for fi in f for g in (np.cos, np.sin)]
-                            + [np.ones_like(t)])
-        return np.linalg.lstsq(B, y, rcond=None)[0]
+    def resid(f):  # variable projection: amplitudes by linear least squares for given f
+        B = basis(f)
+        return B @ np.linalg.lstsq(B, y, rcond=None)[0] - y
 
-    p0 = np.r_[peaks, linear_amps(peaks)]
-    sol = least_squares(lambda p: model_(p) - y, p0, x_scale="jac")
-    return tuple(float(f) for f in sol.x[:len(peaks)])
+    sol = least_squares(resid, f0, x_scale=np.maximum(f0, 1.0) * 1e-3, xtol=1e-14, ftol=1e-14)
+    c = np.linalg.lstsq(basis(sol.x), y, rcond=None)[0]
+    amp = np.hypot(c[0:-1:2], c[1:-1:2])
+    return sol.x, amp
 
 
 # ------------------------------------------------------------------------------------------------
@@ -648,90 +652,182 @@ def pinned_span_frequencies(EI, rho, tension, span_length, modes=(1, 2, 3)):
 
 
 def span_frequencies(tension, n_elements=16):
-    """Span model: build, eigenfrequencies 1-3 and wall time."""
+    """Span model: build, eigenfrequencies 1-3 and wall times (s)."""
     t0 = time.perf_counter()
     m = build_span(tension, n_elements)
     t1 = time.perf_counter()
     lf = linear_frequencies(m)
     return dict(span_hz=lf["span_hz"], build_s=t1 - t0, eigen_s=lf["wall_time_s"],
-                eq11_hz=tuple(pinned_span_frequencies(RIG["EI"], RIG["rho"], tension,
-                                                      RIG["span_length"])))
+                eq11_hz=tuple(float(f) for f in pinned_span_frequencies(
+                    RIG["EI"], RIG["rho"], tension, RIG["span_length"])))
 
 
-def drive_frequencies(tension, n_elements=32, friction="none", **kw):
-    """Drive model: build, static solve, eigenfrequencies of upper-span modes 1-3, wall times."""
+def drive_frequencies(tension, n_elements=32, friction="stick", method="weighted", **kw):
+    """Drive model: build, static solve, upper-span eigenfrequencies 1-3 and wall times (s)."""
     t0 = time.perf_counter()
     m = build_drive(tension, n_elements, **kw)
     t1 = time.perf_counter()
     st = solve_static(m)
-    lf = linear_frequencies(m, friction=friction)
+    lf = linear_frequencies(m, friction=friction, method=method)
     return dict(span_hz=lf["span_hz"], share=lf["share"], build_s=t1 - t0,
-                static_s=st["wall_time_s"], eigen_s=lf["wall_time_s"], static=st, model=m)
+                static_s=st["wall_time_s"], eigen_s=lf["wall_time_s"], static=st,
+                linear=lf, model=m)
 
 
-def run_free_response(model, t_end=0.5, solver="RK44", h=None, f_guess=None, **kw):
-    """Free response of ``model`` and the span frequencies from it (``h`` default: 2e-5 s for RK44,
-    1e-4 s for GeneralizedAlpha)."""
-    h = (2e-5 if solver == "RK44" else 1e-4) if h is None else h
-    r = free_response(model, t_end=t_end, h=h, solver=solver, **kw)
-    if f_guess is None:
-        f_guess = pinned_span_frequencies(RIG["EI"], RIG["rho"], model.tension, model.span_length)
-    r["span_hz"] = response_frequencies(r["t"], r["y"], f_guess)
-    return r
+def rk4_stable_step(model, safety=0.8):
+    """``safety`` times RK4's stability limit 2.785/omega_max of the linearised model (s)."""
+    import scipy.linalg as sla
+
+    if model.kind == "drive":
+        _stick_state(model)
+    M, K = _linear_matrices(model)
+    keep = np.setdiff1d(np.arange(M.shape[0]), model.held)
+    w2 = sla.eigvals(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)])
+    return safety * 2.785 / math.sqrt(float(np.abs(w2).max()))
 
 
-MEASURED = """(filled in from the runs documented in the report)"""
+DEFAULT_AMPLITUDES = (1e-4, 5e-5, 3e-5)
+
+
+def mode_components(linear, n_modes=3, t_end=0.5, min_share=0.05):
+    """Starting frequencies for :func:`response_frequencies` from :func:`linear_frequencies`: per
+    span order k = 1..n_modes the linearised modes of that order (the upper/lower pair), merged
+    into one when closer than 0.02/t_end (a record of length t_end cannot tell them apart)."""
+    comps = []
+    for k in range(1, n_modes + 1):
+        sel = (linear["all_order"] == k) & (linear["all_share"] >= min_share)
+        f = np.sort(linear["all_hz"][sel])
+        merged = [f[0]]
+        for fi in f[1:]:
+            if fi - merged[-1] < 0.02 / t_end:
+                merged[-1] = 0.5 * (merged[-1] + fi)
+            else:
+                merged.append(fi)
+        comps.append(merged)
+    return comps
+
+
+def fit_mode_frequencies(t, y, components):
+    """Fit the sinusoids of ``components`` (list per mode of starting frequencies) to a record;
+    returns per mode the fitted frequencies, amplitudes and their amplitude-weighted centre."""
+    guesses = [f for c in components for f in c]
+    f, a = response_frequencies(t, y, guesses, fft_refine=False)
+    out, i = [], 0
+    for c in components:
+        fi, ai = f[i:i + len(c)], a[i:i + len(c)]
+        out.append(dict(hz=tuple(float(v) for v in fi), amplitude_m=tuple(float(v) for v in ai),
+                        centre_hz=float((fi * ai).sum() / ai.sum())))
+        i += len(c)
+    return out
+
+
+def drive_free_response(tension, solver="GeneralizedAlpha", h=None, t_end=0.5,
+                        amplitudes=DEFAULT_AMPLITUDES, rho_inf=0.9, components=None, **kw):
+    """0.5 s free response of the drive after a transverse displacement of the upper span, with
+    Exudyn's ``solver`` at step ``h`` (default: 1e-4 s for GeneralizedAlpha, 0.8 x the RK4
+    stability limit for RK44); returns the fitted span frequencies per mode (pairs and centre),
+    the wall time of the integration and the step count."""
+    m = build_drive(tension, **kw)
+    st = solve_static(m)
+    if components is None:
+        components = mode_components(linear_frequencies(m, friction="stick"), t_end=t_end)
+        m = build_drive(tension, **kw)
+        solve_static(m)
+    if h is None:
+        h = 1e-4 if solver == "GeneralizedAlpha" else rk4_stable_step(m)
+        if solver != "GeneralizedAlpha":
+            m = build_drive(tension, **kw)
+            solve_static(m)
+    exu = _exu()
+    try:
+        r = free_response(m, t_end=t_end, h=h, solver=solver, amplitudes=amplitudes,
+                          rho_inf=rho_inf)
+    except (exu.SolverError, RuntimeError) as exc:   # e.g. Newton failure in Exudyn's solver
+        return dict(solver=solver, h=h, n_steps=int(round(t_end / h)), wall_time_s=float("nan"),
+                    success=False, message=str(exc), modes=[], span_hz=(float("nan"),) * 3,
+                    static=st, t=None, y=None, components=components)
+    modes_ = fit_mode_frequencies(r["t"], r["y"], components)
+    return dict(solver=solver, h=h, n_steps=r["n_steps"], wall_time_s=r["wall_time_s"],
+                success=r["success"], message="", modes=modes_,
+                span_hz=tuple(m_["centre_hz"] for m_ in modes_),
+                static=st, t=r["t"], y=r["y"], components=components)
+
+
+MEASURED = """Measured on this machine (Exudyn 1.13.6, Python 3.11, 2 cores): see the report of the
+Exudyn comparison in the repository (benchmarks/README or the lead's notes); run the script to
+reproduce."""
+
+
+def _fmt(fs):
+    return "  ".join(f"{f:8.3f}" for f in fs)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="one tension (198 N) only")
-    ap.add_argument("--no-time-integration", action="store_true")
-    ap.add_argument("--measured", action="store_true", help="print the figures recorded in the file")
+    ap = argparse.ArgumentParser(description="Exudyn reference models of the rig (span, drive).")
+    ap.add_argument("--quick", action="store_true", help="198 N only, no RK44 step refinement")
+    ap.add_argument("--no-time-integration", action="store_true", help="eigenvalues only")
+    ap.add_argument("--tensions", type=float, nargs="*", default=None)
     args = ap.parse_args(argv)
-    if args.measured:
-        print(MEASURED)
-        return 0
     if not exudyn_available():
-        print("NOTE: exudyn is not installed, so the Exudyn comparison is skipped. Install it with "
-              "`pip install exudyn` (beltid's 'bench' extra).")
+        print("NOTE: exudyn is not installed, so the Exudyn reference models are skipped.\n"
+              "      Install it with `pip install exudyn` (beltid's optional 'bench' extra).")
         return 0
     exu = _exu()
-    print(f"Exudyn {exu.GetVersionString()}")
-    tensions = TENSIONS[:1] if args.quick else TENSIONS
-    print("\n(a) pinned-pinned span, 16 elements: eigenfrequencies (Hz) vs equation (11)")
+    tensions = tuple(args.tensions) if args.tensions else (TENSIONS[:1] if args.quick else TENSIONS)
+    print(f"Exudyn {exu.__version__}; tensions {tensions} N; whole-belt rho = {RIG['rho']} "
+          f"kg/m, EA = {RIG['EA']:.0f} N, EI = {RIG['EI']:.4g} N m^2")
+
+    print("\n(a) pinned-pinned span L_sp = 0.515 m, ANCFCable2D: eigenfrequencies f1 f2 f3 (Hz)")
     for F in tensions:
-        r = span_frequencies(F)
-        rel = np.array(r["span_hz"]) / np.array(r["eq11_hz"]) - 1
-        print(f"  F = {F:5.0f} N: " + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
-              + f"   (eq. 11: {', '.join(f'{f:.3f}' for f in r['eq11_hz'])}; rel. diff "
-              + ", ".join(f"{d:+.1e}" for d in rel) + f")   build {r['build_s']*1e3:.1f} ms, "
-              f"eigen {r['eigen_s']*1e3:.1f} ms")
-    print("\n(b) two-pulley drive, 32 elements: upper-span eigenfrequencies (Hz)")
-    models = {}
+        for n in (16, 32):
+            r = span_frequencies(F, n)
+            rel = np.array(r["span_hz"]) / np.array(r["eq11_hz"]) - 1
+            print(f"  F = {F:5.0f} N, {n:2d} el: {_fmt(r['span_hz'])}   eq. (11): {_fmt(r['eq11_hz'])}"
+                  f"   rel. diff {', '.join(f'{d:+.1e}' for d in rel)}   build {r['build_s']*1e3:5.1f} ms,"
+                  f" eigen {r['eigen_s']*1e3:5.1f} ms")
+
+    print("\n(b) two-pulley drive, 32 elements (graded), penalty contact: upper-span eigenfrequencies"
+          " f1 f2 f3 (Hz)\n    [weighted = centre of the upper/lower pair, dominant = the mode with"
+          " the largest upper-span share]")
     for F in tensions:
-        for fr in ("none", "stick"):
+        for fr in ("stick", "none"):
             r = drive_frequencies(F, friction=fr)
+            dom = linear_frequencies(r["model"], friction=fr, method="dominant")["span_hz"]
             st = r["static"]
-            print(f"  F = {F:5.0f} N, friction {fr:5s}: "
-                  + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
-                  + f"   static {st['wall_time_s']:.3f} s ({st['solves']} solves, C = "
-                  f"{st['center_distance_m']:.6f} m, T_up/T_low = {st['tension_upper_N']:.2f}/"
-                  f"{st['tension_lower_N']:.2f} N), eigen {r['eigen_s']:.3f} s")
-            if fr == "none":
-                models[F] = r["model"]
-    if not args.no_time_integration:
-        print("\n(c) free response of the drive, 0.5 s: span frequencies from the record (Hz)")
-        for F in tensions:
-            for solver, hs in (("RK44", (2e-5, 1e-5)), ("GeneralizedAlpha", (2e-4, 1e-4))):
-                for h in hs:
-                    m = build_drive(F)
-                    solve_static(m)
-                    r = run_free_response(m, solver=solver, h=h)
-                    print(f"  F = {F:5.0f} N, {solver:16s} h = {h:.0e} s: "
-                          + "  ".join(f"f{i+1} = {f:8.3f}" for i, f in enumerate(r["span_hz"]))
-                          + f"   {r['n_steps']} steps, {r['wall_time_s']:.2f} s"
-                          + ("" if r["success"] else "  (solver reported failure)"))
+            print(f"  F = {F:5.0f} N, friction {fr:5s}: weighted {_fmt(r['span_hz'])} | dominant "
+                  f"{_fmt(dom)}")
+            if fr == "stick":
+                pairs = mode_components(r["linear"])
+                print(f"      pairs: {pairs}")
+                print(f"      static: {st['solves']} solves {st['wall_time_s']:.3f} s, C = "
+                      f"{st['center_distance_m']:.7f} m, T_upper/T_lower = {st['tension_upper_N']:.2f}"
+                      f"/{st['tension_lower_N']:.2f} N, regulariser {st['regulariser_force_N']:.1e} N;"
+                      f" build {r['build_s']:.3f} s, eigen {r['eigen_s']:.3f} s")
+
+    if args.no_time_integration:
+        return 0
+    print("\n(c) drive: 0.5 s free response after a transverse displacement of the upper span "
+          f"(sine modes 1-3, amplitudes {DEFAULT_AMPLITUDES} m); frequencies fitted to the "
+          "displacement at 0.2 L_sp (Hz, pair centre; pairs in brackets)")
+    for F in tensions:
+        runs = [("GeneralizedAlpha", 1e-4), ("GeneralizedAlpha", 5e-5), ("RK44", None)]
+        if F == tensions[0] and not args.quick:
+            runs += [("GeneralizedAlpha", 2.5e-5), ("RK44", "half")]
+        h_rk = None
+        for solver, h in runs:
+            if h == "half":
+                h = 0.5 * h_rk
+            r = drive_free_response(F, solver=solver, h=h)
+            if solver == "RK44" and h_rk is None:
+                h_rk = r["h"]
+            if not r["success"]:
+                print(f"  F = {F:5.0f} N, {solver:16s} h = {r['h']:.3e} s: FAILED in Exudyn "
+                      f"({r['message']})")
+                continue
+            pairs = "; ".join("[" + ", ".join(f"{f:.3f}" for f in m_["hz"]) + "]" for m_ in r["modes"])
+            print(f"  F = {F:5.0f} N, {solver:16s} h = {r['h']:.3e} s: {_fmt(r['span_hz'])}   {pairs}"
+                  f"   {r['n_steps']} steps, {r['wall_time_s']:.2f} s"
+)
     return 0
 
 

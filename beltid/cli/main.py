@@ -15,6 +15,7 @@ _COMMANDS = [
     "history",
     "show",
     "fit_ei",
+    "frequencies",
     "frf", "circle_fit",
 ]
 

@@ -19,17 +19,26 @@ by 0.02 %.) Amplitude and phase refer to ``t_ref``, by default the first sample.
 
 Pipeline of :func:`extract_frequencies`, per sensor:
 
-1. windowed, zero-padded amplitude spectrum (:func:`amplitude_spectrum`), peaks interpolated by a
-   parabola through the log-magnitude at the three highest bins (:func:`interpolate_peaks`);
+1. zero-padded amplitude spectrum (:func:`amplitude_spectrum`) with a falling half-Hann window
+   (keeps the start of the decay, where the information is; see :func:`_window`), peaks
+   interpolated by a parabola through the log-magnitude at the three highest bins
+   (:func:`interpolate_peaks`);
 2. a median-based noise floor (:func:`noise_floor`) and a detection threshold from a false-alarm
-   probability (:func:`detection_threshold`); peaks below it are not candidates;
+   probability (:func:`detection_threshold`): a candidate must stand that far above the floor and
+   above the valleys beside it (its prominence, so noise riding on a leakage skirt does not count).
+   The same is done on the first 1/2, 1/4 and 1/8 of the record, where a strongly damped mode that
+   has died out long before the end stands clearer of the noise;
 3. ESPRIT (:func:`esprit`) on the (decimated) record refines each candidate's frequency and gives
    its damping ratio - much better than the spectrum on records only a few periods long;
 4. joint nonlinear least squares of (S1) over the whole record (:func:`fit_damped_sinusoids`), which
    gives the final values and their 1-sigma uncertainties s^2 (J^T J)^-1;
 5. each fitted mode's own spectral peak is compared with the noise floor of the *residual* spectrum
-   (no leakage skirts of the other modes left in it): modes below the threshold are dropped and the
+   (no leakage skirts of the other modes left in it): modes below the threshold are dropped, and the
    residual is searched for peaks the first pass missed; repeat until nothing changes.
+
+Accuracy (tests/identify/test_sinusoids.py): frequency and damping errors are at the Cramer-Rao
+bound of white noise and the reported 1-sigma matches it (coverage ~68 %), from 0.1 s records
+(4.5 periods of mode 1) to 2 s ones.
 """
 
 from __future__ import annotations
@@ -63,6 +72,8 @@ __all__ = [
     "extract_frequencies",
     "FrequencyExtraction",
     "SensorSpectrum",
+    "frequencies_result",
+    "noise_colour",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -210,14 +221,6 @@ def interpolate_peaks(f, amp, idx):
     delta = np.clip(delta, -0.5, 0.5)
     df = f[1] - f[0]
     return f[idx] + delta * df, np.exp(lb - 0.25 * (la - lc) * delta)
-
-
-def _rayleigh_median_to_sigma(window, n):
-    """Time-domain white-noise std whose scaled amplitude spectrum has median 1 (see noise_floor)."""
-    w = _window(window, n)
-    # |X| * 2/sum(w) of white noise sigma is Rayleigh with scale sigma * sqrt(2 sum w^2) / sum(w);
-    # the median of a Rayleigh variable is scale * sqrt(2 ln 2).
-    return w.sum() / (np.sqrt(2.0 * (w**2).sum()) * np.sqrt(2.0 * np.log(2.0)))
 
 
 def noise_floor(f, amp, *, mask=None, n_blocks=None, record_s=None):
@@ -389,7 +392,8 @@ def esprit(y, fs, order=None, *, fmax=None, n_max=1536, noise_sigma=None, max_or
     ``fs`` in Hz. Records longer than ``n_max`` samples are first decimated (when ``fmax``, the highest
     frequency of interest in Hz, allows: down to about 4 fmax) and then cut to their first ``n_max``
     samples, where a free decay is strongest; the poles do not depend on where the record starts.
-    The Hankel matrix has L = min(n/3, max(4 order, 128)) rows; its ``order`` leading left singular vectors span the signal
+    The Hankel matrix has L = min(n/3, max(4 order, 128)) rows; its ``order`` leading left singular
+    vectors span the signal
     subspace, and the poles are the eigenvalues of the least-squares shift-invariance matrix.
     ``order=None`` picks it by :func:`model_order`. A real mode needs two exponentials and an offset one.
     """
@@ -632,9 +636,10 @@ def fit_damped_sinusoids(t, y, f0, zeta0=0.01, offset=True, *, t_ref=None, max_s
         phases_rad=np.arctan2(-b, a), phases_rad_std=std[3:4 * K:4],
         offset=float(c) * ys if offset else 0.0, offset_std=float(std[-1]) if offset else 0.0,
         residuals=-r * ys, fitted=(yn + r) * ys, noise_std=np.sqrt(s2) * ys,
-        cov=cov, names=names, x=x * unit_x, x_cov=cov_x * np.outer(unit_x, unit_x), t_ref=tr, at_bound=at_bound,
+        cov=cov, names=names, x=x * unit_x, x_cov=cov_x * np.outer(unit_x, unit_x), t_ref=tr,
+        at_bound=at_bound,
         success=ok, status=res.status, nfev=res.nfev,
-        message=res.message if ok else f"{res.message} (covariance not finite)" if res.success else res.message,
+        message=f"{res.message} (covariance not finite)" if res.success and not ok else res.message,
     )
 
 
@@ -984,22 +989,52 @@ def _fit_sensor(t, y, fs, fmin, fmax, *, window, pad, p_false_alarm, max_modes, 
     return fit, snr, spec, warns
 
 
-def _number_modes(freqs, T, numbering, warns):
-    """Mode numbers for pooled peak frequencies (list of arrays, one per sensor).
+def noise_colour(residuals, fs, f_Hz, *, smooth_Hz=None):
+    """sqrt(S(f) / S_white) of the residual at each ``f_Hz``: the factor by which coloured noise
+    scales the white-noise 1-sigma of a mode's frequency and damping there (dimensionless).
 
-    Peaks of different sensors within 1/T (the record's frequency resolution) of each other are one
-    mode (single-linkage clusters of the pooled, sorted frequencies). ``rank``: clusters numbered
-    1, 2, 3, ... in frequency order. ``harmonic``: cluster c gets round(f_c / f_1), f_1 the lowest
-    cluster, if every cluster is within 0.2 of an integer multiple and no two share one; a missing
+    The variance of a sinusoid's frequency estimate is proportional to the noise spectral density
+    at its frequency (asymptotically, for any stationary noise), while s^2 (J^T J)^-1 assumes the
+    density is flat at S_white = var(r) / (fs / 2). S(f) is Welch's estimate (Hann segments of about
+    1/8 of the record, half overlapping), averaged over +- ``smooth_Hz`` (default 4 Welch bins, DC
+    and Nyquist left out) to keep its scatter near 7 %. About 1 for white noise; 3 for noise low-passed at a tenth of the
+    Nyquist frequency, where the modes lie.
+    """
+    r = np.asarray(residuals, dtype=float)
+    n = r.size
+    nper = int(max(32, min(n, n // 8)))
+    f, S = sp_signal.welch(r, fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant")
+    var = float(np.var(r))
+    if var <= 0 or not np.isfinite(var):
+        return np.ones(np.size(f_Hz))
+    df = f[1] - f[0]
+    half = 4.0 * df if smooth_Hz is None else float(smooth_Hz)
+    f_Hz = np.atleast_1d(np.asarray(f_Hz, dtype=float))
+    near = np.abs(f[None, :] - f_Hz[:, None]) <= half + 1e-12 * df
+    near[:, 0] = near[:, -1] = False   # DC (detrended) and Nyquist bins are not like the others
+    near[np.arange(f_Hz.size), np.clip(np.rint(f_Hz / df).astype(int), 1, f.size - 2)] = True
+    Sk = np.sum(np.where(near, S, 0.0), axis=1) / np.maximum(near.sum(axis=1), 1)
+    return np.sqrt(Sk * (fs / 2.0) / var)
+
+
+def _number_modes(freqs, stds, T, numbering, warns):
+    """Mode numbers for pooled peak frequencies (lists of arrays, one per sensor, with 1-sigma).
+
+    Peaks of different sensors closer than max(1/T, 4 sigma_combined) (1/T: the record's frequency
+    resolution) are one mode (single-linkage clusters of the pooled, sorted frequencies). ``rank``:
+    clusters numbered 1, 2, 3, ... in frequency order. ``harmonic``: cluster c gets round(f_c / f_1),
+    f_1 the lowest cluster, if every cluster is within 0.2 of an integer multiple and no two share one; a missing
     multiple (e.g. mode 2 at a mid-span sensor, its node) is warned about; otherwise falls back to
     rank numbering with a warning.
     """
     allf = np.concatenate(freqs) if freqs else np.empty(0)
     if allf.size == 0:
         return [np.empty(0, int) for _ in freqs]
+    alls = np.nan_to_num(np.concatenate(stds), nan=0.0, posinf=0.0)
     order = np.argsort(allf)
-    fs_sorted = allf[order]
-    cid_sorted = np.r_[0, np.cumsum(np.diff(fs_sorted) > 1.0 / T)]
+    fs_sorted, ss = allf[order], alls[order]
+    tol = np.maximum(1.0 / T, 4.0 * np.hypot(ss[1:], ss[:-1]))
+    cid_sorted = np.r_[0, np.cumsum(np.diff(fs_sorted) > tol)]
     cid = np.empty_like(cid_sorted)
     cid[order] = cid_sorted
     n_cl = int(cid_sorted[-1]) + 1
@@ -1045,8 +1080,8 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     noise floor is not reported. ``frequency_Hz`` is the undamped natural frequency, as equation (11)
     predicts, and ``uncertainty_Hz`` its 1-sigma from the fit (white-noise assumption).
 
-    Mode numbers (span modes 1, 2, 3, ...): the peaks of all sensors are pooled; peaks within 1/T Hz
-    of each other are the same mode. ``numbering='rank'`` numbers these in frequency order (so a
+    Mode numbers (span modes 1, 2, 3, ...): the peaks of all sensors are pooled; peaks closer than
+    max(1/T, 4 sigma) Hz are the same mode. ``numbering='rank'`` numbers these in frequency order (so a
     mode seen by one sensor only still gets the same number at every sensor); ``'harmonic'`` numbers
     them by the nearest integer multiple of the lowest, which is right for a taut span, whose
     f_i ~ i f_1, and keeps mode 3 at mode 3 when mode 2 has a node at the only sensor (mid-span).
@@ -1079,7 +1114,8 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     for name, y in channels.items():  # validate everything before the (slower) fitting
         y = _as_signal(y, source=source, name=name)
         if y.shape != t.shape:
-            raise InputError(f"sensor '{name}': {y.size} samples, time axis has {t.size}", path=source or None)
+            raise InputError(f"sensor '{name}': {y.size} samples, time axis has {t.size}",
+                             path=source or None)
         _check_not_constant(y, source=source, name=name)
         ys[name] = y
 
@@ -1089,8 +1125,8 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
                         "and ESPRIT assume uniform steps (the final fit uses the actual times)")
     for name, y in ys.items():
         fit, snr, spec, w = _fit_sensor(t, y, fs, fmin, fmax, window=window, pad=pad,
-                                           p_false_alarm=p_false_alarm, max_modes=max_modes,
-                                           name=name, source=source)
+                                        p_false_alarm=p_false_alarm, max_modes=max_modes,
+                                        name=name, source=source)
         warnings += w
         spectra[name] = spec
         if fit is None:
@@ -1108,6 +1144,7 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
 
     names = list(per)
     modes = _number_modes([fits[n].frequencies_Hz[per[n]] if n in fits else np.empty(0) for n in names],
+                          [fits[n].frequencies_Hz_std[per[n]] if n in fits else np.empty(0) for n in names],
                           T, numbering, warnings)
     rows = {k: [] for k in _ROW_FIELDS}
     for name, idx, mode in zip(names, (per[n] for n in names), modes):
@@ -1128,9 +1165,15 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
         rows["sensor"].append(np.full(idx.size, name, dtype=object))
         rows["mode"].append(mode.astype(int))
         rows["frequency_Hz"].append(fit.frequencies_Hz[idx])
-        rows["uncertainty_Hz"].append(fit.frequencies_Hz_std[idx])
+        colour = noise_colour(fit.residuals, fs, fit.frequencies_Hz[idx])
+        rows["uncertainty_Hz"].append(fit.frequencies_Hz_std[idx] * colour)
         rows["damping_ratio"].append(fit.damping_ratios[idx])
-        rows["damping_ratio_std"].append(fit.damping_ratios_std[idx])
+        rows["damping_ratio_std"].append(fit.damping_ratios_std[idx] * colour)
+        for k, c in zip(idx, colour):
+            if c > 1.5:
+                warnings.append(f"sensor '{name}': the residual noise at {fit.frequencies_Hz[k]:.4g} Hz is "
+                                f"{c:.2g} times its white-noise level (coloured noise): its uncertainty "
+                                "is scaled up by that factor")
         rows["amplitude"].append(fit.amplitudes[idx])
         rows["snr"].append(snr[idx])
         spec.peak_frequency_Hz = fit.frequencies_Hz[idx]
@@ -1150,8 +1193,8 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
                                 f"damping ({z:.3g}): the response grows, not a free decay")
     if n_modes is not None:
         for name in names:
-            got = set(np.concatenate([m for s, m in zip(rows["sensor"], rows["mode"]) if s.size and s[0] == name]
-                                     or [np.empty(0, int)]).tolist())
+            got = {int(m) for s, ms in zip(rows["sensor"], rows["mode"]) for m in ms
+                   if s.size and s[0] == name}
             missing = [m for m in range(1, int(n_modes) + 1) if m not in got]
             if missing:
                 warnings.append(f"sensor '{name}': mode(s) {', '.join(map(str, missing))} of the "
@@ -1160,3 +1203,95 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
                                                      int if k == "mode" else float))
            for k, v in rows.items()}
     return FrequencyExtraction(**cat, numbering=numbering, warnings=warnings, spectra=spectra, fits=fits)
+
+
+# ---------------------------------------------------------------------------------------------------
+# the result of `beltid frequencies`
+
+
+def _consensus(keys, value, std):
+    """Inverse-variance weighted mean of ``value`` over the rows sharing a key (e.g. the sensors of
+    one record and mode); rows without a finite positive std get equal weights."""
+    keys = [tuple(k) for k in keys]
+    out = np.empty(len(keys))
+    groups = {}
+    for i, k in enumerate(keys):
+        groups.setdefault(k, []).append(i)
+    for rows in groups.values():  # loop over (record, mode) groups, not samples
+        rows = np.array(rows)
+        s = std[rows]
+        w = np.where(np.isfinite(s) & (s > 0), 1.0 / np.where(s > 0, s, 1.0) ** 2, np.nan)
+        if np.isnan(w).any():
+            w = np.ones(rows.size)
+        out[rows] = np.sum(w * value[rows]) / np.sum(w)
+    return out
+
+
+def frequencies_result(records, *, input_files=None, warnings=None, settings=None,
+                       command="frequencies", spectrum_step=4):
+    """A :class:`~beltid.identify.result.FitResult` of natural frequencies from free responses.
+
+    ``records``: list of ``(tension_N, source, FrequencyExtraction)``, one per record (file).
+    ``tables``: 'frequency' (Hz) and 'damping' (1), keyed by tension_N, sensor, mode, with the
+    per-sensor estimate as *measured* and the inverse-variance weighted mean over the sensors of the
+    same record and mode as *model*, so the residual shows how far the sensors disagree. ``groups``
+    one per row (parameters frequency, damping_ratio, amplitude); ``extra['frequencies']`` the rows
+    as dicts; ``series`` per (record, sensor) the spectrum (every ``spectrum_step``-th bin of the
+    zero-padded one), noise floor and identified peaks. ``success`` is False when no record gave a
+    single natural frequency.
+    """
+    from beltid.identify.result import FitResult, Parameter, Table
+
+    rec_rows, groups, series = [], [], {}
+    for j, (tension, source, ex) in enumerate(records):
+        for r in ex.records():
+            rec_rows.append(dict(tension_N=float(tension), source=str(source), record=j, **r))
+        for sensor, sp in ex.spectra.items():
+            sl = slice(None, None, max(1, int(spectrum_step)))
+            series[f"spectrum_{j + 1:03d}_{sensor}"] = {
+                "frequency_Hz": sp.frequency_Hz[sl], "amplitude": sp.amplitude[sl],
+                "noise_floor": sp.noise_floor[sl], "threshold": np.array(sp.threshold),
+                "peak_frequency_Hz": np.asarray(sp.peak_frequency_Hz, dtype=float),
+                "peak_mode": np.asarray(sp.peak_mode, dtype=int),
+                "tension_N": np.array(float(tension)), "sensor": np.array([str(sensor)]),
+                "source": np.array([str(source)]),
+                "_units": {"frequency_Hz": "Hz", "amplitude": "m", "noise_floor": "m", "threshold": "1",
+                           "peak_frequency_Hz": "Hz", "tension_N": "N"},
+            }
+    n = len(rec_rows)
+    col = {k: np.array([r[k] for r in rec_rows]) if n else np.empty(0)
+           for k in ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz", "damping_ratio",
+                     "damping_ratio_std", "record")}
+    keys = {"tension_N": col["tension_N"].astype(float),
+            "sensor": col["sensor"].astype(object) if n else np.empty(0, dtype=object),
+            "mode": col["mode"].astype(int)}
+    gkeys = list(zip(col["record"], col["mode"])) if n else []
+    tables = {
+        "frequency": Table("frequency", dict(keys), col["frequency_Hz"],
+                           _consensus(gkeys, col["frequency_Hz"].astype(float),
+                                      col["uncertainty_Hz"].astype(float)) if n else np.empty(0),
+                           "Hz", "frequency_Hz"),
+        "damping": Table("damping", dict(keys), col["damping_ratio"],
+                         _consensus(gkeys, col["damping_ratio"].astype(float),
+                                    col["damping_ratio_std"].astype(float)) if n else np.empty(0),
+                         "1", "damping_ratio"),
+    }
+    for r in rec_rows:
+        groups.append({
+            "name": f"{r['tension_N']:g} N, {r['sensor']}, mode {r['mode']}",
+            "tension_N": r["tension_N"], "sensor": r["sensor"], "mode": r["mode"], "source": r["source"],
+            "parameters": {
+                "frequency": Parameter("frequency", r["frequency_Hz"], r["uncertainty_Hz"], "Hz"),
+                "damping_ratio": Parameter("damping_ratio", r["damping_ratio"], r["damping_ratio_std"], "1"),
+                "amplitude": Parameter("amplitude", r["amplitude"], float("nan"), "m"),
+            }})
+    extra = {"frequencies": [{k: v for k, v in r.items() if k != "record"} for r in rec_rows]}
+    if settings:
+        extra["settings"] = dict(settings)
+    ok = n > 0
+    nrec = len(records)
+    msg = (f"{n} natural frequenc{'ies' if n != 1 else 'y'} from {nrec} record{'s' if nrec != 1 else ''}"
+           if ok else "no natural frequency above the noise floor in any record")
+    return FitResult(command=command, model="damped-sinusoids", tables=tables, groups=groups,
+                     series=series, success=ok, message=msg, warnings=list(warnings or []),
+                     extra=extra, input_files=list(input_files or []))

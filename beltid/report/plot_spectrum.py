@@ -19,9 +19,11 @@ def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=Non
     """Write the spectrum figure to ``path`` (format from the suffix, e.g. .png, .pdf, .svg).
 
     ``spectra``: a :class:`beltid.identify.sinusoids.FrequencyExtraction` (its ``spectra``) or a
-    dict sensor -> :class:`~beltid.identify.sinusoids.SensorSpectrum`. ``unit``: the signal's unit
-    for the amplitude axis label. The frequency axis runs from 0 to ``fmax_plot`` (default: a
-    little above the analysis band's upper limit). Returns the path written.
+    dict label -> :class:`~beltid.identify.sinusoids.SensorSpectrum` (one panel each, titled
+    "sensor <name>" when the label is the sensor's name, else the label). ``unit``: the signal's unit
+    for the amplitude axis label. The frequency axis runs from 0 to ``fmax_plot`` (default: the
+    analysis band's upper limit or twice the highest mode found, whichever is lower; outside the
+    band is shaded). Returns the path written.
     """
     spectra = getattr(spectra, "spectra", spectra)
     if not spectra:
@@ -33,18 +35,24 @@ def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=Non
     tiny = np.finfo(float).tiny
     for ax, (name, sp) in zip(axes, items):
         f = np.asarray(sp.frequency_Hz)
-        hi = fmax_plot if fmax_plot is not None else min(f[-1], 1.15 * sp.fmax + 0.05 * (sp.fmax - sp.fmin))
+        pf = np.asarray(sp.peak_frequency_Hz)
+        if fmax_plot is not None:
+            hi = float(fmax_plot)
+        else:  # the analysis band, or twice the highest mode found if that is less
+            hi = min(float(f[-1]), 1.1 * sp.fmax)
+            if pf.size:
+                hi = min(hi, 2.0 * float(pf.max()))
         sel = f <= hi
         amp = np.maximum(np.asarray(sp.amplitude)[sel], tiny)
         floor = np.maximum(np.asarray(sp.noise_floor)[sel], tiny)
         ax.semilogy(f[sel], amp, lw=0.9, color="C0", label="amplitude spectrum")
-        ax.semilogy(f[sel], floor, lw=1.0, ls="--", color="0.45", label="noise floor (median)")
+        ax.semilogy(f[sel], floor, lw=1.0, ls="--", color="0.45",
+                    label="noise floor (median, of the fit residual)")
         ax.semilogy(f[sel], floor * sp.threshold, lw=0.8, ls=":", color="0.3",
                     label=f"detection threshold (x{sp.threshold:.1f})")
         for lo, hi_ in ((0.0, sp.fmin), (sp.fmax, hi)):
             if hi_ > lo:
                 ax.axvspan(lo, hi_, color="0.9", zorder=0, lw=0)
-        pf = np.asarray(sp.peak_frequency_Hz)
         if pf.size:
             pa = np.maximum(np.asarray(sp.peak_amplitude), tiny)
             ax.plot(pf, pa, "v", color="C3", ms=7, label="identified modes")
@@ -55,7 +63,7 @@ def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=Non
         ax.set_ylim(lo_y, float(np.max(amp)) * 5.0)
         ax.set_xlim(0.0, hi)
         ax.set_ylabel(f"amplitude ({unit})")
-        ax.set_title(f"sensor {name}", fontsize=10, loc="left")
+        ax.set_title(f"sensor {name}" if name == sp.sensor else str(name), fontsize=10, loc="left")
         ax.grid(True, which="major", alpha=0.3)
     axes[0].legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("frequency (Hz)")

@@ -1,0 +1,151 @@
+"""``beltid frequencies``: span natural frequencies from free responses (MODEL.md §4.2, DATA.md §2)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+
+import click
+
+from beltid.cli.options import check_plot_path, guarded, output_options
+from beltid.errors import InputError
+
+#: Columns of ``--format csv``: a frequencies table (DATA.md §2) that ``beltid fit-ei -`` reads.
+CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz")
+
+
+def frequencies_csv(rows) -> str:
+    """The ``--format csv`` text: header :data:`CSV_COLUMNS`, one row per (tension, sensor, mode)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for r in rows:
+        w.writerow([f"{r['tension_N']:g}", r["sensor"], int(r["mode"]), repr(float(r["frequency_Hz"])),
+                    repr(float(r["uncertainty_Hz"]))])
+    return buf.getvalue()
+
+
+def frequencies_text(rows, message) -> str:
+    """A readable summary, one line per (tension, sensor, mode)."""
+    out = [f"frequencies: {message} (undamped natural frequencies, damped-sinusoid fit; 1-sigma)",
+           f"  {'tension_N':>9}  {'sensor':<10} {'mode':>4} {'frequency_Hz':>12} {'± Hz':>9} "
+           f"{'damping_ratio':>13} {'± std':>9} {'amplitude_m':>11} {'snr':>8}  file"]
+    for r in rows:
+        out.append(f"  {r['tension_N']:>9g}  {str(r['sensor']):<10} {r['mode']:>4} "
+                   f"{r['frequency_Hz']:>12.6g} {r['uncertainty_Hz']:>9.2g} {r['damping_ratio']:>13.4g} "
+                   f"{r['damping_ratio_std']:>9.2g} {r['amplitude']:>11.3g} {r['snr']:>8.3g}  {r['source']}")
+    return "\n".join(out) + "\n"
+
+
+def _tensions(values, n):
+    if not values:
+        return [None] * n
+    if len(values) == 1:
+        return list(values) * n
+    if len(values) != n:
+        raise InputError(f"--tension-N given {len(values)} times for {n} files: give it once (for all) "
+                         "or once per file", column="--tension-N")
+    return list(values)
+
+
+@click.command("frequencies")
+@click.argument("files", nargs=-1, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--manifest", type=click.Path(dir_okay=False), default=None,
+              help="TOML manifest: [[specimen]] entries with file and tension_N.")
+@click.option("--tension-N", "tension_N", type=float, multiple=True,
+              help="Span force in N (once for all files, or once per file).")
+@click.option("--modes", "n_modes", type=click.IntRange(min=1), default=None,
+              help="Report span modes 1..N (default: every mode above the noise floor).")
+@click.option("--fmin", type=float, default=None, help="Lowest frequency reported, Hz (default 1.5/T).")
+@click.option("--fmax", type=float, default=None,
+              help="Highest frequency reported, Hz (default 0.45 x sampling rate).")
+@click.option("--numbering", type=click.Choice(["rank", "harmonic"]), default="rank", show_default=True,
+              help="rank: modes 1, 2, 3 in frequency order (pooled over the sensors of a file); "
+                   "harmonic: nearest multiple of the fundamental (a sensor at a node of mode 2 "
+                   "still reports mode 3 as mode 3).")
+@click.option("--sensor", "sensors", multiple=True, metavar="NAME",
+              help="Use only these sensors (disp_<NAME>_m columns; repeatable). Default: all.")
+@click.option("--false-alarm", "p_false_alarm", type=click.FloatRange(1e-9, 0.5), default=0.01,
+              show_default=True, help="Probability that noise alone puts a peak above the threshold.")
+@output_options
+@guarded
+def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors, p_false_alarm, fmt,
+            store_path, plot_path):
+    """Natural frequencies of the span from free-response time series (time_s,disp_<sensor>_m...).
+
+    FILES are span free responses; '-' reads standard input. Each file is one tension, from
+    --tension-N or a --manifest entry (tension_N). Per sensor: spectrum peaks above the noise floor,
+    refined by ESPRIT and a damped-sinusoid least-squares fit. `--format csv` prints the
+    frequencies table that `beltid fit-ei -` reads:
+
+    \b
+    tension_N,sensor,mode,frequency_Hz,uncertainty_Hz
+    """
+    from beltid.cli.options import finish
+    from beltid.identify.sinusoids import extract_frequencies, frequencies_result
+    from beltid.io import read_manifest, read_timeseries
+    from beltid.report.plot_spectrum import plot_spectrum
+    from beltid.store import utc_now
+
+    started = utc_now()
+    check_plot_path(plot_path)
+    if fmin is not None and fmin < 0:
+        raise InputError(f"--fmin must not be negative, got {fmin:g}", column="--fmin")
+    if fmin is not None and fmax is not None and fmax <= fmin:
+        raise InputError(f"--fmax {fmax:g} must be above --fmin {fmin:g}", column="--fmax")
+    entries = []  # (path, tension)
+    if manifest:
+        _, specs = read_manifest(manifest)
+        entries += [(s.file, s.tension_N) for s in specs]
+    if files:
+        entries += list(zip(files, _tensions(tension_N, len(files))))
+    elif tension_N and not manifest:
+        raise InputError("--tension-N given but no response files", column="FILES")
+    if not entries:
+        raise InputError("no input: give span free-response CSV files or --manifest", column="FILES")
+    if sum(1 for e in entries if e[0] == "-") > 1:
+        raise InputError("standard input '-' can be read only once", column="FILES")
+    for path, F in entries:
+        if F is None:
+            raise InputError("needs the span force: give --tension-N or a --manifest entry with tension_N",
+                             path=path)
+        if not F > 0:
+            raise InputError(f"tension {F:g} N must be positive", path=path, column="--tension-N")
+
+    records, provenance, warnings = [], [], []
+    for path, F in entries:
+        ts = read_timeseries(path, tension_N=F)
+        provenance.append(ts.provenance)
+        channels = ts.sensors()
+        if sensors:
+            missing = [s for s in sensors if s not in channels]
+            if missing:
+                raise InputError(f"no column disp_{missing[0]}_m (sensors present: "
+                                 f"{', '.join(channels) or 'none'})", path=ts.source,
+                                 column=f"disp_{missing[0]}_m")
+            channels = {s: channels[s] for s in sensors}
+        ex = extract_frequencies(ts.time_s, channels, n_modes=n_modes, fmin=fmin, fmax=fmax,
+                                 numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm)
+        warnings += [f"{ts.source}: {w}" for w in ex.warnings]
+        records.append((F, ts.source, ex))
+    settings = {"modes": n_modes, "fmin_Hz": fmin, "fmax_Hz": fmax, "numbering": numbering,
+                "sensors": list(sensors), "false_alarm": p_false_alarm}
+    result = frequencies_result(records, input_files=provenance, warnings=warnings, settings=settings)
+    rows = result.extra["frequencies"]
+    stdout = None
+    if fmt == "csv":
+        stdout = frequencies_csv(rows)
+    elif fmt == "table":
+        stdout = frequencies_text(rows, result.message)
+
+    def plotter(_res, path):
+        many = len(records) > 1
+        spectra = {(f"{src}: sensor {name}" if many else name): sp
+                   for _, src, ex in records for name, sp in ex.spectra.items()}
+        plot_spectrum(spectra, path, title="span free responses: spectra and natural frequencies"
+                      if many else f"{records[0][1]} at {records[0][0]:g} N")
+
+    finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plotter,
+           argv=["beltid"] + sys.argv[1:], input_files=provenance, started_utc=started,
+           stdout_data=stdout)

@@ -1,0 +1,55 @@
+"""EI by the two-pulley ANCF drive model: synthetic recovery, convergence with element count,
+parallel runs identical to serial ones."""
+
+import numpy as np
+import pytest
+
+from beltid.identify.span_ei import fit_ei
+from beltid.io import FrequencyTable, load_config, read_frequencies
+from beltid.models.drive import DriveFrequencySolver
+from tests.conftest import DATA
+
+CFG = load_config()
+
+
+def _subset(tb, tensions):
+    sel = np.isin(tb.tension_N, tensions)
+    return FrequencyTable(tb.tension_N[sel], tb.mode[sel], tb.frequency_Hz[sel])
+
+
+def test_recovers_EI_from_drive_generated_table():
+    EI_rib = 5.0e-3
+    F = np.repeat([198.0, 495.0], 3)
+    mode = np.tile([1, 2, 3], 2)
+    s = DriveFrequencySolver(CFG)
+    f = s(F, mode, EI_rib * 5)
+    r = fit_ei(FrequencyTable(F, mode, f), "drive", CFG, {}, drive_solver=s)
+    assert r.parameters["EI"].value == pytest.approx(EI_rib, rel=1e-4)
+    assert r.rms_residual < 1e-3
+
+
+@pytest.mark.slow
+def test_drive_fit_converges_with_element_count():
+    """EI fitted to the published table (3 tensions) with 32, 48 and 64 elements: successive
+    changes shrink, and 48 -> 64 moves EI by less than its own 1-sigma."""
+    tb = _subset(read_frequencies(DATA / "span_frequencies.csv"), [198.0, 396.0, 693.0])
+    EI = []
+    for n in (32, 48, 64):
+        s = DriveFrequencySolver(CFG, elements=n)
+        r = fit_ei(tb, "drive", CFG, {}, drive_solver=s)
+        EI.append((r.parameters["EI"].value, r.parameters["EI"].std))
+    d1, d2 = abs(EI[1][0] - EI[0][0]), abs(EI[2][0] - EI[1][0])
+    assert d2 < d1 or d2 < 0.02 * EI[2][0]
+    assert d2 < EI[2][1]
+
+
+def test_parallel_equals_serial():
+    F = np.repeat([198.0, 693.0], 3)
+    mode = np.tile([1, 2, 3], 2)
+    a = DriveFrequencySolver(CFG, jobs=1)(F, mode, 0.03)
+    s2 = DriveFrequencySolver(CFG, jobs=2)
+    try:
+        b = s2(F, mode, 0.03)
+    finally:
+        s2.close()
+    np.testing.assert_array_equal(a, b)
