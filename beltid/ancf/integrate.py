@@ -6,6 +6,9 @@ The system protocol (duck-typed; the ANCF belt drive implements it)::
     mass_matrix() -> scipy.sparse matrix        constant, symmetric positive definite
     forces(q, v, t) -> (n_dof,) array           f in M a = f(q, v, t)
     force_jacobians(q, v, t) -> (K, C)          sparse, K = -df/dq, C = -df/dv (implicit methods)
+    update_state(q, v, t)                       optional: commit history variables (e.g. the
+                                                stick anchors of penalty-stick friction) after
+                                                every accepted step
 
 Integrators
 -----------
@@ -123,6 +126,8 @@ class _Counted:
         self.n = int(system.n_dof)
         self.nfev = 0
         self.njev = 0
+        hook = getattr(system, "update_state", None)
+        self.commit = hook if callable(hook) else (lambda q, v, t: None)
 
     def forces(self, q, v, t):
         self.nfev += 1
@@ -268,6 +273,7 @@ def rk4(system, q0, v0, t_end, dt, output_every=1, *, t0=0.0, raise_on_failure=T
                            f"(h = {h:.3g} s is probably above the stability limit)")
                 out.add(t + h, q, v)
                 break
+            sysw.commit(q, v, t + h)
             if done % every == 0 or done == n_steps:
                 out.add(t0 + done * h if done < n_steps else t_end, q, v)
     tt, qq, vv = out.arrays()
@@ -311,7 +317,9 @@ def lsoda(system, q0, v0, t_end, rtol=1e-6, atol=1e-9, t_eval=None, *, method="L
     Notes
     -----
     The solver is driven step by step and the output is interpolated with each step's dense
-    output, as ``solve_ivp`` does, so nothing but the requested output is stored.
+    output, as ``solve_ivp`` does, so nothing but the requested output is stored. A system's
+    ``update_state`` is called after every accepted step (for the multistep methods the history
+    then mixes states before and after the commit -- harmless for slowly moving stick anchors).
     """
     from scipy.integrate import DOP853, BDF, LSODA, RK23, RK45, Radau
 
@@ -372,6 +380,7 @@ def lsoda(system, q0, v0, t_end, rtol=1e-6, atol=1e-9, t_eval=None, *, method="L
         if not np.all(np.isfinite(solver.y)):
             success, message = False, f"non-finite state at t = {solver.t:.6g}"
             break
+        sysw.commit(solver.y[:n], solver.y[n:], solver.t)
         if t_eval is None:
             ts.append(solver.t)
             ys.append(solver.y.copy())
@@ -596,6 +605,7 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
         ok, q1, v1, acc1, a1, it, err = st.step(*state, t_start + st.h)
         max_iter_step[0] = max(max_iter_step[0], it)
         if ok:
+            sysw.commit(q1, v1, t_start + st.h)
             return (q1, v1, acc1, a1), None
         if level >= max_subdivisions:
             return None, (it, err, st.h)

@@ -5,18 +5,10 @@ import json
 import click
 import numpy as np
 
+from beltid.identify.result import json_default
+
 from beltid.cli.options import guarded
 from beltid.store import read_run
-
-
-def _jsonable(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, bytes):
-        return o.decode()
-    return str(o)
 
 
 @click.command("show")
@@ -30,7 +22,7 @@ def command(store, run, fmt):
     if fmt == "json":
         r = dict(r)
         r.pop("series", None)
-        click.echo(json.dumps(r, indent=2, default=_jsonable))
+        click.echo(json.dumps(r, indent=2, default=json_default))
         return
     a = r["attrs"]
     click.echo(f"run {r['run_id']}: {a.get('command')}  model {a.get('model')}  effects "

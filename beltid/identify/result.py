@@ -187,3 +187,16 @@ def _group_dict(g: dict) -> dict:
         else:
             out[k] = _py(v)
     return out
+
+
+def json_default(o):
+    """``default=`` hook of json.dumps for numpy values, arrays and :class:`Parameter`."""
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Parameter):
+        return o.to_dict()
+    if isinstance(o, bytes):
+        return o.decode()
+    return str(o)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from beltid.identify.result import FitResult, Parameter
+from beltid.identify.result import FitResult, Parameter, json_default
 
 
 def _fmt(x, digits=4) -> str:
@@ -25,18 +25,8 @@ def _fmt(x, digits=4) -> str:
     return f"{x:.{digits}g}"
 
 
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Parameter):
-        return o.to_dict()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def to_json(result: FitResult) -> str:
-    return json.dumps(_strict(result.to_dict()), indent=2, default=_json_default, allow_nan=False)
+    return json.dumps(_strict(result.to_dict()), indent=2, default=json_default, allow_nan=False)
 
 
 def _strict(o):

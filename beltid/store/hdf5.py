@@ -23,7 +23,7 @@ from filelock import FileLock, Timeout
 
 from beltid import __version__
 from beltid.errors import StoreError
-from beltid.identify.result import FitResult, Parameter
+from beltid.identify.result import FitResult, json_default
 
 SCHEMA = "beltid-store"
 SCHEMA_VERSION = 1
@@ -143,7 +143,7 @@ def _fill_run(g: h5py.Group, r: FitResult, argv, started, config_text, input_fil
     g.attrs["rms_residual"] = r.rms_residual
     main = r.main_table
     g.attrs["rms_unit"] = main.unit if main is not None else ""
-    g.attrs["result_json"] = json.dumps(r.to_dict(), default=_json_default)
+    g.attrs["result_json"] = json.dumps(r.to_dict(), default=json_default)
     pg = g.create_group("parameters")
     for name, p in r.parameters.items():
         ds = pg.create_dataset(name, data=float(p.value))
@@ -178,16 +178,6 @@ def _fill_run(g: h5py.Group, r: FitResult, argv, started, config_text, input_fil
                                {k + "_re": units.get(k, ""), k + "_im": units.get(k, "")})
             else:
                 _write_columns(sub, {k: arr}, units)
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Parameter):
-        return o.to_dict()
-    return str(o)
 
 
 def _open_read(path) -> h5py.File:

@@ -443,3 +443,25 @@ def test_bad_input():
         lsoda(s, Q0, V0, 1.0, t_eval=[0.5, 0.2])
     with pytest.raises(InputError):
         rk4(object(), Q0, V0, 1.0, 0.01)
+
+
+def test_update_state_hook_called_after_every_accepted_step():
+    M, K, C = chain(4)
+
+    class WithHistory(LinearSystem):
+        def __init__(self, *a):
+            super().__init__(*a)
+            self.commits = []
+
+        def update_state(self, q, v, t):
+            self.commits.append(t)
+
+    s = WithHistory(M, K, C)
+    r = rk4(s, Q0, V0, 0.1, 0.01)
+    np.testing.assert_allclose(s.commits, np.arange(1, 11) * 0.01)
+    s.commits.clear()
+    g = generalized_alpha(s, Q0, V0, 0.1, 0.01)
+    assert len(s.commits) == g.n_steps == 10 and s.commits[-1] == pytest.approx(0.1)
+    s.commits.clear()
+    r = lsoda(s, Q0, V0, 0.1, method="DOP853")
+    assert len(s.commits) == r.n_steps

@@ -401,3 +401,21 @@ def test_plot_spectrum_writes_a_png(tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10000
     sp = ex.spectra["mid"]
     assert list(sp.peak_mode) == [1, 2, 3] and sp.peak_frequency_Hz.size == 3
+
+
+def test_uncertainty_stays_honest_in_coloured_noise():
+    from scipy import signal
+
+    # sensor noise low-passed at 300 Hz (fs 5 kHz): at the modes its density is ~9 times the
+    # white-noise level of the same variance, so s^2 (J^T J)^-1 alone would be ~3 times too small
+    b, a = signal.butter(4, 300 / 2500)
+    hits, ex = [], None
+    for seed in range(30):
+        t, y0, _ = span_record(0.5, 5000.0, 0.0, seed=300 + seed)
+        n = signal.lfilter(b, a, np.random.default_rng(seed).standard_normal(t.size + 2000))[2000:]
+        ex = extract_frequencies(t, {"s": y0 + 3e-5 * n / n.std()})
+        assert list(ex.mode) == [1, 2, 3]
+        hits.append(np.abs(ex.frequency_Hz - SPAN_F) <= ex.uncertainty_Hz)
+    coverage = np.mean(hits, axis=0)
+    assert np.all((coverage > 0.45) & (coverage < 0.9)), coverage
+    assert any("coloured noise" in w for w in ex.warnings)

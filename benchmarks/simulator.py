@@ -1,0 +1,303 @@
+#!/usr/bin/env python
+"""Measured figures of beltid's ANCF simulator, side by side with Exudyn when it is installed.
+
+Run ``python benchmarks/simulator.py`` (``--help`` for the options; ``--quick``: 198 N only and no
+RK4, a few seconds in all). Every figure is measured in this process and printed:
+
+(a) static equilibrium and the first 10 modes of the 32-element two-pulley drive
+    (``beltid.ancf.build_drive``, ``modes``, ``upper_span_frequencies``), with wall times;
+(b) a 0.5 s free response of the drive released from a transverse displacement of the upper span
+    (sum of its sine modes 1-3, amplitudes 0.1, 0.05, 0.03 mm) with each of beltid's integrators
+    (``rk4`` at 0.8 x its stability limit and half that, ``generalized_alpha`` at 1e-4 and 5e-5 s,
+    ``lsoda`` at two tolerances): the upper-span frequencies fitted to the transverse displacement
+    at 0.2 L_sp, the change under step refinement (the convergence check) and the wall times;
+(c) one linearised FRF of 500 lines (``beltid.ancf.frf``) and its wall time;
+(d) with Exudyn: the same drive built in Exudyn (``benchmarks/exudyn_models.py``) in the same
+    process -- the ratio of beltid's wall time to Exudyn's for the eigenvalue route (build + static
+    + eigenvalues) and for the time integrations, and the differences of the first three span
+    frequencies (linearised, and from the free responses).
+
+Without Exudyn, (a)-(c) run and (d) is skipped with a note.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import exudyn_models as exm  # noqa: E402  (pure-numpy helpers; Exudyn itself is imported lazily)
+
+try:
+    import beltid.ancf as ancf
+    from beltid.ancf import integrate
+except ImportError as exc:  # pragma: no cover - only when the package is not importable
+    print(f"beltid.ancf cannot be imported ({exc}); run from the project root with beltid installed.")
+    sys.exit(0)
+
+T_END = 0.5
+AMPLITUDES = exm.DEFAULT_AMPLITUDES
+SAMPLE_DT = 5e-5            # output spacing of the recorded free responses (s)
+
+
+def _fmt(fs, w=8, p=3):
+    return "  ".join(f"{f:{w}.{p}f}" for f in fs)
+
+
+def _timed(fn, *a, **kw):
+    t0 = time.perf_counter()
+    out = fn(*a, **kw)
+    return out, time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------------------------------------
+# (a) statics and modes
+# ------------------------------------------------------------------------------------------------
+
+def statics_and_modes(F, n_elements=32, n_modes=10):
+    s, t_build = _timed(ancf.build_drive, F, n_elements)
+    state = s.info["static_state"]
+    m, t_modes = _timed(ancf.modes, s, n_modes)
+    (f_up, m40, W), t_up = _timed(ancf.upper_span_frequencies, s, 3, full_output=True)
+    return dict(system=s, state=state, modes=m, build_s=t_build, modes_s=t_modes, upper_hz=f_up,
+                upper_s=t_up, upper_modes=m40, upper_weights=W)
+
+
+def print_statics_and_modes(F, r):
+    st = r["state"].info
+    print(f"  F = {F:5.0f} N: build + static solve {r['build_s']:.3f} s "
+          f"(residual {r['state'].residual_norm:.1e} N, {r['state'].iterations} Newton iterations); "
+          f"T_upper/T_lower = {st['tension_N']['upper']:.3f}/{st['tension_N']['lower']:.3f} N, "
+          f"C = {st['center_distance_m']:.7f} m, max penetration {st['max_penetration_m']*1e6:.2f} um, "
+          f"{st['contact_points_active']} contact points active")
+    m = r["modes"]
+    print(f"    first {m.frequency_Hz.size} modes ({r['modes_s']*1e3:.1f} ms):")
+    for k, (f, kind) in enumerate(zip(m.frequency_Hz, m.kind)):
+        print(f"      {k + 1:2d}  {f:9.3f} Hz  {kind}")
+    print(f"    upper-span f1 f2 f3 (pair-weighted): {_fmt(r['upper_hz'])} Hz "
+          f"({r['upper_s']*1e3:.1f} ms)")
+
+
+def span_components(r, min_share=0.05):
+    """Linearised frequencies of span orders 1-3 (the upper/lower pairs) for the response fits."""
+    m, W = r["upper_modes"], r["upper_weights"]
+    comps = []
+    for k in range(3):
+        f = np.sort(m.frequency_Hz[W[:, k] >= min_share])
+        merged = [float(f[0])]
+        for fi in f[1:]:
+            if fi - merged[-1] < 0.02 / T_END:
+                merged[-1] = 0.5 * (merged[-1] + fi)
+            else:
+                merged.append(float(fi))
+        comps.append(merged)
+    return comps
+
+
+# ------------------------------------------------------------------------------------------------
+# (b) free response
+# ------------------------------------------------------------------------------------------------
+
+def initial_state(s, amplitudes=AMPLITUDES):
+    """Equilibrium plus the transverse displacement of the upper span used by the Exudyn harness
+    (same nodes: both meshes follow the same graded rule); returns q0, v0 and the free index of the
+    sensor coordinate (y of the upper-span node nearest 0.2 L_sp) with its x."""
+    qf = s.expand(s.q0).copy()
+    nn = s.mesh.n_nodes
+    P = qf[: 4 * nn].reshape(nn, 4)
+    up = np.flatnonzero(s.node_region == "upper-span")
+    C = s.info["upper_span"]["length_m"]
+    lam = s.info["stretch"]
+    x = P[up, 0]
+    i = np.arange(1, len(amplitudes) + 1)
+    a = np.asarray(amplitudes)
+    P[up, 1] += (a * np.sin(np.pi * np.outer(x, i) / C)).sum(1)
+    P[up, 3] += lam * (a * (np.pi * i / C) * np.cos(np.pi * np.outer(x, i) / C)).sum(1)
+    k = up[np.argmin(np.abs(x - exm.SENSOR_FRACTION * C))]
+    sensor = int(s.free_index[4 * k + 1])
+    y_eq = float(s.expand(s.q0)[4 * k + 1])
+    return s.reduce(qf), np.zeros(s.n_dof), sensor, y_eq, float(P[k, 0])
+
+
+def stable_rk4_step(s, safety=0.8):
+    lin = ancf.linearise(s)
+    import scipy.linalg as sla
+    w2 = sla.eigvals(lin.K, lin.M)
+    return safety * 2.785 / math.sqrt(float(np.abs(w2).max()))
+
+
+def run_integrator(F, name, **kw):
+    """Fresh drive at equilibrium, 0.5 s free response with one beltid integrator."""
+    s = ancf.build_drive(F)
+    q0, v0, k, y_eq, _ = initial_state(s)
+    t0 = time.perf_counter()
+    if name == "rk4":
+        every = max(1, int(round(SAMPLE_DT / kw["dt"])))
+        res = integrate.rk4(s, q0, v0, T_END, kw["dt"], output_every=every)
+    elif name == "generalized_alpha":
+        every = max(1, int(round(SAMPLE_DT / kw["dt"])))
+        res = integrate.generalized_alpha(s, q0, v0, T_END, kw["dt"], rho_inf=kw.get("rho_inf", 0.9),
+                                          output_every=every)
+    else:
+        res = integrate.lsoda(s, q0, v0, T_END, rtol=kw["rtol"], atol=kw["atol"],
+                              t_eval=np.arange(0.0, T_END + 1e-12, SAMPLE_DT),
+                              method=kw.get("method", "LSODA"))
+    wall = time.perf_counter() - t0
+    return res, res.q[:, k] - y_eq, wall
+
+
+def free_responses(F, comps, quick=False):
+    rows = []
+    plan = [("generalized_alpha", dict(dt=1e-4)), ("generalized_alpha", dict(dt=5e-5)),
+            ("lsoda", dict(rtol=1e-6, atol=1e-10)), ("lsoda", dict(rtol=1e-8, atol=1e-12))]
+    if not quick:
+        h = stable_rk4_step(ancf.build_drive(F))
+        plan += [("rk4", dict(dt=h)), ("rk4", dict(dt=0.5 * h))]
+    for name, kw in plan:
+        try:
+            res, y, wall = run_integrator(F, name, **kw)
+        except Exception as exc:   # a solver failure is a result too: report it and go on
+            rows.append(dict(name=name, kw=kw, error=f"{type(exc).__name__}: {exc}"))
+            continue
+        fit = exm.fit_mode_frequencies(res.t, y, comps)
+        rows.append(dict(name=name, kw=kw, res=res, wall=wall, fit=fit,
+                         centre=tuple(m["centre_hz"] for m in fit)))
+    return rows
+
+
+def print_free_responses(rows):
+    prev = {}
+    for r in rows:
+        label = r["name"] + " " + ", ".join(f"{k}={v:.3g}" for k, v in r["kw"].items())
+        if "error" in r:
+            print(f"    {label:40s} FAILED: {r['error']}")
+            continue
+        res = r["res"]
+        pairs = "; ".join("[" + ", ".join(f"{f:.3f}" for f in m["hz"]) + "]" for m in r["fit"])
+        line = (f"    {label:40s} {_fmt(r['centre'])}   {pairs}   {res.n_steps} steps, "
+                f"{res.n_force_evals} force evals, {r['wall']:.2f} s")
+        if r["name"] in prev:
+            d = np.array(r["centre"]) - np.array(prev[r["name"]])
+            line += "   change vs previous: " + ", ".join(f"{v:+.4f}" for v in d) + " Hz"
+        prev[r["name"]] = r["centre"]
+        print(line)
+
+
+# ------------------------------------------------------------------------------------------------
+# (c) FRF
+# ------------------------------------------------------------------------------------------------
+
+def frf_benchmark(F, n_lines=500, alpha=3.0, beta=3e-5):
+    s, t_build = _timed(ancf.build_drive, F, alpha=alpha, beta=beta)
+    C = s.info["upper_span"]["length_m"]
+    Xf = ancf.span_point(s, 0.05)            # shaker near the left end of the span
+    Xr = ancf.span_point(s, 0.75 * C)        # laser at L/4 from the right end
+    freqs = np.linspace(0.5, 250.0, n_lines)
+    lin, t_lin = _timed(ancf.linearise, s)
+    H, t_frf = _timed(ancf.frf, lin, freqs, Xf, Xr)
+    mag = np.abs(H)
+    peaks = [freqs[i] for i in range(1, n_lines - 1) if mag[i] > mag[i - 1] and mag[i] > mag[i + 1]
+             and mag[i] > 0.05 * mag.max()]
+    return dict(build_s=t_build, lin_s=t_lin, frf_s=t_frf, peaks=peaks, n=n_lines, alpha=alpha,
+                beta=beta)
+
+
+# ------------------------------------------------------------------------------------------------
+# (d) Exudyn side by side
+# ------------------------------------------------------------------------------------------------
+
+def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick):
+    out = {}
+    t0 = time.perf_counter()
+    r = exm.drive_frequencies(F, friction="stick")
+    out["eig_s"] = time.perf_counter() - t0
+    out["eig_hz"] = r["span_hz"]
+    print(f"  F = {F:5.0f} N, linearised upper-span f1 f2 f3: beltid {_fmt(beltid_eig)} | Exudyn "
+          f"{_fmt(out['eig_hz'])} | beltid - Exudyn "
+          + ", ".join(f"{a - b:+.3f} ({(a / b - 1) * 100:+.2f} %)" for a, b in zip(beltid_eig, out["eig_hz"]))
+          + " Hz")
+    print(f"      wall time build + static + eigenvalues: beltid {beltid_eig_s:.3f} s, Exudyn "
+          f"{out['eig_s']:.3f} s, ratio beltid/Exudyn {beltid_eig_s / out['eig_s']:.2f}")
+    comps = [list(c) for c in exm.mode_components(r["linear"], t_end=T_END)]
+    plan = [("GeneralizedAlpha", 1e-4, "generalized_alpha", {"dt": 1e-4})]
+    if not quick:
+        plan.append(("RK44", None, "rk4", None))
+    for solver, h, ours, ours_kw in plan:
+        e = exm.drive_free_response(F, solver=solver, h=h, components=comps)
+        if not e["success"]:
+            print(f"      Exudyn {solver} FAILED: {e['message']}")
+            continue
+        mine = [row for row in rows if row["name"] == ours and "error" not in row]
+        if ours_kw is not None:
+            mine = [row for row in mine if row["kw"] == ours_kw]
+        line = (f"      free response, Exudyn {solver} h = {e['h']:.3e} s: {_fmt(e['span_hz'])} Hz, "
+                f"{e['n_steps']} steps, {e['wall_time_s']:.2f} s")
+        if mine:
+            b = mine[0]
+            d = np.array(b["centre"]) - np.array(e["span_hz"])
+            line += (f" | beltid {ours} ({b['res'].dt:.3e} s) {_fmt(b['centre'])} Hz, "
+                     f"{b['wall']:.2f} s | beltid - Exudyn " + ", ".join(f"{v:+.3f}" for v in d)
+                     + f" Hz | wall-time ratio beltid/Exudyn {b['wall'] / e['wall_time_s']:.2f}")
+        print(line)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Measured figures of beltid's simulator (and Exudyn's).")
+    ap.add_argument("--quick", action="store_true", help="198 N only; no RK4 runs (minutes -> seconds)")
+    ap.add_argument("--tensions", type=float, nargs="*", default=None)
+    ap.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn comparison")
+    args = ap.parse_args(argv)
+    tensions = tuple(args.tensions) if args.tensions else ((198.0,) if args.quick else exm.TENSIONS)
+    have_exu = exm.exudyn_available() and not args.no_exudyn
+    print(f"beltid simulator benchmark; tensions {tensions} N; drive: 32 graded elements, rig data "
+          f"(rho = {ancf.RIG['rho']} kg/m, EA = {ancf.RIG['EA']:.0f} N, EI = {ancf.RIG['EI']:.4g} N m^2,"
+          f" R = {ancf.RIG['pulley_radius']} m, C = {ancf.RIG['center_distance']} m)")
+
+    print("\n(a) static equilibrium and first 10 modes of the drive")
+    static = {}
+    for F in tensions:
+        r = statics_and_modes(F)
+        print_statics_and_modes(F, r)
+        static[F] = r
+
+    print(f"\n(b) {T_END} s free response of the drive (upper span released from sine modes 1-3, "
+          f"amplitudes {AMPLITUDES} m); fitted frequencies at 0.2 L_sp: pair centres f1 f2 f3 (Hz), "
+          "the fitted pairs in brackets")
+    free = {}
+    for i, F in enumerate(tensions):
+        comps = span_components(static[F])
+        print(f"  F = {F:5.0f} N (linearised pairs: {[[round(f, 3) for f in c] for c in comps]})")
+        rows = free_responses(F, comps, quick=args.quick or i > 0)
+        print_free_responses(rows)
+        free[F] = rows
+
+    print("\n(c) linearised FRF, 500 lines 0.5-250 Hz (force at 0.05 m from the left end of the span,"
+          " response at 0.75 L_sp; Rayleigh alpha = 3 1/s, beta = 3e-5 s)")
+    for F in tensions:
+        r = frf_benchmark(F)
+        print(f"  F = {F:5.0f} N: build {r['build_s']:.3f} s, linearise {r['lin_s']*1e3:.1f} ms, "
+              f"FRF ({r['n']} lines) {r['frf_s']*1e3:.1f} ms; peaks at "
+              + ", ".join(f"{p:.1f}" for p in r["peaks"]) + " Hz")
+
+    print("\n(d) side by side with Exudyn (same drive, same process)")
+    if not have_exu:
+        print("  NOTE: skipped -- " + ("--no-exudyn given" if args.no_exudyn else
+              "exudyn is not installed (`pip install exudyn`, the 'bench' extra)"))
+        return 0
+    import exudyn
+    print(f"  Exudyn {exudyn.__version__}: ObjectANCFCable2D + ObjectContactFrictionCircleCable2D, "
+          "stick friction in the linearisation (beltid: penalty-stick)")
+    for i, F in enumerate(tensions):
+        b = static[F]
+        exudyn_side(F, b["upper_hz"], b["build_s"] + b["upper_s"], free[F], quick=args.quick or i > 0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
