@@ -66,12 +66,15 @@ def _tensions(values, n):
                    "still reports mode 3 as mode 3).")
 @click.option("--sensor", "sensors", multiple=True, metavar="NAME",
               help="Use only these sensors (disp_<NAME>_m columns; repeatable). Default: all.")
+@click.option("--t-start", "t_start", type=float, default=None, metavar="S",
+              help="Analyse from this time (s) on: where the free response starts, if the record "
+                   "has a pre-trigger or a held span before release.")
 @click.option("--false-alarm", "p_false_alarm", type=click.FloatRange(1e-9, 0.5), default=0.01,
               show_default=True, help="Probability that noise alone puts a peak above the threshold.")
 @output_options
 @guarded
-def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors, p_false_alarm, fmt,
-            store_path, plot_path):
+def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors, t_start, p_false_alarm,
+            fmt, store_path, plot_path):
     """Natural frequencies of the span from free-response time series (time_s,disp_<sensor>_m...).
 
     FILES are span free responses; '-' reads standard input. Each file is one tension, from
@@ -126,11 +129,12 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
                                  column=f"disp_{missing[0]}_m")
             channels = {s: channels[s] for s in sensors}
         ex = extract_frequencies(ts.time_s, channels, n_modes=n_modes, fmin=fmin, fmax=fmax,
-                                 numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm)
+                                 numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm,
+                                 t_start=t_start)
         warnings += [f"{ts.source}: {w}" for w in ex.warnings]
         records.append((F, ts.source, ex))
     settings = {"modes": n_modes, "fmin_Hz": fmin, "fmax_Hz": fmax, "numbering": numbering,
-                "sensors": list(sensors), "false_alarm": p_false_alarm}
+                "sensors": list(sensors), "false_alarm": p_false_alarm, "t_start_s": t_start}
     result = frequencies_result(records, input_files=provenance, warnings=warnings, settings=settings)
     rows = result.extra["frequencies"]
     stdout = None

@@ -1066,7 +1066,7 @@ def _number_modes(freqs, stds, T, numbering, warns):
 
 @_one_blas_thread
 def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numbering="rank", source="",
-                        p_false_alarm=0.01, max_modes=12, window="half-hann", pad=8):
+                        p_false_alarm=0.01, max_modes=12, window="half-hann", pad=8, t_start=None):
     """Natural frequencies (Hz), damping ratios and amplitudes of a span free response, per sensor.
 
     ``t``: uniform time axis (s); ``channels``: sensor name -> displacement (m), e.g. the
@@ -1087,12 +1087,23 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     f_i ~ i f_1, and keeps mode 3 at mode 3 when mode 2 has a node at the only sensor (mid-span).
     ``n_modes``: report modes 1..n_modes only, with a warning for each one not found.
 
+    The whole record must be free response (S1 holds from its first sample): give ``t_start`` (s)
+    to analyse only t >= t_start when it starts earlier (a pre-trigger, the span held before
+    release); a quiet or static stretch at the start otherwise shows up as spurious modes.
+
     Returns a :class:`FrequencyExtraction` (rows sorted by sensor, then mode; warnings as strings).
     Raises :class:`~beltid.errors.InputError` naming ``source`` and the sensor for a record that is
     too short, not uniformly sampled, constant or not finite, or for an empty or inconsistent band.
     """
     if not isinstance(channels, dict) or not channels:
         raise InputError("no sensor channels given (expected columns disp_<sensor>_m)", path=source or None)
+    if t_start is not None:
+        t = np.asarray(t, dtype=float)
+        keep = t >= float(t_start)
+        if not keep.any() or not np.isfinite(t_start):
+            raise InputError(f"t_start = {t_start:g} s is after the end of the record", path=source or None)
+        t = t[keep]
+        channels = {k: (np.asarray(v)[keep] if np.shape(v) == keep.shape else v) for k, v in channels.items()}
     t, fs, jitter = _check_time(t, source=source)
     T = t.size / fs
     fmin = 1.5 / T if fmin is None else float(fmin)

@@ -597,10 +597,11 @@ def _state_matrix_radius(lin):
 def _integrate(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, rho_inf):
     """Run one integrator; output on a uniform grid with at least ``fs_min_Hz`` samples per s.
 
-    Default steps: generalised-alpha min(1e-3, 1/(60 f_top)) s (60 steps per period of the
-    highest frequency of interest; period error ~ (w h)^2/12 = 1e-3); RK4 0.9 * 2.5/|lambda|_max
+    Default steps: generalised-alpha min(2e-4, 1/(60 f_top)) s (at least 60 steps per period of
+    the highest frequency of interest: period error ~ (w h)^2/12 < 1e-3); RK4 0.9 * 2.5/|lambda|_max
     (stability of the stiffest state-space root); LSODA adaptive, ``dt`` is its output interval.
-    Returns (IntegrationResult, info dict)."""
+    ``t_end`` is rounded up to a whole number of output intervals so that the output grid is
+    uniform. Returns (IntegrationResult, info dict)."""
     from beltid.ancf.integrate import generalized_alpha, lsoda, rk4
 
     if integrator not in INTEGRATORS:
@@ -613,8 +614,9 @@ def _integrate(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, r
     info = {"integrator": integrator}
     dt_out_max = 1.0 / fs_min_Hz
     if integrator == "generalized-alpha":
-        h = min(1e-3, 1.0 / (60.0 * f_top_Hz)) if dt is None else float(dt)
+        h = min(2e-4, 1.0 / (60.0 * f_top_Hz)) if dt is None else float(dt)
         every = max(1, int(dt_out_max / h + 1e-9))
+        t_end = math.ceil(t_end / (every * h) - 1e-9) * every * h
         res = generalized_alpha(system, q0, v0, t_end, h, rho_inf=rho_inf, output_every=every)
         info["rho_inf"] = rho_inf
     elif integrator == "rk4":
@@ -625,6 +627,7 @@ def _integrate(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, r
         else:
             h = float(dt)
         every = max(1, int(dt_out_max / h + 1e-9))
+        t_end = math.ceil(t_end / (every * h) - 1e-9) * every * h
         res = rk4(system, q0, v0, t_end, h, output_every=every)
     else:
         h_out = dt_out_max if dt is None else float(dt)

@@ -160,3 +160,15 @@ def test_nothing_above_the_noise_floor_exit_3(tmp_path):
     r = run("frequencies", noise, "--tension-N", 198, "--format", "csv", "--store", store)
     assert r.exit_code == 3, r.output
     assert "no natural frequency" in r.stderr and not store.exists()
+
+
+def test_t_start_option(tmp_path):
+    fs, t0 = 5000.0, 0.1
+    t = np.arange(3000) / fs
+    y = np.where(t >= t0, damped_sinusoids(t, F198, Z198, A, PH, t_ref=t0), 0.0)
+    y = y + 1e-5 * np.random.default_rng(21).standard_normal(t.size)
+    p = write_csv(tmp_path / "pretrigger.csv", {"time_s": t, "disp_quarter_m": y})
+    r = run("frequencies", p, "--tension-N", 198, "--t-start", t0, "--format", "csv")
+    assert r.exit_code == 0, r.output
+    f = [float(ln.split(",")[3]) for ln in r.stdout.splitlines()[1:]]
+    assert np.allclose(f, F198, atol=0.02)

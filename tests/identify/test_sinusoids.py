@@ -419,3 +419,15 @@ def test_uncertainty_stays_honest_in_coloured_noise():
     coverage = np.mean(hits, axis=0)
     assert np.all((coverage > 0.45) & (coverage < 0.9)), coverage
     assert any("coloured noise" in w for w in ex.warnings)
+
+
+def test_t_start_skips_a_pre_trigger():
+    fs, t0 = 5000.0, 0.1
+    t = np.arange(3000) / fs
+    free = damped_sinusoids(t, SPAN_F, SPAN_Z, SPAN_A, SPAN_PH, t_ref=t0)
+    y = np.where(t >= t0, free, 0.0) + 1e-5 * np.random.default_rng(20).standard_normal(t.size)
+    ex = extract_frequencies(t, {"s": y}, t_start=t0)
+    assert list(ex.mode) == [1, 2, 3]
+    assert np.all(np.abs(ex.frequency_Hz - SPAN_F) < 4 * ex.uncertainty_Hz)
+    with pytest.raises(InputError, match="after the end"):
+        extract_frequencies(t, {"s": y}, t_start=10.0)
