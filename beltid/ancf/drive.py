@@ -107,7 +107,8 @@ def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = 
                 pulley_inertia: float = 1.3e-4, slider_mass: float = 10.0, slider: str = "free",
                 point_masses=(), parameters: str = "unstretched", mesh_shift: float = 0.0,
                 arc_elements: int | None = None, span_grading: float = 3.0, gravity: bool = False,
-                solve: bool = True) -> MechanicalSystem:
+                solve: bool = True, contact_scheme: str = "continuous",
+                contact_points: int = 5) -> MechanicalSystem:
     """Closed belt round two pulleys, pre-tensioned by a slider force 2F; returns the system at its
     static equilibrium (``solve=True``; ``system.info["static_state"]``) ready to linearise.
 
@@ -137,7 +138,8 @@ def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = 
               pulley_mass=pulley_mass, pulley_inertia=pulley_inertia, slider_mass=slider_mass,
               slider=slider, point_masses=point_masses, parameters=parameters, gravity=gravity,
               n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
-              span_grading=span_grading, C_target=C)
+              span_grading=span_grading, C_target=C, contact_scheme=contact_scheme,
+              contact_points=contact_points)
     if belt_length is None:
         L_ref = (2 * C + 2 * np.pi * R) / lam
         match = True
@@ -176,7 +178,8 @@ def _rescale_state(sysm, q_prev, dC):
 
 def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k_P, c_P, k_T, v_reg,
               pulleys, pulley_mass, pulley_inertia, slider_mass, slider, point_masses, parameters,
-              gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, C_target):
+              gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, C_target,
+              contact_scheme, contact_points):
     C_geom = 0.5 * (lam * L_ref - 2 * np.pi * R)
     if C_geom <= 2 * R:
         raise InputError(f"belt of length {L_ref} m is too short for pulleys of radius {R} m")
@@ -196,7 +199,8 @@ def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k
     p2 = sysm.add_pulley((C_geom, 0.0), R, mass=pulley_mass + slider_mass, inertia=pulley_inertia,
                          fix_x=(slider == "fixed"), fix_theta=not free_theta)
     sysm.add_dof_force(p2.dofs[0], 2.0 * F)       # on a held slider (slider="fixed") it acts in statics only
-    sysm.set_contact(ContactParameters(k_P=k_P, c_P=c_P, mu=mu, friction=friction, v_reg=v_reg, k_T=k_T))
+    sysm.set_contact(ContactParameters(k_P=k_P, c_P=c_P, mu=mu, friction=friction, v_reg=v_reg, k_T=k_T,
+                                       scheme=contact_scheme, points_per_element=contact_points))
     for d, m in point_masses:
         if not 0 <= d <= C_geom:
             raise InputError(f"point mass position {d!r} m is outside the upper span [0, {C_geom:.4f}] m")

@@ -6,21 +6,10 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, finish, guarded, per_file
 from beltid.errors import ConvergenceError, InputError
 
 TWO_PI = 6.283185307179586
-
-
-def _broadcast(values, n, name):
-    if not values:
-        return [None] * n
-    if len(values) == 1:
-        return list(values) * n
-    if len(values) != n:
-        raise InputError(f"{name} given {len(values)} times for {n} files: give it once (for all) "
-                         "or once per file", column=name)
-    return list(values)
 
 
 @click.command("fit-longitudinal")
@@ -61,7 +50,7 @@ def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, ef
             ribs = top["ribs"]
         entries += [(s.file, s.length_m, s.mass_kg) for s in specs]
     if files:
-        Ls, ms = _broadcast(length_m, len(files), "--length-m"), _broadcast(mass_kg, len(files), "--mass-kg")
+        Ls, ms = per_file(length_m, len(files), "--length-m"), per_file(mass_kg, len(files), "--mass-kg")
         entries += list(zip(files, Ls, ms))
     elif length_m or mass_kg:
         if not manifest:

@@ -8,7 +8,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, output_options
+from beltid.cli.options import check_plot_path, guarded, output_options, per_file
 from beltid.errors import InputError
 
 #: Columns of ``--format csv``: a frequencies table (DATA.md §2) that ``beltid fit-ei -`` reads.
@@ -36,17 +36,6 @@ def frequencies_text(rows, message) -> str:
                    f"{r['frequency_Hz']:>12.6g} {r['uncertainty_Hz']:>9.2g} {r['damping_ratio']:>13.4g} "
                    f"{r['damping_ratio_std']:>9.2g} {r['amplitude']:>11.3g} {r['snr']:>8.3g}  {r['source']}")
     return "\n".join(out) + "\n"
-
-
-def _tensions(values, n):
-    if not values:
-        return [None] * n
-    if len(values) == 1:
-        return list(values) * n
-    if len(values) != n:
-        raise InputError(f"--tension-N given {len(values)} times for {n} files: give it once (for all) "
-                         "or once per file", column="--tension-N")
-    return list(values)
 
 
 @click.command("frequencies")
@@ -102,7 +91,7 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
         _, specs = read_manifest(manifest)
         entries += [(s.file, s.tension_N) for s in specs]
     if files:
-        entries += list(zip(files, _tensions(tension_N, len(files))))
+        entries += list(zip(files, per_file(tension_N, len(files), "--tension-N")))
     elif tension_N and not manifest:
         raise InputError("--tension-N given but no response files", column="FILES")
     if not entries:

@@ -114,6 +114,18 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
     return run_id
 
 
+def per_file(values, n, name):
+    """An option given once (for all n files) or once per file -> a list of n values (None if absent)."""
+    if not values:
+        return [None] * n
+    if len(values) == 1:
+        return list(values) * n
+    if len(values) != n:
+        raise InputError(f"{name} given {len(values)} times for {n} files: give it once (for all) "
+                         "or once per file", column=name)
+    return list(values)
+
+
 def check_plot_path(plot_path):
     """Fail before any work if the figure could not be written (unknown extension, no folder)."""
     if plot_path is None:

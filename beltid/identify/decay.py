@@ -1,16 +1,13 @@
 """Damped free decay of a 1-DOF system: natural frequency and damping ratio (MODEL.md §4.1).
 
 The reference estimate is a nonlinear least-squares fit of a damped sinusoid with offset,
-
-    y(t) = c + exp(-sigma t) (a cos(omega_d t) + b sin(omega_d t)),
-    omega0 = sqrt(omega_d^2 + sigma^2),  delta = sigma / omega0,
-
-started from the FFT peak (omega_d) and the logarithmic decrement (sigma). The logarithmic
+y(t) = c + A exp(-delta omega0 t) cos(omega_d t + phi) (:func:`beltid.identify.sinusoids.
+fit_damped_sinusoids` with one mode), started from the FFT peak and the logarithmic decrement. The logarithmic
 decrement and the Hilbert envelope are independent checks. The same model holds for displacement,
 velocity and acceleration records (a derivative of a damped sinusoid is one with the same omega0
 and delta), so all three are accepted.
 
-Why by hand: scipy has the least-squares engine but no damped-sinusoid estimator with these checks.
+Why by hand: scipy has the least-squares engine but no damped-decay estimator with these checks.
 """
 
 from __future__ import annotations
@@ -18,9 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import signal
 
 from beltid.errors import InputError
+from beltid.identify.sinusoids import fit_damped_sinusoids
 
 
 @dataclass
@@ -122,20 +120,6 @@ def _envelope_delta(t, env, f_Hz):
     return float(sigma / np.hypot(2 * np.pi * f_Hz, sigma))
 
 
-def _model(p, t):
-    wd, sigma, c, a, b = p
-    e = np.exp(-sigma * t)
-    cs, sn = np.cos(wd * t), np.sin(wd * t)
-    return c + e * (a * cs + b * sn), e, cs, sn
-
-
-def _jac(p, t):
-    wd, sigma, c, a, b = p
-    _, e, cs, sn = _model(p, t)
-    osc = a * cs + b * sn
-    return np.column_stack([e * t * (-a * sn + b * cs), -t * e * osc, np.ones_like(t), e * cs, e * sn])
-
-
 def fit_decay(t, y, *, source="", fmin_Hz=0.0, rel_check=0.2) -> DecayFit:
     """Fit the damped sinusoid with offset (module docstring) to the record (t in s, y in any SI unit).
 
@@ -156,41 +140,23 @@ def fit_decay(t, y, *, source="", fmin_Hz=0.0, rel_check=0.2) -> DecayFit:
         raise InputError(f"record covers {f_fft * T:.2g} periods of the {f_fft:.3g} Hz decay; "
                          "need at least 2", path=source)
     d_log = logarithmic_decrement(t0, y, f_fft)
-    wd0 = 2 * np.pi * f_fft
-    sigma0 = d_log * wd0 if np.isfinite(d_log) and d_log > 0 else 1.0 / T
-    # linear parameters for the start values, by linear least squares at (wd0, sigma0)
-    _, e, cs, sn = _model([wd0, sigma0, 0, 0, 0], t0)
-    A = np.column_stack([np.ones_like(t0), e * cs, e * sn])
-    lin = np.linalg.lstsq(A, y, rcond=None)[0]
-    p0 = np.array([wd0, sigma0, *lin])
-    scale = np.array([wd0, max(sigma0, 1e-3 * wd0), *(np.abs(lin) + np.std(y) + 1e-300)])
-    res = optimize.least_squares(lambda p: _model(p, t0)[0] - y, p0, jac=lambda p: _jac(p, t0),
-                                 x_scale=scale, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                                 max_nfev=200)
-    p = res.x
-    wd, sigma = abs(p[0]), p[1]
-    fitted = _model(p, t0)[0]
+    zeta0 = d_log if np.isfinite(d_log) and d_log > 0 else 1.0 / (2 * np.pi * f_fft * T)
+    fit = fit_damped_sinusoids(t0, y, f_fft, zeta0, offset=True, source=source)
+    omega0 = float(2 * np.pi * fit.frequencies_Hz[0])
+    delta = float(fit.damping_ratios[0])
+    sigma = delta * omega0
+    C2 = fit.cov[:2, :2] * np.array([[(2 * np.pi) ** 2, 2 * np.pi], [2 * np.pi, 1.0]])
+    fitted = fit.fitted
+    offset = float(fit.offset)
     r = y - fitted
-    n = len(y)
-    s2 = float(r @ r) / max(n - 5, 1)
-    J = res.jac
-    try:
-        cov = np.linalg.inv(J.T @ J) * s2
-    except np.linalg.LinAlgError:
-        cov = np.full((5, 5), np.nan)
-    omega0 = float(np.hypot(wd, sigma))
-    delta = float(sigma / omega0)
-    # d(omega0, delta)/d(wd, sigma)
-    G = np.array([[wd / omega0, sigma / omega0],
-                  [-sigma * wd / omega0**3, wd**2 / omega0**3]])
-    C2 = G @ cov[:2, :2] @ G.T
-    amp = float(np.hypot(p[3], p[4]))
-    env = hilbert_envelope(y, p[2])
+    s2 = float(r @ r) / max(len(y) - 5, 1)
+    amp = float(fit.amplitudes[0])
+    env = hilbert_envelope(y, offset)
     d_hil = _envelope_delta(t0, env, omega0 / (2 * np.pi))
-    sig_power = np.mean((fitted - p[2]) ** 2)
+    sig_power = np.mean((fitted - offset) ** 2)
     snr = 10 * np.log10(sig_power / s2) if s2 > 0 else np.inf
-    success = bool(res.success) and sigma > 0 and np.all(np.isfinite(C2))
-    msg = res.message if res.success else f"least squares did not converge: {res.message}"
+    success = bool(fit.success) and sigma > 0 and np.all(np.isfinite(C2))
+    msg = fit.message if fit.success else f"least squares did not converge: {fit.message}"
     if sigma <= 0:
         msg = f"fitted decay rate {sigma:.3g} 1/s is not positive: the record does not decay"
     warnings = []
@@ -205,5 +171,5 @@ def fit_decay(t, y, *, source="", fmin_Hz=0.0, rel_check=0.2) -> DecayFit:
         warnings.append(f"{source}: FFT peak {f_fft:.4g} Hz and fitted {omega0 / 2 / np.pi:.4g} Hz "
                         "differ by more than 2 %")
     return DecayFit(omega0, float(np.sqrt(C2[0, 0])), delta, float(np.sqrt(C2[1, 1])),
-                    float(C2[0, 1]), float(p[2]), amp, float(np.sqrt(np.mean(r**2))), float(snr),
-                    d_log, d_hil, f_fft, success, msg, n, t, y, fitted, env, warnings)
+                    float(C2[0, 1]), offset, amp, float(np.sqrt(np.mean(r**2))), float(snr),
+                    d_log, d_hil, f_fft, success, msg, len(y), t, y, fitted, env, warnings)
