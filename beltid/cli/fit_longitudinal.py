@@ -20,11 +20,13 @@ TWO_PI = 6.283185307179586
               help="Free specimen length in m (once for all files, or once per file).")
 @click.option("--mass-kg", "mass_kg", type=float, multiple=True,
               help="Weight in kg (once for all files, or once per file).")
+@click.option("--diagnose", is_flag=True,
+              help="Refit with each candidate effect added and rank them (MODEL.md §5).")
 @click.option("--ribs", type=int, default=None, help="Number of ribs (default: from the manifest, "
               "the modal table or the config).")
 @common_options
 @guarded
-def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, effects, fmt,
+def command(files, manifest, length_m, mass_kg, diagnose, ribs, config_path, overrides, effects, fmt,
             store_path, plot_path):
     """Fit EA (N/rib) and cA (N s/rib) by equation (10) from belt–weight free decays.
 
@@ -102,6 +104,13 @@ def command(files, manifest, length_m, mass_kg, ribs, config_path, overrides, ef
     if ribs < 1:
         raise InputError(f"--ribs must be a positive integer, got {ribs}", column="--ribs")
     result = fit_longitudinal(specimens, ribs, eff, input_files=provenance, config_text=cfg.text)
+    if diagnose:
+        from beltid.identify.diagnose import candidates_for, rank_effects
+
+        result.extra["diagnosis"] = rank_effects(
+            lambda e: fit_longitudinal(specimens, ribs, e), result, eff,
+            candidates_for("belt-weight"), result.n_points)
+        click.echo("beltid: " + result.extra["diagnosis"]["verdict"], err=True)
     result.warnings = warnings + result.warnings
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_longitudinal,
            argv=["beltid"] + sys.argv[1:], config_text=cfg.text, input_files=provenance,

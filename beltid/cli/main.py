@@ -17,6 +17,7 @@ _COMMANDS = [
     "fit_ei",
     "frequencies",
     "frf", "circle_fit",
+    "simulate",
 ]
 
 

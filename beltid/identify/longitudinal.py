@@ -179,12 +179,13 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
                 f"changes by {slope[0] * 0.1 / ea.mean() * 100:+.1f} % per 0.1 m of specimen length: "
                 "a clamp effect is likely; try --effect clamp-compliance")
     ok = bool(res.success)
+    fit_info = _information(tables, len(x0))
     return FitResult(
         command="fit-longitudinal", model="belt-weight", effects=list(effects), parameters=params,
         tables=tables, groups=groups, success=ok,
         message=("joint fit of EA and cA over %d specimen%s" % (n, "s" if n != 1 else "")) if ok
         else f"joint least squares did not converge: {res.message}",
-        warnings=warnings, extra={"diagnostics": diagnostics, "ribs": ribs},
+        warnings=warnings, extra={"diagnostics": diagnostics, "ribs": ribs, "fit": fit_info},
         input_files=list(input_files), config_text=config_text,
         series=_series(specimens),
     )
@@ -199,3 +200,18 @@ def _series(specimens) -> dict:
                                      "envelope": d.envelope,
                                      "_units": {"time_s": "s"}, "_name": s.name}
     return out
+
+
+def _information(tables, n_params) -> dict:
+    """Information criteria for Gaussian errors with one unknown variance per residual group:
+    -2 ln L = sum_g n_g ln(RSS_g / n_g), k = parameters + one variance per group; AICc where
+    n - k - 1 > 0, else the uncorrected AIC (flagged), so few specimens still rank honestly."""
+    n = sum(len(t.measured) for t in tables.values())
+    k = n_params + len(tables)
+    m2lnL = sum(len(t.measured) * np.log(max(float(t.residual @ t.residual), 1e-300) / len(t.measured))
+                for t in tables.values())
+    aic = m2lnL + 2 * k
+    if n - k - 1 > 0:
+        return {"aicc": float(aic + 2 * k * (k + 1) / (n - k - 1)), "criterion": "AICc", "n": n, "k": k}
+    return {"aicc": float(aic), "criterion": "AIC (too few points for the AICc correction)",
+            "n": n, "k": k}

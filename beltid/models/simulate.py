@@ -223,8 +223,7 @@ class SimModel:
 
 def _check_model(model):
     if model not in MODELS:
-        raise InputError(f"unknown model {model!r} for simulate; choose one of {', '.join(MODELS)}",
-                         column="--model")
+        raise InputError(f"unknown model {model!r} for simulate; choose one of {', '.join(MODELS)}")
 
 
 def _check_elements(elements, cfg):
@@ -241,8 +240,7 @@ def _check_elements(elements, cfg):
 def _check_tension(model, tension_N, warnings):
     if tension_N is not None:
         if not (isinstance(tension_N, (int, float)) and math.isfinite(tension_N) and tension_N > 0):
-            raise InputError(f"--tension-N must be a positive span force in N, got {tension_N!r}",
-                             column="--tension-N")
+            raise InputError(f"--tension-N must be a positive span force in N, got {tension_N!r}")
     if model == "belt-weight":
         if tension_N is not None:
             warnings.append("--tension-N does not apply to the belt-weight specimen (its force "
@@ -286,10 +284,10 @@ def default_force_point(cfg, span_length_m, warnings, force_at_m=None, model="dr
         x = float(force_at_m)
         if not (math.isfinite(x) and 0.0 <= x <= L):
             raise InputError(f"--force-at {force_at_m!r} m is outside the upper span [0, {L:.6g}] m "
-                             "(measured from the left tangent point)", column="--force-at")
+                             "(measured from the left tangent point)")
         if model == "span" and (x <= 1e-9 * L or x >= L * (1 - 1e-9)):
             raise InputError(f"--force-at {x:g} m is a pin of the pinned span: the FRF is "
-                             "identically zero there; excite inside the span", column="--force-at")
+                             "identically zero there; excite inside the span")
         if x < zone or x > L - zone:
             warnings.append(f"force point {x:g} m is within {zone * 1e3:.3g} mm of a pulley tangent "
                             "point: the span barely moves there and the FRF is small")
@@ -301,9 +299,10 @@ def default_force_point(cfg, span_length_m, warnings, force_at_m=None, model="dr
     if x < zone or x > L - zone:
         new = DEFAULT_FORCE_FRACTION * L
         warnings.append(f"rig.excitation_position_m = {x:g} m is at the pulley tangent point, where "
-                        f"a pinned span does not move (the FRF would be ~0): the force is applied "
-                        f"at {new:.6g} m (L_sp/{1 / DEFAULT_FORCE_FRACTION:g}) from the left tangent "
-                        "point instead; choose with --force-at or rig.excitation_position_m")
+                        f"a pinned span does not move (an FRF would be ~0): the excitation point "
+                        f"(force, default added mass) is placed at {new:.6g} m "
+                        f"(L_sp/{1 / DEFAULT_FORCE_FRACTION:g}) from the left tangent point instead; "
+                        "choose with --force-at or rig.excitation_position_m")
         x = new
     return x
 
@@ -391,7 +390,7 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
         m = DEFAULT_SPECIMEN_MASS_KG if mass_kg is None else mass_kg
         for name, v in (("--length-m", L), ("--mass-kg", m)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be positive, got {v!r}", column=name)
+                raise InputError(f"{name} must be positive, got {v!r}")
         system = build_belt_weight(float(L), float(m), n_el, EA=mat["EA"], cA=mat["cA"], EI=mat["EI"],
                                    rho=mat["rho"], alpha=mat["alpha"], beta=mat["beta"], gravity=gravity)
         state = solve_static(system)
@@ -497,6 +496,11 @@ def run_static(cfg, model="drive", **build) -> FitResult:
     P = s.positions(s.q_ref, X)
     r.series["equilibrium"] = {"X_m": X, "x_m": P[:, 0], "y_m": P[:, 1],
                                "_units": {"X_m": "m", "x_m": "m", "y_m": "m"}}
+    mesh = s.mesh
+    Xc = np.linspace(mesh.X[0], mesh.X[-1], 8 * mesh.n_elements + 1)     # the cubic belt curve
+    Pc = s.positions(s.q_ref, Xc)
+    r.series["belt_curve"] = {"X_m": Xc, "x_m": Pc[:, 0], "y_m": Pc[:, 1],
+                              "_units": {"X_m": "m", "x_m": "m", "y_m": "m"}}
     if s.pulleys:
         r.series["pulleys"] = {"x_m": np.array([s.q_ref[p.dofs[0]] for p in s.pulleys]),
                                "y_m": np.array([s.q_ref[p.dofs[1]] for p in s.pulleys]),
@@ -509,7 +513,7 @@ def run_modes(cfg, model="drive", *, n_modes=10, damped=False, **build) -> FitRe
     from beltid.ancf import modes
 
     if isinstance(n_modes, bool) or int(n_modes) != n_modes or n_modes < 1:
-        raise InputError(f"--modes must be a positive integer, got {n_modes!r}", column="--modes")
+        raise InputError(f"--modes must be a positive integer, got {n_modes!r}")
     sm = build_model(cfg, model, **build)
     t0 = time.perf_counter()
     lin = sm.linear()
@@ -542,8 +546,12 @@ def _kinds():
 
 def modes_json(result: FitResult) -> dict:
     """The ``modes --format json`` object: span tension and the mode list (nothing else)."""
-    return {"span_tension_N": result.extra["span_tension_N"],
-            "modes": [{k: m[k] for k in ("index", "frequency_Hz", "damping_ratio", "kind")}
+    def num(x):  # strict JSON: a non-finite value (e.g. the damping of a zero-frequency mode) is null
+        return None if x is None or not math.isfinite(x) else float(x)
+
+    return {"span_tension_N": num(result.extra["span_tension_N"]),
+            "modes": [{"index": int(m["index"]), "frequency_Hz": num(m["frequency_Hz"]),
+                       "damping_ratio": num(m["damping_ratio"]), "kind": str(m["kind"])}
                       for m in result.extra["modes"]]}
 
 
@@ -602,16 +610,24 @@ def _integrate(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, r
     (stability of the stiffest state-space root); LSODA adaptive, ``dt`` is its output interval.
     ``t_end`` is rounded up to a whole number of output intervals so that the output grid is
     uniform. Returns (IntegrationResult, info dict)."""
+    if integrator not in INTEGRATORS:
+        raise InputError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+    if dt is not None and not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"--dt must be a positive time step in s, got {dt!r}")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"--t-end must be positive (s), got {t_end!r}")
+    info = {"integrator": integrator}
+    try:
+        res, info = _integrate_steps(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz,
+                                     fs_min_Hz, rho_inf, info)
+    finally:  # the integrators move the stick anchors: put them back at the equilibrium
+        sm.system.set_stick_anchors(sm.system.q_ref)
+    return res, info
+
+
+def _integrate_steps(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, rho_inf, info):
     from beltid.ancf.integrate import generalized_alpha, lsoda, rk4
 
-    if integrator not in INTEGRATORS:
-        raise InputError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}",
-                         column="--integrator")
-    if dt is not None and not (math.isfinite(dt) and dt > 0):
-        raise InputError(f"--dt must be a positive time step in s, got {dt!r}", column="--dt")
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"--t-end must be positive (s), got {t_end!r}", column="--t-end")
-    info = {"integrator": integrator}
     dt_out_max = 1.0 / fs_min_Hz
     if integrator == "generalized-alpha":
         h = min(2e-4, 1.0 / (60.0 * f_top_Hz)) if dt is None else float(dt)
@@ -633,7 +649,9 @@ def _integrate(sm, system, q0, v0, t_end, dt, integrator, f_top_Hz, fs_min_Hz, r
         h_out = dt_out_max if dt is None else float(dt)
         n_out = max(2, int(round(t_end / h_out)) + 1)
         t_eval = np.linspace(0.0, t_end, n_out)
-        res = lsoda(system, q0, v0, t_end, rtol=1e-8, atol=1e-12, t_eval=t_eval)
+        # rtol 1e-6 on coordinates of O(0.5 m); a tighter rtol multiplies the (already many)
+        # steps that the Kelvin-Voigt stiffness forces on LSODA (rtol 1e-8: 5x slower)
+        res = lsoda(system, q0, v0, t_end, rtol=1e-6, atol=1e-10, t_eval=t_eval)
         every = None
     info.update(dt_s=res.dt, output_every=every, n_steps=res.n_steps,
                 n_force_evals=res.n_force_evals, n_factorizations=res.n_factorizations,
@@ -705,11 +723,10 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     from beltid.identify.sinusoids import extract_frequencies
 
     if not (isinstance(amplitude_m, (int, float)) and math.isfinite(amplitude_m) and amplitude_m != 0):
-        raise InputError(f"--amplitude-m must be a non-zero length in m, got {amplitude_m!r}",
-                         column="--amplitude-m")
+        raise InputError(f"--amplitude-m must be a non-zero length in m, got {amplitude_m!r}")
     n = (1 if model == "belt-weight" else DEFAULT_FREE_MODES) if n_modes is None else n_modes
     if isinstance(n, bool) or int(n) != n or n < 1:
-        raise InputError(f"--modes must be a positive integer, got {n_modes!r}", column="--modes")
+        raise InputError(f"--modes must be a positive integer, got {n_modes!r}")
     n = int(n)
     sm = build_model(cfg, model, **build)
     warnings = sm.warnings
@@ -728,7 +745,7 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
         p = DEFAULT_PLUCK_FRACTION * L if pluck_at_m is None else float(pluck_at_m)
         if not (math.isfinite(p) and 0.0 < p < L):
             raise InputError(f"--pluck-at {p:g} m must be inside the upper span (0, {L:.6g}) m "
-                             "(from the left tangent point)", column="--pluck-at")
+                             "(from the left tangent point)")
         if abs(amplitude_m) > 0.02 * L:
             warnings.append(f"pluck amplitude {amplitude_m:g} m is large (> 2 % of the span): the "
                             "stretching raises the frequencies above the linearised ones")
@@ -743,6 +760,10 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
         direction = "longitudinal"
     if t_end is None:
         t_end = max(0.5, 20.0 / float(f_ref[0]))
+    elif not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end * f_ref[0] >= 3.0):
+        raise InputError(f"--t-end {t_end!r} s is too short: the frequencies of a free response need "
+                         f"at least 3 periods of mode 1 ({3.0 / f_ref[0]:.3g} s; default "
+                         f"{max(0.5, 20.0 / float(f_ref[0])):.3g} s)")
     f_top = float(np.max(f_ref))
     q_full0 = _pluck_state(sm, amplitude_m, p)
     res, info = _integrate(sm, s, q_full0[s.free], np.zeros(s.n_dof), float(t_end), dt, integrator,
@@ -763,6 +784,7 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     keys_sensor = np.repeat(np.asarray(names, dtype=object), order.size)
     f_free = np.concatenate([matched[nm][0] for nm in names])
     z_free = np.concatenate([matched[nm][1] for nm in names])
+    u_free = np.concatenate([matched[nm][2] for nm in names])
     r = _result(sm, "free", cfg, "")
     r.tables["frequencies"] = Table("frequencies", {"mode": keys_mode, "sensor": keys_sensor},
                                     f_free, np.tile(f_ref, len(names)), "Hz", "frequency_Hz")
@@ -781,6 +803,7 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
                              "upper_span_Hz_by_config_rule": f_cfg.tolist(),
                              "reference": ("dominant pair member" if sm.upper_span
                                            else "longitudinal modes")}
+    r.extra["frequency_uncertainty_Hz"] = u_free.tolist()     # 1-sigma, rows of the table
     r.extra["free_peaks"] = ext.records()
     r.extra["max_relative_difference"] = worst
     r.series["free_response"] = {"time_s": res.t, **{f"disp_{nm}_m": Y[:, k] for k, nm in enumerate(names)},
@@ -821,6 +844,12 @@ class _Forced:
     def force_jacobians(self, q, v, t):
         return self.system.force_jacobians(q, v, t)
 
+    def update_state(self, q, v, t):
+        """Commit the system's history variables (penalty-stick anchors) after a step."""
+        hook = getattr(self.system, "update_state", None)
+        if callable(hook):
+            hook(q, v, t)
+
 
 def _random_force(n, dt, f_hi, rms, seed):
     """Gaussian random force on a grid of step ``dt`` (s), band-limited to (0, f_hi] Hz by zeroing
@@ -854,14 +883,13 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
 
     for name, v in (("--fmin", fmin), ("--fmax", fmax)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise InputError(f"{name} must be a non-negative frequency in Hz, got {v!r}", column=name)
+            raise InputError(f"{name} must be a non-negative frequency in Hz, got {v!r}")
     if not fmax > fmin:
-        raise InputError(f"need --fmax > --fmin, got {fmin:g} and {fmax:g} Hz", column="--fmax")
+        raise InputError(f"need --fmax > --fmin, got {fmin:g} and {fmax:g} Hz")
     if isinstance(lines, bool) or int(lines) != lines or lines < 2:
-        raise InputError(f"--lines must be an integer >= 2, got {lines!r}", column="--lines")
+        raise InputError(f"--lines must be an integer >= 2, got {lines!r}")
     if method not in FRF_METHODS:
-        raise InputError(f"unknown FRF method {method!r}; choose one of {', '.join(FRF_METHODS)}",
-                         column="--method")
+        raise InputError(f"unknown FRF method {method!r}; choose one of {', '.join(FRF_METHODS)}")
     lines = int(lines)
     sm = build_model(cfg, model, force_at_m=force_at_m if model != "belt-weight" else None,
                      need_force_point=(model != "belt-weight"), **build)
@@ -905,7 +933,7 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
             warnings.append("hysteretic-damping acts on the linearised model only; the time "
                             "integration does not include it")
         if not (isinstance(force_rms_N, (int, float)) and math.isfinite(force_rms_N) and force_rms_N > 0):
-            raise InputError(f"--force-rms-N must be positive, got {force_rms_N!r}", column="--force-rms-N")
+            raise InputError(f"--force-rms-N must be positive, got {force_rms_N!r}")
         df = (float(fmax) - float(fmin)) / (lines - 1)
         seg = 1.0 / df
         if t_end is None:

@@ -1,0 +1,195 @@
+"""beltid simulate through the command line: static, modes (JSON schema, kinds, pinned span vs
+equation (11)), free response vs linearised modes, FRFs, store, plots, bad input and a failed
+static solve. Coarse models throughout so that the whole file runs in well under a minute."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from beltid.ancf import KINDS, one_dof_from_EA, pinned_span_frequencies
+from beltid.cli.main import cli
+from beltid.store import list_runs, read_run
+
+# rig values written out here on purpose (not read from the package): whole belt of 5 ribs
+EI_WHOLE = 5 * 9.6e-3      # N m^2
+EA_WHOLE = 5 * 30400.0     # N
+CA_WHOLE = 5 * 4.1         # N s
+RHO = 0.096                # kg/m
+SPAN = 0.515               # m
+
+
+def run(*args):
+    return CliRunner().invoke(cli, ["simulate", *args])
+
+
+def ok(r):
+    assert r.exit_code == 0, (r.output, r.exception)
+    return r
+
+
+def test_static_drive_table_and_csv():
+    r = ok(run("static"))
+    assert "upper span tension" in r.stdout and "lower span tension" in r.stdout
+    assert "centre distance" in r.stdout and "Newton iterations" in r.stdout
+    rows = dict(line.split(",")[:2] for line in ok(run("static", "--format", "csv")).stdout.splitlines()[1:])
+    assert float(rows["tension_upper_N"]) == pytest.approx(198.0, rel=1e-3)
+    assert float(rows["tension_lower_N"]) == pytest.approx(198.0, rel=1e-3)
+    assert float(rows["center_distance_m"]) == pytest.approx(SPAN, abs=1e-8)
+    assert float(rows["residual_norm_N"]) < 1e-6
+
+
+def test_modes_json_schema_and_kinds():
+    d = json.loads(ok(run("modes", "--format", "json")).stdout)
+    assert set(d) == {"span_tension_N", "modes"}
+    assert d["span_tension_N"] == pytest.approx(198.0, rel=1e-3)
+    assert len(d["modes"]) == 10
+    for i, m in enumerate(d["modes"], start=1):
+        assert set(m) == {"index", "frequency_Hz", "damping_ratio", "kind"}
+        assert m["index"] == i and m["kind"] in KINDS
+    f = [m["frequency_Hz"] for m in d["modes"]]
+    assert f == sorted(f) and f[0] > 0
+    kinds = {m["kind"] for m in d["modes"]}
+    assert {"upper-span-transverse", "lower-span-transverse", "pulley"} <= kinds
+    # damped (complex) modes: same schema, the span modes barely move
+    dd = json.loads(ok(run("modes", "--damped", "--format", "json")).stdout)
+    assert set(dd["modes"][0]) == {"index", "frequency_Hz", "damping_ratio", "kind"}
+    # light damping: |lambda|/2pi of the complex modes = the undamped frequencies (the pair
+    # members' kinds may swap: they are 50/50 mixtures of the two spans)
+    np.testing.assert_allclose([m["frequency_Hz"] for m in dd["modes"]], f, rtol=1e-3)
+
+
+def test_belt_weight_longitudinal_mode_vs_one_dof():
+    d = json.loads(ok(run("modes", "--model", "belt-weight", "--elements", "8", "--length-m", "0.2",
+                          "--modes", "3", "--format", "json")).stdout)
+    m1 = d["modes"][0]
+    assert m1["kind"] == "longitudinal"
+    f, z = one_dof_from_EA(EA_WHOLE, CA_WHOLE, 0.2, 66.4, RHO)   # m_eff = m + rho L / 3
+    assert m1["frequency_Hz"] == pytest.approx(f, rel=1e-6)
+    assert m1["damping_ratio"] == pytest.approx(z, rel=1e-4)
+
+
+@pytest.mark.parametrize("tension", [198.0, 693.0])
+def test_pinned_span_modes_match_equation_11(tension):
+    d = json.loads(ok(run("modes", "--model", "span", "--elements", "16", "--modes", "3",
+                          "--tension-N", str(tension), "--format", "json")).stdout)
+    assert d["span_tension_N"] == pytest.approx(tension, rel=1e-9)
+    assert all(m["kind"] == "upper-span-transverse" for m in d["modes"])
+    f = np.array([m["frequency_Hz"] for m in d["modes"]])
+    ref = pinned_span_frequencies(EI_WHOLE, RHO, tension, SPAN, (1, 2, 3))
+    # 16 elements: h^4 convergence to (11), measured < 7e-6 (ancf/NOTES.md)
+    np.testing.assert_allclose(f, ref, rtol=2e-5)
+
+
+def test_free_span_agrees_with_modes_and_is_stored(tmp_path):
+    """A 0.2 s free response of an 8-element span (generalised-alpha, ~1-2 s) against the
+    linearised modes of the same model. Tolerance on mode 1: 0.05 % (measured -0.007 %: the
+    period error of generalised-alpha at ~190 steps per period; the 0.1 mm pluck's stretching
+    adds 2.5e-5)."""
+    store = tmp_path / "sim.h5"
+    common = ("--model", "span", "--elements", "8")
+    modes = json.loads(ok(run("modes", *common, "--format", "json")).stdout)["modes"]
+    r = ok(run("free", *common, "--t-end", "0.2", "--store", str(store), "--format", "json",
+               "--plot", str(tmp_path / "free.png")))
+    d = json.loads(r.stdout)
+    rows = [x for x in d["residuals"] if x["mode"] == 1]
+    assert {x["sensor"] for x in rows} == {"mid", "quarter"}
+    for x in rows:
+        assert x["model"] == pytest.approx(modes[0]["frequency_Hz"], rel=1e-9)
+        assert x["measured"] == pytest.approx(modes[0]["frequency_Hz"], rel=5e-4)
+    # mode 2 has a node at mid-span: reported missing there, found at the quarter sensor
+    m2 = {x["sensor"]: x["measured"] for x in d["residuals"] if x["mode"] == 2}
+    assert m2["mid"] is None and m2["quarter"] == pytest.approx(modes[1]["frequency_Hz"], rel=2e-3)
+    assert "no peak of mode 2" in r.stderr
+    run_ = read_run(store, "last")
+    assert run_["attrs"]["command"] == "simulate" and run_["attrs"]["model"] == "span"
+    ser = run_["series"]["free_response"]
+    assert {"time_s", "disp_mid_m", "disp_quarter_m"} <= set(ser)
+    t = ser["time_s"]
+    assert t[0] == 0.0 and t[-1] >= 0.2 and np.ptp(np.diff(t)) < 1e-9
+    # 0.1 mm pluck at L/5: 0.625 * 0.1 mm at mid-span at t = 0, never above the apex
+    assert ser["disp_mid_m"][0] == pytest.approx(0.625e-4, rel=1e-6)
+    assert np.max(np.abs(ser["disp_mid_m"])) < 1.05e-4
+    assert "frequencies" in run_["measured"] and "frequencies" in run_["model"]
+    assert (tmp_path / "free.png").stat().st_size > 10_000
+    # the csv is the DATA.md frequencies table that fit-ei reads
+    csv_ = ok(run("free", *common, "--t-end", "0.2", "--format", "csv")).stdout.splitlines()
+    assert csv_[0] == "tension_N,mode,frequency_Hz,sensor,uncertainty_Hz"
+
+
+def test_free_belt_weight_release():
+    d = json.loads(ok(run("free", "--model", "belt-weight", "--elements", "8", "--format", "json")).stdout)
+    (row,) = d["residuals"]
+    assert row["sensor"] == "weight" and row["residual"] / row["model"] == pytest.approx(0, abs=2e-4)
+
+
+def test_frf_linear_csv_default_force_point_and_peak(tmp_path):
+    store = tmp_path / "frf.h5"
+    r = ok(run("frf", "--model", "span", "--elements", "16", "--format", "csv", "--store", str(store),
+               "--plot", str(tmp_path / "frf.png")))
+    assert "tangent point" in r.stderr          # rig.excitation_position_m = 0 is moved off the pin
+    lines = r.stdout.splitlines()
+    assert lines[0] == "frequency_Hz,re,im,tension_N,sensor"
+    rows = [x.split(",") for x in lines[1:]]
+    assert len(rows) == 2 * 500 and {x[4] for x in rows} == {"quarter", "sixth"}
+    assert {x[3] for x in rows} == {"198"}
+    q = np.array([[float(v) for v in x[:3]] for x in rows if x[4] == "quarter"])
+    f, H = q[:, 0], q[:, 1] + 1j * q[:, 2]
+    assert f[0] == 5.0 and f[-1] == 300.0 and np.all(np.diff(f) > 0)
+    f1 = pinned_span_frequencies(EI_WHOLE, RHO, 198.0, SPAN, (1,))[0]
+    near = (f > 30) & (f < 60)
+    assert abs(f[near][np.argmax(np.abs(H[near]))] - f1) <= (f[1] - f[0])
+    assert np.abs(H[0]) > 0
+    assert "frf_quarter" in read_run(store, "last")["series"]
+    assert (tmp_path / "frf.png").stat().st_size > 10_000
+
+
+def test_frf_time_method_h1_matches_linearised():
+    """Random force, 0.5 s of generalised-alpha (~2 s), H1 against the linearised FRF off the
+    (under-resolved) resonances: coherent lines agree within a dB (measured 0.2-0.4 dB rms)."""
+    d = json.loads(ok(run("frf", "--model", "span", "--elements", "8", "--method", "time",
+                          "--fmax", "150", "--lines", "30", "--t-end", "0.5",
+                          "--set", "belt.alpha_1_s=3.0", "--format", "json")).stdout)
+    for c in d["h1_vs_linearised"]:
+        assert c["lines_coherence_ge_0.9"] >= 15 and abs(c["median_dB"]) < 1.0
+
+
+def test_modes_plot_and_effect(tmp_path):
+    png = tmp_path / "modes.png"
+    r = ok(run("modes", "--model", "span", "--elements", "8", "--modes", "4", "--plot", str(png),
+               "--effect", "added-mass", "--format", "json"))
+    assert png.stat().st_size > 10_000
+    # a 20 g transducer mass at L_sp/20 lowers the span modes
+    f_mass = [m["frequency_Hz"] for m in json.loads(r.stdout)["modes"]]
+    f0 = [m["frequency_Hz"] for m in json.loads(ok(run(
+        "modes", "--model", "span", "--elements", "8", "--modes", "4", "--format", "json")).stdout)["modes"]]
+    assert all(a < b for a, b in zip(f_mass, f0))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["static", "--tension-N", "-5"], "--tension-N must be a positive"),
+    (["modes", "--elements", "0"], "--elements must be a positive integer"),
+    (["modes", "--model", "string"], "Invalid value for '--model'"),
+    (["static", "--set", "simulator.pulleys=wobbly"], "unknown pulleys option"),
+    (["frf", "--model", "span", "--force-at", "0.0"], "pin of the pinned span"),
+    (["frf", "--force-at", "0.9"], "outside the upper span"),
+    (["frf", "--set", "rig.sensor_positions_m={far=0.6}"], "not inside the upper span"),
+    (["free", "--integrator", "euler"], "Invalid value for '--integrator'"),
+    (["modes", "--effect", "end-restraint"], "does not apply to model 'drive'"),
+    (["modes", "--plot", "x.txt"], "figure must end in"),
+])
+def test_bad_input_exits_2_and_stores_nothing(tmp_path, args, needle):
+    store = tmp_path / "s.h5"
+    r = run(*args, "--store", str(store))
+    assert r.exit_code == 2, r.output
+    assert needle in r.stderr
+    assert not store.exists()
+
+
+def test_failed_static_solve_exits_3_nothing_stored(tmp_path):
+    store = tmp_path / "s.h5"
+    ok(run("static", "--model", "span", "--elements", "4", "--store", str(store)))
+    r = run("modes", "--elements", "16", "--set", "belt.EA_N_per_rib=1", "--store", str(store))
+    assert r.exit_code == 3 and "not converged" in r.stderr and "Nothing was stored" in r.stderr
+    assert len(list_runs(store)) == 1
