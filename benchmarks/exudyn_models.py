@@ -545,30 +545,61 @@ def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
 # free response
 # ------------------------------------------------------------------------------------------------
 
-def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-4, 3e-4),
-                  rho_inf=0.9):
-    """Release the (statically solved) model from a transverse displacement of the upper span,
-    ``y = sum_i a_i sin(i pi x / L_sp)`` (also on the slopes), and integrate ``t_end`` s with
-    Exudyn's ``solver`` ("RK44" explicit, "GeneralizedAlpha" implicit with ``rho_inf``) at the fixed
-    step ``h``. The sensor is the belt node nearest 0.2 L_sp on the span (set by the builder).
-    Returns ``dict(t, y (transverse displacement at the sensor), wall_time_s, n_steps, solver, h,
-    success, sensor_x)``."""
+PLUCK_FRACTION = 0.3            # the free response starts from a static pluck at 0.3 L_sp
+PLUCK_AMPLITUDE = 1e-4          # m, transverse displacement of the plucked node
+
+
+def pluck_displacement(model, amplitude=PLUCK_AMPLITUDE, fraction=PLUCK_FRACTION):
+    """Initial displacement for a free response: the static deflection of the linearised model
+    under a transverse point force on the upper-span node nearest ``fraction * L_sp``, scaled so
+    that this node moves by ``amplitude`` (m). Consistent with the contact and the axial
+    equilibrium, so it excites the span modes in proportion to their static flexibility and
+    hardly any of the stiff contact and axial modes. Returns (ODE2 displacement, node index)."""
+    if model.kind == "drive":
+        _stick_state(model)            # stick anchors at the equilibrium, as in the dynamics
+    M, K = _linear_matrices(model)
+    keep = np.setdiff1d(np.arange(M.shape[0]), model.held)
+    k = int(np.argmin(np.abs(model.upper_x - fraction * model.span_length)))
+    f = np.zeros(M.shape[0])
+    f[model.upper_y[k]] = 1.0
+    dq = np.zeros(M.shape[0])
+    dq[keep] = np.linalg.solve(K[np.ix_(keep, keep)], f[keep])
+    return dq * (amplitude / dq[model.upper_y[k]]), k
+
+
+def free_response(model, t_end=0.5, h=2e-5, solver="RK44", initial="pluck",
+                  amplitude=PLUCK_AMPLITUDE, sine_amplitudes=(1e-4, 5e-5, 3e-5), rho_inf=0.9):
+    """Free response of the (statically solved) model released from a transverse displacement of
+    the upper span, integrated ``t_end`` s by Exudyn's ``solver`` ("RK44" explicit,
+    "GeneralizedAlpha" implicit with ``rho_inf``) at the fixed step ``h``.
+
+    ``initial="pluck"`` (default): :func:`pluck_displacement` with ``amplitude``; ``"sine"``:
+    ``y = sum_i a_i sin(i pi x / L_sp)`` on the upper-span nodes (and slopes) only -- not in
+    equilibrium with the contact, so it also rings the stiff contact modes. The sensor is the
+    belt node nearest 0.2 L_sp on the span (set by the builder). Returns ``dict(t, y (transverse
+    displacement at the sensor), wall_time_s, n_steps, solver, h, success, sensor_x)``."""
     with _quiet() as exu:
         mbs = model.mbs
         info = model.info
-        L = model.span_length
-        x = model.upper_x
         nodes = info["nodes"]
-        q0 = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial)).copy()
-        i_modes = np.arange(1, len(amplitudes) + 1)
-        a = np.asarray(amplitudes, float)
-        lam = info["stretch"]
-        dy = (a[None, :] * np.sin(np.pi * np.outer(x, i_modes) / L)).sum(1)
-        dslope = (a[None, :] * (np.pi * i_modes / L) * np.cos(np.pi * np.outer(x, i_modes) / L)).sum(1)
-        q = q0.copy()
-        q[model.upper_y] += dy
-        q[model.upper_y + 2] += dslope * lam   # y' component of r' = dr/dX
-        mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
+        if initial == "pluck":
+            dq, _ = pluck_displacement(model, amplitude)
+        elif initial == "sine":
+            if model.kind == "drive":
+                _stick_state(model)
+            L, x, lam = model.span_length, model.upper_x, info["stretch"]
+            i_modes = np.arange(1, len(sine_amplitudes) + 1)
+            a = np.asarray(sine_amplitudes, float)
+            dq = np.zeros(len(mbs.systemData.GetODE2Coordinates()))
+            dq[model.upper_y] = (a * np.sin(np.pi * np.outer(x, i_modes) / L)).sum(1)
+            dq[model.upper_y + 2] = lam * (a * (np.pi * i_modes / L)
+                                           * np.cos(np.pi * np.outer(x, i_modes) / L)).sum(1)
+        else:
+            raise ValueError(f"initial must be 'pluck' or 'sine', got {initial!r}")
+        q0 = np.asarray(mbs.systemData.GetODE2Coordinates(
+            configuration=exu.ConfigurationType.Initial)).copy()
+        mbs.systemData.SetODE2Coordinates((q0 + dq).tolist(),
+                                          configuration=exu.ConfigurationType.Initial)
         ss = _settings(exu)
         n_steps = int(round(t_end / h))
         ss.timeIntegration.endTime = t_end
@@ -580,11 +611,14 @@ def free_response(model, t_end=0.5, h=2e-5, solver="RK44", amplitudes=(1e-3, 5e-
         stype = {"RK44": exu.DynamicSolverType.RK44,
                  "GeneralizedAlpha": exu.DynamicSolverType.GeneralizedAlpha}[solver]
         t0 = time.perf_counter()
-        ok = exu.SolveDynamic(mbs, ss, solverType=stype)
-        wall = time.perf_counter() - t0
+        try:
+            ok = exu.SolveDynamic(mbs, ss, solverType=stype)
+        finally:
+            wall = time.perf_counter() - t0
+            # restore the equilibrium as initial state for further runs
+            mbs.systemData.SetODE2Coordinates(q0.tolist(),
+                                              configuration=exu.ConfigurationType.Initial)
         data = np.asarray(mbs.GetSensorStoredData(info["sensor"]))
-        # restore the equilibrium as initial state for further runs
-        mbs.systemData.SetODE2Coordinates(q0.tolist(), configuration=exu.ConfigurationType.Initial)
         k = info["sensor_node"]
         y0 = q0[mbs.GetNodeODE2Index(nodes[k]) + 1] + float(
             mbs.GetNodeParameter(nodes[k], "referenceCoordinates")[1])
@@ -686,9 +720,6 @@ def rk4_stable_step(model, safety=0.8):
     return safety * 2.785 / math.sqrt(float(np.abs(w2).max()))
 
 
-DEFAULT_AMPLITUDES = (1e-4, 5e-5, 3e-5)
-
-
 def mode_components(linear, n_modes=3, t_end=0.5, min_share=0.05):
     """Starting frequencies for :func:`response_frequencies` from :func:`linear_frequencies`: per
     span order k = 1..n_modes the linearised modes of that order (the upper/lower pair), merged
@@ -722,8 +753,8 @@ def fit_mode_frequencies(t, y, components):
 
 
 def drive_free_response(tension, solver="GeneralizedAlpha", h=None, t_end=0.5,
-                        amplitudes=DEFAULT_AMPLITUDES, rho_inf=0.9, components=None, **kw):
-    """0.5 s free response of the drive after a transverse displacement of the upper span, with
+                        initial="pluck", rho_inf=0.9, components=None, **kw):
+    """0.5 s free response of the drive after a transverse pluck of the upper span, with
     Exudyn's ``solver`` at step ``h`` (default: 1e-4 s for GeneralizedAlpha, 0.8 x the RK4
     stability limit for RK44); returns the fitted span frequencies per mode (pairs and centre),
     the wall time of the integration and the step count."""
@@ -740,8 +771,7 @@ def drive_free_response(tension, solver="GeneralizedAlpha", h=None, t_end=0.5,
             solve_static(m)
     exu = _exu()
     try:
-        r = free_response(m, t_end=t_end, h=h, solver=solver, amplitudes=amplitudes,
-                          rho_inf=rho_inf)
+        r = free_response(m, t_end=t_end, h=h, solver=solver, initial=initial, rho_inf=rho_inf)
     except (exu.SolverError, RuntimeError) as exc:   # e.g. Newton failure in Exudyn's solver
         return dict(solver=solver, h=h, n_steps=int(round(t_end / h)), wall_time_s=float("nan"),
                     success=False, message=str(exc), modes=[], span_hz=(float("nan"),) * 3,
@@ -798,7 +828,8 @@ def main(argv=None):
                   f"{_fmt(dom)}")
             if fr == "stick":
                 pairs = mode_components(r["linear"])
-                print(f"      pairs: {pairs}")
+                print("      linearised pairs: " + "; ".join(
+                    "[" + ", ".join(f"{f:.3f}" for f in c) + "]" for c in pairs))
                 print(f"      static: {st['solves']} solves {st['wall_time_s']:.3f} s, C = "
                       f"{st['center_distance_m']:.7f} m, T_upper/T_lower = {st['tension_upper_N']:.2f}"
                       f"/{st['tension_lower_N']:.2f} N, regulariser {st['regulariser_force_N']:.1e} N;"
@@ -806,8 +837,8 @@ def main(argv=None):
 
     if args.no_time_integration:
         return 0
-    print("\n(c) drive: 0.5 s free response after a transverse displacement of the upper span "
-          f"(sine modes 1-3, amplitudes {DEFAULT_AMPLITUDES} m); frequencies fitted to the "
+    print("\n(c) drive: 0.5 s free response after a static transverse pluck of the upper span "
+          f"({PLUCK_AMPLITUDE * 1e3:.1f} mm at {PLUCK_FRACTION} L_sp); frequencies fitted to the "
           "displacement at 0.2 L_sp (Hz, pair centre; pairs in brackets)")
     for F in tensions:
         runs = [("GeneralizedAlpha", 1e-4), ("GeneralizedAlpha", 5e-5), ("RK44", None)]

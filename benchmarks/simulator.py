@@ -6,8 +6,8 @@ RK4, a few seconds in all). Every figure is measured in this process and printed
 
 (a) static equilibrium and the first 10 modes of the 32-element two-pulley drive
     (``beltid.ancf.build_drive``, ``modes``, ``upper_span_frequencies``), with wall times;
-(b) a 0.5 s free response of the drive released from a transverse displacement of the upper span
-    (sum of its sine modes 1-3, amplitudes 0.1, 0.05, 0.03 mm) with each of beltid's integrators
+(b) a 0.5 s free response of the drive released from a static transverse pluck of the upper span
+    (0.1 mm at 0.3 L_sp, the same as in the Exudyn harness) with each of beltid's integrators
     (``rk4`` at 0.8 x its stability limit and half that, ``generalized_alpha`` at 1e-4 and 5e-5 s,
     ``lsoda`` at two tolerances): the upper-span frequencies fitted to the transverse displacement
     at 0.2 L_sp, the change under step refinement (the convergence check) and the wall times;
@@ -41,7 +41,6 @@ except ImportError as exc:  # pragma: no cover - only when the package is not im
     sys.exit(0)
 
 T_END = 0.5
-AMPLITUDES = exm.DEFAULT_AMPLITUDES
 SAMPLE_DT = 5e-5            # output spacing of the recorded free responses (s)
 
 
@@ -103,25 +102,26 @@ def span_components(r, min_share=0.05):
 # (b) free response
 # ------------------------------------------------------------------------------------------------
 
-def initial_state(s, amplitudes=AMPLITUDES):
-    """Equilibrium plus the transverse displacement of the upper span used by the Exudyn harness
-    (same nodes: both meshes follow the same graded rule); returns q0, v0 and the free index of the
-    sensor coordinate (y of the upper-span node nearest 0.2 L_sp) with its x."""
-    qf = s.expand(s.q0).copy()
+def initial_state(s, amplitude=exm.PLUCK_AMPLITUDE, fraction=exm.PLUCK_FRACTION):
+    """Equilibrium plus the static pluck of the Exudyn harness: the linearised static deflection
+    under a transverse point force on the upper-span node nearest ``fraction * L_sp``, scaled to
+    ``amplitude`` (m) there (both meshes follow the same graded rule, so it is the same node).
+    Returns q0, v0, the free index of the sensor coordinate (y of the upper-span node nearest
+    0.2 L_sp), its equilibrium value and the sensor x."""
+    qf = s.expand(s.q0)
     nn = s.mesh.n_nodes
     P = qf[: 4 * nn].reshape(nn, 4)
     up = np.flatnonzero(s.node_region == "upper-span")
     C = s.info["upper_span"]["length_m"]
-    lam = s.info["stretch"]
     x = P[up, 0]
-    i = np.arange(1, len(amplitudes) + 1)
-    a = np.asarray(amplitudes)
-    P[up, 1] += (a * np.sin(np.pi * np.outer(x, i) / C)).sum(1)
-    P[up, 3] += lam * (a * (np.pi * i / C) * np.cos(np.pi * np.outer(x, i) / C)).sum(1)
+    kp = up[np.argmin(np.abs(x - fraction * C))]
+    lin = ancf.linearise(s)
+    b = ancf.point_vectors(lin, s.mesh.node_X[kp], "transverse")[0]
+    dq = np.linalg.solve(lin.K, b)
+    dq *= amplitude / dq[s.free_index[4 * kp + 1]]
     k = up[np.argmin(np.abs(x - exm.SENSOR_FRACTION * C))]
     sensor = int(s.free_index[4 * k + 1])
-    y_eq = float(s.expand(s.q0)[4 * k + 1])
-    return s.reduce(qf), np.zeros(s.n_dof), sensor, y_eq, float(P[k, 0])
+    return s.q0 + dq, np.zeros(s.n_dof), sensor, float(qf[4 * k + 1]), float(P[k, 0])
 
 
 def stable_rk4_step(s, safety=0.8):
@@ -266,9 +266,10 @@ def main(argv=None):
         print_statics_and_modes(F, r)
         static[F] = r
 
-    print(f"\n(b) {T_END} s free response of the drive (upper span released from sine modes 1-3, "
-          f"amplitudes {AMPLITUDES} m); fitted frequencies at 0.2 L_sp: pair centres f1 f2 f3 (Hz), "
-          "the fitted pairs in brackets")
+    print(f"\n(b) {T_END} s free response of the drive released from a static transverse pluck of "
+          f"the upper span ({exm.PLUCK_AMPLITUDE * 1e3:.1f} mm at {exm.PLUCK_FRACTION} L_sp); "
+          "frequencies fitted to the displacement at 0.2 L_sp: pair centres f1 f2 f3 (Hz), the "
+          "fitted pairs in brackets")
     free = {}
     for i, F in enumerate(tensions):
         comps = span_components(static[F])

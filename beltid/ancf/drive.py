@@ -29,6 +29,7 @@ from .static import solve_static
 from .system import BeltProperties, MechanicalSystem
 
 FRICTIONS = ("penalty-stick", "regularised", "lcp", "none")
+_POLISH = 4          # Newton steps past the static tolerance, down to the round-off floor
 
 
 class LoopPath:
@@ -71,11 +72,16 @@ class LoopPath:
 
 
 def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_elements=None,
-                           span_grading=3.0):
+                           span_grading=6.0, arc_grading=3.0):
     """Path coordinates of the element boundaries (n_el + 1,), from s0 to s0 + path length.
 
-    ``graded``: ``arc_elements`` (default max(2, n // 6)) elements on each pulley arc, the rest on the
-    spans, graded symmetrically (middle/end length ratio ``span_grading``). Otherwise uniform.
+    ``graded``: ``arc_elements`` (default max(2, n // 4)) elements on each pulley arc, the rest on the
+    spans; both graded symmetrically towards the tangent points, where the belt lifts off the
+    pulleys (middle/end length ratios ``arc_grading`` and ``span_grading``). Otherwise uniform.
+    Default 96 elements: 24 per arc, 1.9 mm at the tangent points growing to 5.8 mm mid-arc, so the
+    lift-off zones (contact edge 1.5-20 mm before the tangent point for EI = 0.005-0.1 N m^2 and
+    F = 198-693 N; penalty boundary layer (4 EI/k_P)^(1/4) = 1.2-3.5 mm) are resolved;
+    24 per span, 7.5 mm at the ends (bending transition sqrt(EI/F) = 2.7-22 mm) to 45 mm mid-span.
     ``mesh_shift``: shift of every node along the path, in units of the element length at s = 0.
     """
     n = _check_count(n_elements)
@@ -83,20 +89,20 @@ def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_el
         raise InputError(f"the drive needs at least 4 belt elements, got {n}")
     path = LoopPath(C, R)
     if graded:
-        na = max(2, n // 6) if arc_elements is None else _check_count(arc_elements)
+        na = max(2, n // 4) if arc_elements is None else _check_count(arc_elements)
         ns = n - 2 * na
         if ns < 2:
             raise InputError(f"{n} elements leave too few for the spans with {na} per arc")
         nu, nl = ns // 2, ns - ns // 2
         s = graded_segments(np.diff(path.bounds), [nu, na, nl, na],
-                            [span_grading, 1.0, span_grading, 1.0])
+                            [span_grading, arc_grading, span_grading, arc_grading])
     else:
         s = np.linspace(0.0, path.length, n + 1)
     h0 = s[1] - s[0]
     return s + float(mesh_shift) * h0, path
 
 
-def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = True,
+def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = True,
                 EA: float = RIG["EA"], cA: float = RIG["cA"], EI: float = RIG["EI"], rho: float = RIG["rho"],
                 alpha: float = 0.0, beta: float = 0.0,
                 pulley_radius: float = RIG["pulley_radius"], center_distance: float = RIG["center_distance"],
@@ -106,9 +112,10 @@ def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = 
                 v_reg: float = 1e-3, pulleys: str = "fixed", pulley_mass: float = 0.36,
                 pulley_inertia: float = 1.3e-4, slider_mass: float = 10.0, slider: str = "free",
                 point_masses=(), parameters: str = "unstretched", mesh_shift: float = 0.0,
-                arc_elements: int | None = None, span_grading: float = 3.0, gravity: bool = False,
+                arc_elements: int | None = None, span_grading: float = 6.0, arc_grading: float = 3.0,
+                gravity: bool = False,
                 solve: bool = True, contact_scheme: str = "continuous",
-                contact_points: int = 5) -> MechanicalSystem:
+                contact_points: int = 9, initial_state=None) -> MechanicalSystem:
     """Closed belt round two pulleys, pre-tensioned by a slider force 2F; returns the system at its
     static equilibrium (``solve=True``; ``system.info["static_state"]``) ready to linearise.
 
@@ -121,6 +128,13 @@ def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = 
     ``slider``: "free" (force-controlled, mass ``slider_mass``) or "fixed" (held at its equilibrium).
     ``point_masses``: (distance from the left end of the upper span (m), mass (kg)) pairs, e.g. the
     20 g transducer at the excitation point.
+    ``contact_scheme``: "continuous" (default) or "points" (MODEL.md reference), ``contact_points``
+    per element (see contact.py). Mesh: ``graded`` with ``arc_elements`` per pulley arc (default
+    n // 4) graded towards the tangent points (``arc_grading``, middle/end element length) and the
+    spans graded towards their ends (``span_grading``); see :func:`drive_mesh_coordinates`.
+    ``initial_state``: the ``static_state`` of a drive built with the same mesh options (e.g. at a
+    nearby EI): its equilibrium and belt length start the static solve (continuation; 2-3x fewer
+    Newton iterations). The result does not depend on it beyond the solver tolerance.
     """
     F = _positive("tension", tension)
     R = _positive("pulley_radius", pulley_radius)
@@ -138,30 +152,50 @@ def build_drive(tension: float = 198.0, n_elements: int = 32, *, graded: bool = 
               pulley_mass=pulley_mass, pulley_inertia=pulley_inertia, slider_mass=slider_mass,
               slider=slider, point_masses=point_masses, parameters=parameters, gravity=gravity,
               n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
-              span_grading=span_grading, C_target=C, contact_scheme=contact_scheme,
+              span_grading=span_grading, arc_grading=arc_grading, C_target=C, contact_scheme=contact_scheme,
               contact_points=contact_points)
+    q_start = None
     if belt_length is None:
         L_ref = (2 * C + 2 * np.pi * R) / lam
         match = True
     else:
         L_ref = _positive("belt_length", belt_length)
         match = False
+    if initial_state is not None:
+        q_start = np.asarray(initial_state.q_full, float)
+        if match and "belt_length_m" in initial_state.info:
+            L_ref = float(initial_state.info["belt_length_m"])
     sysm = _assemble(L_ref, **kw)
     if not solve:
         return sysm
-    state = solve_static(sysm)
-    for _ in range(6 if match else 0):
-        dC = C - state.info["center_distance_m"]
-        if abs(dC) < 1e-9 * C:
+    if q_start is not None and q_start.shape != sysm.q_ref.shape:
+        raise InputError(f"initial_state has {q_start.size} coordinates, the drive {sysm.q_ref.size} "
+                         "(build it with the same mesh options)")
+    # the equilibrium is polished to the round-off floor and the centre distance matched to 1e-12 C
+    # (secant on the belt length): the frequencies are then smooth in EI down to ~1e-12 relative,
+    # as a fit's finite-difference derivative (relative steps ~1.5e-8) needs; with the solver
+    # tolerance alone (residual ~1e-8 N, dC ~ 1e-9 C) they carry ~3e-9 relative noise.
+    state = solve_static(sysm, q_start, polish=_POLISH)
+    L_prev = C_prev = None
+    for _ in range(10 if match else 0):
+        C_now = state.info["center_distance_m"]
+        dC = C - C_now
+        if abs(dC) <= 1e-12 * C:
             break
+        slope = 0.5 * lam                                  # dC/dL of an inextensible loop
+        if L_prev is not None and L_ref != L_prev:
+            sec = (C_now - C_prev) / (L_ref - L_prev)
+            if 0.2 * slope < sec < 5.0 * slope:
+                slope = sec
         q_prev = state.q_full
-        L_ref = L_ref + 2.0 * dC / lam
+        L_prev, C_prev = L_ref, C_now
+        L_ref = L_ref + dC / slope
         sysm = _assemble(L_ref, **kw)
-        state = solve_static(sysm, _rescale_state(sysm, q_prev, dC))
-    else:
-        if match:
-            raise ConvergenceError(f"drive: could not match the centre distance {C} m "
-                                   f"(off by {C - state.info['center_distance_m']:.3e} m)")
+        state = solve_static(sysm, _rescale_state(sysm, q_prev, dC), polish=_POLISH)
+    if match and abs(C - state.info["center_distance_m"]) > 1e-9 * C:
+        raise ConvergenceError(f"drive: could not match the centre distance {C} m "
+                               f"(off by {C - state.info['center_distance_m']:.3e} m)")
+    state.info["belt_length_m"] = float(L_ref)
     sysm.info["static_state"] = state
     return sysm
 
@@ -178,12 +212,13 @@ def _rescale_state(sysm, q_prev, dC):
 
 def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k_P, c_P, k_T, v_reg,
               pulleys, pulley_mass, pulley_inertia, slider_mass, slider, point_masses, parameters,
-              gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, C_target,
+              gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, arc_grading, C_target,
               contact_scheme, contact_points):
     C_geom = 0.5 * (lam * L_ref - 2 * np.pi * R)
     if C_geom <= 2 * R:
         raise InputError(f"belt of length {L_ref} m is too short for pulleys of radius {R} m")
-    s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading)
+    s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading,
+                                     arc_grading)
     # scale path coordinates so that they span exactly the stretched belt (= path length here)
     X = s / lam
     mesh = BeltMesh(X, closed=True)

@@ -115,7 +115,13 @@ def modes(obj, n: int = 10, *, damped: bool = False, eta: float = 0.0, rayleigh:
             K = lin.K
             asym = np.abs(K - K.T).max() / max(np.abs(K).max(), 1e-300)
             if asym < 1e-9:
-                w2, V = sla.eigh(0.5 * (K + K.T), lin.M, subset_by_index=[0, n - 1])
+                Ks = 0.5 * (K + K.T)
+                w2, V = sla.eigh(Ks, lin.M, subset_by_index=[0, n - 1])
+                # Rayleigh-quotient refinement: eigh's eigenvalues carry an absolute error
+                # ~eps ||K|| (stiff axial/contact terms: ~1e-9 relative on the span modes of the
+                # drive), the Rayleigh quotient of its vectors only the square of their error, so
+                # frequencies stay smooth in the parameters down to ~1e-12 (finite differences)
+                w2 = np.einsum("ij,ij->j", V, Ks @ V) / np.einsum("ij,ij->j", V, lin.M @ V)
             else:
                 w2, V = sla.eig(K, lin.M)
                 o = np.argsort(w2.real)[:n]
@@ -162,22 +168,31 @@ def _state_space_eig(lin, left=False):
     return lam, VR
 
 
+def _ramp(x, lo, hi):
+    return np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+
+
 def upper_span_frequencies(obj, n: int = 3, *, method: str = "weighted", n_search: int = 40,
                            min_weight: float = 0.05, full_output: bool = False, **kw):
     """Frequencies (Hz) of the first ``n`` transverse modes of the upper span.
 
-    Each undamped mode r is given the span-mode order k whose sine sin(k pi x / L) carries the largest
-    part of its upper-span transverse displacement (sampled at 41 points between the tangent points)
-    and the weight ``s_r``, its upper-span transverse kinetic-energy share (modes with
-    ``s_r < min_weight`` are ignored).
+    Each undamped mode r has the fractions a_rk of its upper-span transverse displacement (sampled at
+    41 points between the tangent points) carried by the sines sin(k pi x / L), and the share
+    ``s_r``, its upper-span transverse kinetic-energy share (modes with ``s_r < min_weight`` are
+    ignored). Its weight for order k is ``W_rk = s_r ramp(a_rk; 0.35, 0.45) ramp(E_rk/max_r E_rk;
+    0.4, 0.5)`` with the order-k energy ``E_rk = s_r a_rk``: the modes in which order k leads and
+    which carry at least half the largest order-k energy count with their share (the pair members),
+    mixed and minor modes drop out. The ramps keep W continuous in the parameters (the former
+    argmax-order rule with hard thresholds let a pulley-coupled mode with 46 % order 3 and 45 %
+    order 5 jump in and out of order 3: f_3 148.0 -> 162.7 Hz between EI = 0.095 and 0.1 N m^2).
 
-    ``method="weighted"`` (default): f_k = sum_r s_r f_r / sum_r s_r over the modes of order k whose
-    share is at least half the largest share of that order. In the symmetric drive every span mode comes as a pair of nearly equal
+    ``method="weighted"`` (default): f_k = sum_r W_rk f_r / sum_r W_rk.
+    In the symmetric drive every span mode comes as a pair of nearly equal
     frequencies in which the upper and lower spans move together (50/50 shares, arbitrarily mixed
     when the pair is degenerate); the weighted mean is the pair's centre, invariant to that mixing and
     continuous in the parameters (good for fitting). With the symmetry broken (a transducer mass on
     the upper span) it tends to the upper span's own mode.
-    ``method="dominant"``: the single mode of order k with the largest ``s_r``.
+    ``method="dominant"``: the single mode of order k with the largest ``W_rk``.
     ``full_output``: also return the Modes and the weights (n_search, n).
     """
     if method not in ("weighted", "dominant"):
@@ -201,13 +216,18 @@ def upper_span_frequencies(obj, n: int = 3, *, method: str = "weighted", n_searc
     coef = B.T @ U / (0.5 * (X.size - 1))                                          # (20, n_modes)
     frac = 0.5 * (X.size - 1) * coef**2 / np.maximum((U**2).sum(axis=0), 1e-300)
     s_up = np.clip(m.shares[:, 0], 0, None)
-    order = np.argmax(frac, axis=0)                                                # dominant order - 1
-    W = np.zeros((m.frequency_Hz.size, n))
-    for k in range(n):
-        W[:, k] = np.where((order == k) & (s_up >= min_weight), s_up, 0.0)
+    # soft membership (continuous in the mode shapes, hence in the parameters): mode r counts for
+    # order k with its share s_r if its order-k fraction a_rk is a leading one (ramp 0.35 -> 0.45)
+    # and its order-k energy E_rk = s_r a_rk is at least half the largest of that order (ramp
+    # 0.4 -> 0.5). The old rule (argmax order, hard share threshold) let a pulley-coupled mode with
+    # 46 % order 3 and 45 % order 5 switch in and out of order 3 (+10 % jump in f_3).
+    frac_k = frac[:n].T                                                            # (n_modes, n)
+    E = np.where(s_up[:, None] >= min_weight, s_up[:, None] * frac_k, 0.0)
+    top = E.max(axis=0)
+    W = s_up[:, None] * _ramp(frac_k, 0.35, 0.45) * _ramp(E / np.where(top > 0, top, 1.0), 0.4, 0.5)
     f = np.full(n, np.nan)
     for k in range(n):
-        sel = (W[:, k] > 0) & (W[:, k] >= 0.5 * W[:, k].max())
+        sel = W[:, k] > 0
         if not sel.any():
             raise InputError(f"no upper-span transverse mode of order {k + 1} among the {m.frequency_Hz.size} lowest")
         if method == "weighted":

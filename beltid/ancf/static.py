@@ -53,9 +53,14 @@ def static_variant(system):
                              friction=reg.get("friction"), static_springs=True)
 
 
-def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium"):
+def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium",
+           polish=0):
     """Damped Newton on ``residual(x) = 0`` with ``jacobian(x) = -d residual/dx`` (the K convention).
 
+    ``polish``: after reaching ``atol``, up to this many further full Newton steps, each kept only
+    while the residual still falls at least fourfold (quadratic convergence), i.e. down to the
+    round-off floor. Used where the solution feeds a finite-difference derivative (the drive's
+    frequencies vs EI in a fit).
     Returns (x, residual norm, iterations). Raises ConvergenceError with the residual norm."""
     x = np.array(x0, dtype=float)
     r = residual(x)
@@ -65,7 +70,7 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
         if not np.isfinite(rn):
             break
         if rn <= atol:
-            return x, rn, it - 1
+            return _polish(residual, jacobian, x, r, rn, it - 1, polish)
         K = jacobian(x).tocsc()
         try:
             dx = spla.splu(K).solve(r)
@@ -73,14 +78,7 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
             raise ConvergenceError(f"{what}: singular tangent stiffness ({exc}); residual norm {rn:.3e} N")
         if not np.all(np.isfinite(dx)):
             break
-        step = 1.0
-        while True:
-            x_try = x + step * dx
-            r_try = residual(x_try)
-            rn_try = np.linalg.norm(r_try, np.inf)
-            if not line_search or rn_try < rn or step < 1e-3:
-                break
-            step *= 0.5
+        step, x_try, r_try, rn_try = _line_search(residual, x, r, rn, dx, line_search)
         x, r, rn = x_try, r_try, rn_try
         # stagnation at round-off level (penalty contact points toggling at g = 0)
         stall = stall + 1 if rn >= 0.5 * best else 0
@@ -92,13 +90,85 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
                            f"iterations (tolerance {atol:.3e} N)")
 
 
+def _polish(residual, jacobian, x, r, rn, its, n):
+    for _ in range(int(n)):
+        if rn == 0.0:
+            break
+        try:
+            dx = spla.splu(jacobian(x).tocsc()).solve(r)
+        except RuntimeError:
+            break
+        x1 = x + dx
+        r1 = residual(x1)
+        rn1 = np.linalg.norm(r1, np.inf)
+        if not rn1 <= 0.25 * rn:
+            break
+        x, r, rn, its = x1, r1, rn1, its + 1
+    return x, rn, its
+
+
+def _line_search(residual, x, r, rn, dx, enabled=True, max_evals=10):
+    """Step length along the Newton direction dx: (step, x_new, r_new, |r_new|_inf).
+
+    The statics are conservative (frictionless contact), so the residual is minus the gradient of
+    the potential energy Pi and Newton's direction descends it where K is positive definite
+    (slope s(a) = r(x + a dx) . dx = -dPi/da, s(0) = r K^-1 r > 0). The step is then searched on
+    the slope (regula falsi on s, doubling while s > 0): accepted when |s| <= s(0)/2 or the
+    residual has dropped tenfold. This takes long steps where the stiff penalty contact makes
+    the residual norm a poor merit function (halving on |r| needed ~30 iterations from the
+    drive's initial guess, the slope search 7-12). When s(0) <= 0 (indefinite tangent) it falls
+    back to halving the step until |r|_inf decreases."""
+    if not enabled:
+        r1 = residual(x + dx)
+        return 1.0, x + dx, r1, np.linalg.norm(r1, np.inf)
+    s0 = float(r @ dx)
+    if s0 > 0:
+        a_lo, s_lo, a_hi, s_hi, a = 0.0, s0, None, None, 1.0
+        best = None
+        for _ in range(max_evals):
+            r1 = residual(x + a * dx)
+            rn1 = np.linalg.norm(r1, np.inf)
+            if not np.isfinite(rn1):
+                a_hi, s_hi = a, None
+                a = 0.5 * (a_lo + a)
+                continue
+            s1 = float(r1 @ dx)
+            if best is None or abs(s1) < best[0]:
+                best = (abs(s1), a, r1, rn1)
+            if abs(s1) <= 0.5 * s0 or rn1 <= 0.1 * rn:
+                return a, x + a * dx, r1, rn1
+            if s1 > 0:                       # still downhill
+                a_lo, s_lo = a, s1
+                if a_hi is None:
+                    if a >= 4.0:
+                        break
+                    a = 2.0 * a
+                    continue
+            else:
+                a_hi, s_hi = a, s1
+            # regula falsi on the bracket [a_lo, a_hi] (bisection when the slope is unknown)
+            a = a_lo + (a_hi - a_lo) * (s_lo / (s_lo - s_hi) if s_hi is not None else 0.5)
+        if best is not None:
+            _, a, r1, rn1 = best
+            return a, x + a * dx, r1, rn1
+    step = 1.0
+    while True:
+        x_try = x + step * dx
+        r_try = residual(x_try)
+        rn_try = np.linalg.norm(r_try, np.inf)
+        if rn_try < rn or step < 1e-3:
+            return step, x_try, r_try, rn_try
+        step *= 0.5
+
+
 def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_steps=1,
-                 adopt=True) -> StaticState:
+                 adopt=True, polish=0) -> StaticState:
     """Static equilibrium of ``system`` (rates zero) under its static regularisation.
 
     ``q_full0``: initial guess (full coordinates; default the system's reference configuration).
     ``rtol``: residual tolerance relative to the force scale (largest of the applied loads and the
     initial internal forces, at least 1 N). ``load_steps``: initial number of homotopy steps.
+    ``polish``: extra Newton steps down to the round-off floor once converged (see :func:`newton`).
     With ``adopt`` the equilibrium becomes ``system``'s reference configuration and stick anchors
     are reset there. Raises ConvergenceError (with the residual norm) when Newton fails.
     """
@@ -123,7 +193,8 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         target = min(1.0, lam + dlam)
         shift = (1.0 - target) * r0
         try:
-            x_new, rn, it = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter)
+            x_new, rn, it = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter,
+                                   polish=polish if target >= 1.0 else 0)
         except ConvergenceError as err:
             last_err = err
             dlam *= 0.5

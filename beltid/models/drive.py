@@ -5,7 +5,11 @@ transverse release of the upper span, ``method="time"``).
 
 Runs at different tensions are independent: they go through the executor seam
 (:mod:`beltid.executor`), in parallel with ``jobs > 1``. Results are cached per
-(tension, EI, point masses), because least squares revisits points.
+(tension, EI, point masses), because least squares revisits points, and each tension keeps the
+static equilibria it has solved: a new EI starts from the one at the nearest EI (continuation,
+``build_drive(initial_state=...)``: 1-3 Newton iterations per static solve instead of 8-15).
+The frequencies do not depend on the start beyond ~1e-9 relative (the round-off floor of the
+absolute-coordinate statics).
 """
 
 from __future__ import annotations
@@ -35,15 +39,27 @@ def drive_options(cfg, elements=None) -> dict:
 
 
 def _solve_linear(task):
-    """(F, EI, masses, n_modes, options, pairs) -> upper-span frequencies (Hz) by linearised modes.
+    """(F, EI, masses, n_modes, options, pairs, start) -> (upper-span frequencies (Hz) by
+    linearised modes, the static state to continue from).
 
     Module-level so that a process pool can pickle it."""
-    from beltid.ancf import build_drive, upper_span_frequencies
+    from beltid.ancf import StaticState, build_drive, upper_span_frequencies
+    from beltid.errors import ConvergenceError
 
-    F, EI, masses, n, opts, pairs = task
-    system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses], **opts)
+    F, EI, masses, n, opts, pairs, start = task
+    pm = [(x, m) for m, x in masses]
+    try:
+        system = build_drive(F, EI=EI, point_masses=pm, initial_state=start, **opts)
+    except ConvergenceError:
+        if start is None:
+            raise
+        system = build_drive(F, EI=EI, point_masses=pm, **opts)     # cold start
     method = "dominant" if masses else pairs  # a point mass breaks the top/bottom symmetry
-    return upper_span_frequencies(system, n, method=method)
+    f = upper_span_frequencies(system, n, method=method)
+    st = system.info["static_state"]
+    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
+                        {"belt_length_m": st.info["belt_length_m"]})
+    return f, light
 
 
 class DriveFrequencySolver:
@@ -57,6 +73,7 @@ class DriveFrequencySolver:
         self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
         self.executor = Executor(jobs, desc="drive model")
         self.cache: dict = {}
+        self.states: dict = {}           # (tension, masses) -> [(EI, StaticState)] for continuation
         self.n_solves = 0
 
     def frequencies(self, tensions, EI, masses=(), n_modes=3) -> dict:
@@ -65,12 +82,26 @@ class DriveFrequencySolver:
         todo = [F for F in dict.fromkeys(float(F) for F in tensions)
                 if (F, float(EI), masses, n_modes) not in self.cache]
         if todo:
-            solve = _solve_linear if self.method == "linear" else _solve_time
-            tasks = [(F, float(EI), masses, n_modes, self.options, self.pairs) for F in todo]
-            for F, f in zip(todo, self.executor.map(solve, tasks)):
-                self.cache[(F, float(EI), masses, n_modes)] = np.asarray(f)
+            if self.method == "linear":
+                tasks = [(F, float(EI), masses, n_modes, self.options, self.pairs,
+                          self._start(F, float(EI), masses)) for F in todo]
+                for F, (f, state) in zip(todo, self.executor.map(_solve_linear, tasks)):
+                    self.cache[(F, float(EI), masses, n_modes)] = np.asarray(f)
+                    self.states.setdefault((F, masses), []).append((float(EI), state))
+            else:
+                tasks = [(F, float(EI), masses, n_modes, self.options, self.pairs) for F in todo]
+                for F, f in zip(todo, self.executor.map(_solve_time, tasks)):
+                    self.cache[(F, float(EI), masses, n_modes)] = np.asarray(f)
             self.n_solves += len(todo)
         return {float(F): self.cache[(float(F), float(EI), masses, n_modes)] for F in tensions}
+
+    def _start(self, F, EI, masses):
+        """The stored equilibrium at this tension nearest in log EI (None before the first)."""
+        done = self.states.get((F, masses))
+        if not done or not EI > 0:
+            return None
+        k = int(np.argmin([abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]))
+        return done[k][1]
 
     def __call__(self, tension_N, mode, EI, masses=()):
         F = np.asarray(tension_N, dtype=float)

@@ -32,7 +32,7 @@ def _plucked_span(n=6, amp=1e-3):
     w = amp * (np.sin(np.pi * X / L) + 0.3 * np.sin(2 * np.pi * X / L))
     dw = amp * (np.pi / L * np.cos(np.pi * X / L) + 0.6 * np.pi / L * np.cos(2 * np.pi * X / L))
     qf_p[:, 1] += w
-    qf_p[:, 3] += dw * qf_p[:, 2]  # d/dX of w(x(X)) = w'(x) dx/dX, dx/dX = the stretch
+    qf_p[:, 3] += dw  # y' = dw/dX (w is written as a function of the material coordinate X)
     return s, s.reduce(qf_p.ravel())
 
 
