@@ -7,6 +7,7 @@ import sys
 import click
 
 from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.errors import InputError
 
 
 @click.command("fit-ei")
@@ -30,7 +31,7 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     """
     from beltid.effects import resolve_effects
     from beltid.identify.diagnose import candidates_for, rank_effects
-    from beltid.identify.span_ei import fit_ei
+    from beltid.identify.span_ei import fit_ei, fit_ei_time_route
     from beltid.io import load_config, read_frequencies
     from beltid.report.plot_ei import plot_ei
     from beltid.store import utc_now
@@ -40,24 +41,37 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     cfg = load_config(config_path, overrides)
     eff = resolve_effects(model, effects, cfg.get("effects"))
     table = read_frequencies(freqs)
-    solver = None
+    if method == "time" and model != "drive":
+        raise InputError("--method time applies to --model drive only", column="--method")
+    solver = time_solver = None
     if model == "drive":
         from beltid.models.drive import DriveFrequencySolver
 
-        solver = DriveFrequencySolver(cfg, method=method, elements=elements, jobs=jobs)
+        solver = DriveFrequencySolver(cfg, elements=elements, jobs=jobs)
+        if method == "time":
+            from beltid.models.simulate import FreeResponseSolver
+
+            time_solver = FreeResponseSolver(cfg, elements=elements, jobs=jobs)
+
+    def run_fit(e):
+        if time_solver is not None:
+            return fit_ei_time_route(table, cfg, e, solver, time_solver)
+        return fit_ei(table, model, cfg, e, drive_solver=solver)
+
     try:
-        result = fit_ei(table, model, cfg, eff, drive_solver=solver)
+        result = run_fit(eff)
         if diagnose:
             cands = candidates_for(model, exclude=("hysteretic-damping",))
             result.extra["diagnosis"] = rank_effects(
-                lambda e: fit_ei(table, model, cfg, e, drive_solver=solver), result, eff, cands,
+                run_fit, result, eff, cands,
                 len(table))
             for note in result.extra["residual_structure"]["notes"]:
                 click.echo("beltid: " + note, err=True)
             click.echo("beltid: " + result.extra["diagnosis"]["verdict"], err=True)
     finally:
-        if solver is not None:
-            solver.close()
+        for sv in (solver, time_solver):
+            if sv is not None:
+                sv.close()
     result.config_text = cfg.text
     if model == "drive":
         result.extra["method"] = method

@@ -165,3 +165,91 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                      extra={"fit": extra_fit, "fixed": dict(fixed),
                             "residual_structure": residual_structure(t)},
                      input_files=[table.provenance] if table.provenance else [])
+
+
+def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solver,
+                      *, max_iter=4) -> FitResult:
+    """EI by the reference free-response route of MODEL.md §4.2 (``fit-ei --model drive
+    --method time``), as a Gauss–Newton iteration on the time-route residuals that uses the
+    linearised route's Jacobian.
+
+    Why not plain least squares on the time route: every evaluation is one integration per
+    tension (seconds each), and a finite-difference Jacobian of frequencies extracted from
+    integrated responses is noisy. The linearised route has the same frequencies to about 0.1 %
+    (tested), so its Jacobian J is an accurate, smooth stand-in; the iteration
+    x <- x + (J^T J)^-1 J^T (f_measured - f_time(x)) converges in two or three steps from the
+    linearised optimum to the point where J^T r_time = 0. Uncertainties: s^2 (J^T J)^-1 with
+    s^2 = RSS_time/(n - p). The result records both routes and their difference.
+    """
+    effects = dict(effects or {})
+    lin = fit_ei(table, "drive", cfg, effects, drive_solver=linear_solver)
+    if not lin.success:
+        return lin
+    specs, fixed = parameter_specs("drive", effects, cfg)
+    names = [s.name for s in specs]
+    F, mode, f = table.tension_N, table.mode, table.frequency_Hz
+    p_lin = make_predictor("drive", cfg, fixed, linear_solver)
+    p_time = make_predictor("drive", cfg, fixed, time_solver)
+    x = np.array([lin.parameters[nm].value for nm in names])
+    lo, hi = np.array([s.lower for s in specs]), np.array([s.upper for s in specs])
+    J = np.empty((len(f), len(x)))
+    for j in range(len(x)):
+        h = 1e-3 * max(abs(x[j]), 1e-6)
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        J[:, j] = (p_lin(dict(zip(names, xp)), F, mode) - p_lin(dict(zip(names, xm)), F, mode)) / (2 * h)
+    history = []
+    ok, msg = False, "Gauss-Newton on the time route did not converge"
+    for it in range(max_iter):
+        f_t = p_time(dict(zip(names, x)), F, mode)
+        if not np.all(np.isfinite(f_t)):
+            ok, msg = False, ("the free response did not show every (tension, mode) of the table "
+                              "(a sensor at a node, or a record too short)")
+            break
+        r = f - f_t
+        dx = np.linalg.lstsq(J, r, rcond=None)[0]
+        history.append({"iteration": it, **dict(zip(names, x.tolist())),
+                        "rms_Hz": float(np.sqrt(np.mean(r**2)))})
+        x_new = np.clip(x + dx, lo, hi)
+        n, p = len(f), len(x)
+        s2 = float(r @ r) / max(n - p, 1)
+        std = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)) * s2)
+        if np.all(np.abs(x_new - x) <= 0.02 * np.maximum(std, 1e-12)):
+            ok, msg = True, f"Gauss-Newton on the time route converged in {it + 1} steps"
+            break
+        x = x_new
+    else:
+        f_t = p_time(dict(zip(names, x)), F, mode)
+        r = f - f_t
+        s2 = float(r @ r) / max(len(f) - len(x), 1)
+        std = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)) * s2)
+    ribs = rig_geometry(cfg)["ribs"]
+    params = {}
+    for s, v, sd in zip(specs, x, std):
+        params[s.name] = (Parameter.make(s.name, v, sd, ribs=ribs) if s.per_rib
+                          else Parameter.make(s.name, v, sd, unit=s.unit))
+    keys = {"tension_N": F, "mode": mode}
+    if table.sensor is not None:
+        keys["sensor"] = np.asarray(table.sensor, dtype=object)
+    t = Table("frequency", keys, f, f_t, "Hz", "frequency_Hz")
+    f_lin_here = p_lin(dict(zip(names, x)), F, mode)
+    from beltid.identify.diagnose import residual_structure
+
+    rss = float((f - f_t) @ (f - f_t))
+    n, k = len(f), len(x) + 1
+    aicc = n * np.log(rss / n) + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
+    return FitResult(
+        command="fit-ei", model="drive", effects=list(effects), parameters=params,
+        tables={"frequency": t}, success=ok, message=msg,
+        extra={"method": "time", "fit": {"aicc": float(aicc), "iterations": history},
+               "fixed": dict(fixed), "residual_structure": residual_structure(t),
+               "routes": {
+                   "linear": {nm: lin.parameters[nm].to_dict() for nm in names}
+                   | {"rms_residual_Hz": lin.rms_residual},
+                   "time": {nm: params[nm].to_dict() for nm in names}
+                   | {"rms_residual_Hz": t.rms},
+                   "time_minus_linear_frequency_Hz_at_time_optimum": (f_t - f_lin_here).tolist(),
+                   "max_relative_route_difference": float(np.max(np.abs(f_t / f_lin_here - 1))),
+               }},
+        input_files=[table.provenance] if table.provenance else [])

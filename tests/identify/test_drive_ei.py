@@ -53,3 +53,15 @@ def test_parallel_equals_serial():
     finally:
         s2.close()
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.slow
+def test_time_route_agrees_with_linearised_route():
+    """The reference route (release, integrate, extract) and the linearised modes give the same
+    first three upper-span frequencies of the 32-element drive to 0.2 % at 198 N."""
+    from beltid.models.simulate import free_response_frequencies
+
+    EI = 0.02
+    f_lin = DriveFrequencySolver(CFG)([198.0] * 3, [1, 2, 3], EI)
+    f_time = free_response_frequencies(CFG, 198.0, EI, (), 3)
+    np.testing.assert_allclose(f_time, f_lin, rtol=2e-3)
