@@ -57,11 +57,19 @@ def test_parallel_equals_serial():
 
 @pytest.mark.slow
 def test_time_route_agrees_with_linearised_route():
-    """The reference route (release, integrate, extract) and the linearised modes give the same
-    first three upper-span frequencies of the 32-element drive to 0.2 % at 198 N."""
+    """The reference route (release, integrate 0.3 s, extract) against the linearised modes of the
+    32-element drive at 198 N. Mode 2 agrees to 0.2 %. Modes 1 and 3 come as top/bottom pairs
+    split by the longitudinal coupling of the loop (beltid/ancf/NOTES.md); a 0.3 s record does
+    not resolve a pair, so the time route's frequency must lie between the two members (to
+    0.5 %, the mirror estimate of the second member being approximate): the members are the dominant one and, with the pair's near 50/50 energy shares, the
+    mirror of it about the share-weighted centre."""
+    from beltid.io import load_config
     from beltid.models.simulate import free_response_frequencies
 
-    EI = 0.02
-    f_lin = DriveFrequencySolver(CFG)([198.0] * 3, [1, 2, 3], EI)
+    EI, F = 0.02, [198.0] * 3
+    dom = DriveFrequencySolver(load_config(None, ['simulator.mode_pairs="dominant"']))(F, [1, 2, 3], EI)
+    ctr = DriveFrequencySolver(CFG)(F, [1, 2, 3], EI)
     f_time = free_response_frequencies(CFG, 198.0, EI, (), 3)
-    np.testing.assert_allclose(f_time, f_lin, rtol=2e-3)
+    lo, hi = np.minimum(dom, 2 * ctr - dom), np.maximum(dom, 2 * ctr - dom)
+    assert np.all(f_time >= lo * (1 - 5e-3)) and np.all(f_time <= hi * (1 + 5e-3)), (f_time, lo, hi)
+    assert f_time[1] == pytest.approx(dom[1], rel=2e-3)
