@@ -25,7 +25,7 @@ DEFAULT_CONFIG = {
         "span_sensor_positions_m": {"mid": 0.2575, "quarter": 0.12875},
     },
     "simulator": {
-        "elements": 32,
+        "elements": 96,                  # drive: 0.02 % converged (ancf/NOTES.md); 32 is 0.6 % off
         "graded": True,
         "pulleys": "free",               # revolute joints to ground (MODEL.md §2); "fixed" holds them
         "pulley_inertia_kg_m2": 1.3e-4,

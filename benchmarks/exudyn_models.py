@@ -44,8 +44,8 @@ Measurements
   then a nonlinear least-squares fit of three sinusoids) give the span frequencies.
 - Wall times of every call (``time.perf_counter``), in the process that runs them.
 
-Figures measured on this machine (Exudyn 1.13.6, 2 cores) are in ``MEASURED`` at the end of the
-file and printed with ``--measured``.
+The script prints every figure it measures; the figures recorded when the harness was written
+(Exudyn 1.13.6, Python 3.11, 2 cores) are in ``MEASURED`` at the end of the file (``--measured``).
 """
 
 from __future__ import annotations
@@ -356,6 +356,7 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
             span_length=C,
             info=dict(nodes=nodes, elements=elems, contacts=contacts, regulariser=reg,
                       path=s, stretch=lam, mu=mu, kT=kT, friction_damping=friction_damping,
+                      pulley_radius=R,
                       n_segments=n_segments, pulley2_x=mbs.GetNodeODE2Index(pulley_nodes[1][0]),
                       reference_lengths=np.diff(s) / lam, n_elements=n,
                       position_dofs=np.r_[idx, idx + 1], sensor=sensor, sensor_node=k_s,
@@ -364,15 +365,15 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
 
 
 def _set_friction(model, on):
+    """Switch the drive's Coulomb friction (mu, stick stiffness, tangential damping) on or off."""
     mbs, info = model.mbs, model.info
     for c in info["contacts"]:
-        seg_len = None
+        # the per-segment values are the per-length ones times the segment length
+        seg = mbs.GetObjectParameter(c, "contactStiffness") / info["contact_stiffness_per_length"]
         mbs.SetObjectParameter(c, "frictionCoefficient", info["mu"] if on else 0.0)
-        if seg_len is None:
-            k = mbs.GetObjectParameter(c, "contactStiffness") / info["contact_stiffness_per_length"]
-        mbs.SetObjectParameter(c, "frictionStiffness", info["kT"] * k if on else 0.0)
+        mbs.SetObjectParameter(c, "frictionStiffness", info["kT"] * seg if on else 0.0)
         mbs.SetObjectParameter(c, "frictionVelocityPenalty",
-                               info["friction_damping"] * k if on else 0.0)
+                               info["friction_damping"] * seg if on else 0.0)
 
 
 def solve_static(model, match_center_distance=True, max_solves=6):
@@ -424,12 +425,12 @@ def solve_static(model, match_center_distance=True, max_solves=6):
 
 
 def _span_tensions(model):
+    """Axial force (N) at the middle of the upper and lower span."""
     exu = _exu()
     mbs, info = model.mbs, model.info
-    s, C, R = info["path"], model.span_length, None
+    s, C, R = info["path"], model.span_length, info["pulley_radius"]
     out = {}
-    for name, s_mid in (("tension_upper_N", 0.5 * C),
-                        ("tension_lower_N", 1.5 * C + math.pi * RIG["pulley_radius"])):
+    for name, s_mid in (("tension_upper_N", 0.5 * C), ("tension_lower_N", 1.5 * C + math.pi * R)):
         j = int(np.searchsorted(s, s_mid, side="right") - 1)
         xloc = (s_mid - s[j]) / info["stretch"]
         out[name] = float(mbs.GetObjectOutputBody(info["elements"][j],
@@ -546,7 +547,7 @@ def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
 # ------------------------------------------------------------------------------------------------
 
 PLUCK_FRACTION = 0.3            # the free response starts from a static pluck at 0.3 L_sp
-PLUCK_AMPLITUDE = 1e-4          # m, transverse displacement of the plucked node
+PLUCK_AMPLITUDE = 1e-5          # m (0.01 mm): small enough for the linear regime of both models
 
 
 def pluck_displacement(model, amplitude=PLUCK_AMPLITUDE, fraction=PLUCK_FRACTION):
@@ -728,12 +729,12 @@ def mode_components(linear, n_modes=3, t_end=0.5, min_share=0.05):
     for k in range(1, n_modes + 1):
         sel = (linear["all_order"] == k) & (linear["all_share"] >= min_share)
         f = np.sort(linear["all_hz"][sel])
-        merged = [f[0]]
+        merged = [float(f[0])]
         for fi in f[1:]:
             if fi - merged[-1] < 0.02 / t_end:
-                merged[-1] = 0.5 * (merged[-1] + fi)
+                merged[-1] = 0.5 * (merged[-1] + float(fi))
             else:
-                merged.append(fi)
+                merged.append(float(fi))
         comps.append(merged)
     return comps
 
@@ -838,7 +839,7 @@ def main(argv=None):
     if args.no_time_integration:
         return 0
     print("\n(c) drive: 0.5 s free response after a static transverse pluck of the upper span "
-          f"({PLUCK_AMPLITUDE * 1e3:.1f} mm at {PLUCK_FRACTION} L_sp); frequencies fitted to the "
+          f"({PLUCK_AMPLITUDE * 1e6:.0f} um at {PLUCK_FRACTION} L_sp); frequencies fitted to the "
           "displacement at 0.2 L_sp (Hz, pair centre; pairs in brackets)")
     for F in tensions:
         runs = [("GeneralizedAlpha", 1e-4), ("GeneralizedAlpha", 5e-5), ("RK44", None)]

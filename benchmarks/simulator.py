@@ -91,7 +91,7 @@ def span_components(r, min_share=0.05):
         merged = [float(f[0])]
         for fi in f[1:]:
             if fi - merged[-1] < 0.02 / T_END:
-                merged[-1] = 0.5 * (merged[-1] + fi)
+                merged[-1] = 0.5 * (merged[-1] + float(fi))
             else:
                 merged.append(float(fi))
         comps.append(merged)
@@ -124,40 +124,56 @@ def initial_state(s, amplitude=exm.PLUCK_AMPLITUDE, fraction=exm.PLUCK_FRACTION)
     return s.q0 + dq, np.zeros(s.n_dof), sensor, float(qf[4 * k + 1]), float(P[k, 0])
 
 
-def stable_rk4_step(s, safety=0.8):
-    lin = ancf.linearise(s)
+def time_drive(F):
+    """The drive used for the time integrations: undamped (cA = 0), as the Exudyn model. The
+    Kelvin-Voigt axial damping cA = 20.5 N s of the rig gives the linearised model a damping
+    eigenvalue max eig(M^-1 C) of ~1.9e9 1/s on the short wrap elements (measured), which would
+    hold an explicit method below ~1.5e-9 s; it changes the span frequencies by far less than the
+    differences studied here."""
+    return ancf.build_drive(F, cA=0.0)
+
+
+def stiffness_limits(s):
+    """omega_max of the linearised drive (rad/s), max eig(M^-1 C) (1/s), and RK4's step limit."""
     import scipy.linalg as sla
-    w2 = sla.eigvals(lin.K, lin.M)
-    return safety * 2.785 / math.sqrt(float(np.abs(w2).max()))
+    lin = ancf.linearise(s)
+    wmax = math.sqrt(float(np.abs(sla.eigvals(lin.K, lin.M)).max()))
+    cmax = float(np.abs(sla.eigvals(lin.C, lin.M)).max()) if np.any(lin.C) else 0.0
+    return wmax, cmax, 2.785 / max(wmax, 1e-300)
 
 
-def run_integrator(F, name, **kw):
-    """Fresh drive at equilibrium, 0.5 s free response with one beltid integrator."""
-    s = ancf.build_drive(F)
+def run_integrator(F, name, t_end=T_END, **kw):
+    """Fresh undamped drive at equilibrium, free response after the pluck, one beltid integrator.
+    Returns (result, sensor displacement, wall time)."""
+    s = time_drive(F)
     q0, v0, k, y_eq, _ = initial_state(s)
     t0 = time.perf_counter()
     if name == "rk4":
         every = max(1, int(round(SAMPLE_DT / kw["dt"])))
-        res = integrate.rk4(s, q0, v0, T_END, kw["dt"], output_every=every)
+        res = integrate.rk4(s, q0, v0, t_end, kw["dt"], output_every=every)
     elif name == "generalized_alpha":
         every = max(1, int(round(SAMPLE_DT / kw["dt"])))
-        res = integrate.generalized_alpha(s, q0, v0, T_END, kw["dt"], rho_inf=kw.get("rho_inf", 0.9),
+        res = integrate.generalized_alpha(s, q0, v0, t_end, kw["dt"], rho_inf=kw.get("rho_inf", 0.9),
                                           output_every=every)
     else:
-        res = integrate.lsoda(s, q0, v0, T_END, rtol=kw["rtol"], atol=kw["atol"],
-                              t_eval=np.arange(0.0, T_END + 1e-12, SAMPLE_DT),
+        n = s.n_dof
+        atol = np.r_[np.full(n, kw["atol_q"]), np.full(n, kw["atol_v"])]
+        res = integrate.lsoda(s, q0, v0, t_end, rtol=kw["rtol"], atol=atol,
+                              t_eval=np.arange(0.0, t_end + 1e-12, SAMPLE_DT),
                               method=kw.get("method", "LSODA"))
     wall = time.perf_counter() - t0
     return res, res.q[:, k] - y_eq, wall
 
 
-def free_responses(F, comps, quick=False):
+def free_responses(F, comps, quick=False, short=0.01, full_explicit=False):
+    """(b): generalised-alpha over the full 0.5 s (h = 1e-4, 5e-5 and, unless quick, 2.5e-5 s);
+    RK4 (0.8 x its stability limit and half) and LSODA (two tolerances) over ``short`` s only,
+    unless ``full_explicit`` -- on this model they cost hours for 0.5 s (see the printed cost
+    per simulated second) -- compared with the finest generalised-alpha run on that window."""
     rows = []
-    plan = [("generalized_alpha", dict(dt=1e-4)), ("generalized_alpha", dict(dt=5e-5)),
-            ("lsoda", dict(rtol=1e-6, atol=1e-10)), ("lsoda", dict(rtol=1e-8, atol=1e-12))]
+    plan = [("generalized_alpha", dict(dt=1e-4)), ("generalized_alpha", dict(dt=5e-5))]
     if not quick:
-        h = stable_rk4_step(ancf.build_drive(F))
-        plan += [("rk4", dict(dt=h)), ("rk4", dict(dt=0.5 * h))]
+        plan.append(("generalized_alpha", dict(dt=2.5e-5)))
     for name, kw in plan:
         try:
             res, y, wall = run_integrator(F, name, **kw)
@@ -165,26 +181,67 @@ def free_responses(F, comps, quick=False):
             rows.append(dict(name=name, kw=kw, error=f"{type(exc).__name__}: {exc}"))
             continue
         fit = exm.fit_mode_frequencies(res.t, y, comps)
-        rows.append(dict(name=name, kw=kw, res=res, wall=wall, fit=fit,
+        rows.append(dict(name=name, kw=kw, res=res, y=y, wall=wall, fit=fit, t_end=T_END,
                          centre=tuple(m["centre_hz"] for m in fit)))
+    if quick:
+        return rows
+    wmax, cmax, h_lim = stiffness_limits(time_drive(F))
+    rows.append(dict(name="limits", wmax=wmax, cmax=cmax, h_lim=h_lim,
+                     cmax_damped=stiffness_limits(ancf.build_drive(F))[1]))
+    t_win = T_END if full_explicit else short
+    for name, kw in (("rk4", dict(dt=0.8 * h_lim)), ("rk4", dict(dt=0.4 * h_lim)),
+                     ("lsoda", dict(rtol=1e-4, atol_q=1e-9, atol_v=1e-6)),
+                     ("lsoda", dict(rtol=1e-6, atol_q=1e-11, atol_v=1e-8))):
+        if name == "lsoda" and not full_explicit:
+            t_win = min(short, 0.002)
+        try:
+            res, y, wall = run_integrator(F, name, t_end=t_win, **kw)
+        except Exception as exc:
+            rows.append(dict(name=name, kw=kw, error=f"{type(exc).__name__}: {exc}"))
+            continue
+        row = dict(name=name, kw=kw, res=res, y=y, wall=wall, t_end=t_win)
+        if t_win >= T_END:
+            row["fit"] = exm.fit_mode_frequencies(res.t, y, comps)
+            row["centre"] = tuple(m["centre_hz"] for m in row["fit"])
+        rows.append(row)
     return rows
 
 
 def print_free_responses(rows):
     prev = {}
+    ref = None
     for r in rows:
+        if r["name"] == "limits":
+            print(f"    stiffness of the undamped drive: omega_max = {r['wmax']:.3e} rad/s -> RK4 step "
+                  f"limit 2.785/omega_max = {r['h_lim']:.3e} s (with the rig's cA = 20.5 N s: "
+                  f"max eig(M^-1 C) = {r['cmax_damped']:.2e} 1/s, limit ~{2.785 / r['cmax_damped']:.1e} s)")
+            continue
         label = r["name"] + " " + ", ".join(f"{k}={v:.3g}" for k, v in r["kw"].items())
         if "error" in r:
-            print(f"    {label:40s} FAILED: {r['error']}")
+            print(f"    {label:44s} FAILED: {r['error']}")
             continue
         res = r["res"]
-        pairs = "; ".join("[" + ", ".join(f"{f:.3f}" for f in m["hz"]) + "]" for m in r["fit"])
-        line = (f"    {label:40s} {_fmt(r['centre'])}   {pairs}   {res.n_steps} steps, "
-                f"{res.n_force_evals} force evals, {r['wall']:.2f} s")
-        if r["name"] in prev:
-            d = np.array(r["centre"]) - np.array(prev[r["name"]])
-            line += "   change vs previous: " + ", ".join(f"{v:+.4f}" for v in d) + " Hz"
-        prev[r["name"]] = r["centre"]
+        per_s = r["wall"] / r["t_end"]
+        if "centre" in r:
+            pairs = "; ".join("[" + ", ".join(f"{f:.3f}" for f in m["hz"]) + "]" for m in r["fit"])
+            line = (f"    {label:44s} {_fmt(r['centre'])}   {pairs}   {res.n_steps} steps, "
+                    f"{res.n_force_evals} force evals, {r['wall']:.2f} s")
+            if r["name"] in prev:
+                d = np.array(r["centre"]) - np.array(prev[r["name"]])
+                line += "   change vs previous: " + ", ".join(f"{v:+.4f}" for v in d) + " Hz"
+            prev[r["name"]] = r["centre"]
+            if r["name"] == "generalized_alpha":
+                ref = r
+        else:
+            line = (f"    {label:44s} window {r['t_end']} s: {res.n_steps} steps, "
+                    f"{res.n_force_evals} force evals, {r['wall']:.2f} s = {per_s:.0f} s per simulated "
+                    f"second (0.5 s: ~{per_s * T_END / 60:.0f} min)")
+            if ref is not None:
+                m = ref["res"].t <= r["t_end"] + 1e-12
+                yi = np.interp(ref["res"].t[m], res.t, r["y"])
+                amp = np.abs(ref["y"][m]).max()
+                line += (f"; max |y - y_GA(h={ref['res'].dt:.1e})| on the window = "
+                         f"{np.abs(yi - ref['y'][m]).max() / amp:.1e} of the amplitude")
         print(line)
 
 
@@ -212,38 +269,62 @@ def frf_benchmark(F, n_lines=500, alpha=3.0, beta=3e-5):
 # ------------------------------------------------------------------------------------------------
 
 def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick):
+    """(d) for one tension: eigenvalue route and free responses, Exudyn vs beltid."""
     out = {}
     t0 = time.perf_counter()
     r = exm.drive_frequencies(F, friction="stick")
     out["eig_s"] = time.perf_counter() - t0
     out["eig_hz"] = r["span_hz"]
-    print(f"  F = {F:5.0f} N, linearised upper-span f1 f2 f3: beltid {_fmt(beltid_eig)} | Exudyn "
-          f"{_fmt(out['eig_hz'])} | beltid - Exudyn "
+    print(f"  F = {F:5.0f} N, linearised upper-span f1 f2 f3 (pair centres): beltid {_fmt(beltid_eig)} |"
+          f" Exudyn {_fmt(out['eig_hz'])} | beltid - Exudyn "
           + ", ".join(f"{a - b:+.3f} ({(a / b - 1) * 100:+.2f} %)" for a, b in zip(beltid_eig, out["eig_hz"]))
           + " Hz")
     print(f"      wall time build + static + eigenvalues: beltid {beltid_eig_s:.3f} s, Exudyn "
-          f"{out['eig_s']:.3f} s, ratio beltid/Exudyn {beltid_eig_s / out['eig_s']:.2f}")
+          f"{out['eig_s']:.3f} s -> ratio beltid/Exudyn {beltid_eig_s / out['eig_s']:.2f}")
     comps = [list(c) for c in exm.mode_components(r["linear"], t_end=T_END)]
-    plan = [("GeneralizedAlpha", 1e-4, "generalized_alpha", {"dt": 1e-4})]
-    if not quick:
-        plan.append(("RK44", None, "rk4", None))
-    for solver, h, ours, ours_kw in plan:
-        e = exm.drive_free_response(F, solver=solver, h=h, components=comps)
-        if not e["success"]:
-            print(f"      Exudyn {solver} FAILED: {e['message']}")
-            continue
-        mine = [row for row in rows if row["name"] == ours and "error" not in row]
-        if ours_kw is not None:
-            mine = [row for row in mine if row["kw"] == ours_kw]
-        line = (f"      free response, Exudyn {solver} h = {e['h']:.3e} s: {_fmt(e['span_hz'])} Hz, "
-                f"{e['n_steps']} steps, {e['wall_time_s']:.2f} s")
+    ok_rows = [row for row in rows if "error" not in row and row["name"] != "limits"]
+    # implicit: generalised-alpha at 1e-4 s over 0.5 s in both
+    e = exm.drive_free_response(F, solver="GeneralizedAlpha", h=1e-4, components=comps)
+    mine = [row for row in ok_rows if row["name"] == "generalized_alpha" and row["kw"]["dt"] == 1e-4]
+    if not e["success"]:
+        print(f"      Exudyn GeneralizedAlpha FAILED: {e['message']}")
+    else:
+        line = (f"      free response, generalised-alpha h = 1e-4 s, rho_inf = 0.9, 0.5 s: Exudyn "
+                f"{_fmt(e['span_hz'])} Hz in {e['wall_time_s']:.2f} s")
         if mine:
             b = mine[0]
-            d = np.array(b["centre"]) - np.array(e["span_hz"])
-            line += (f" | beltid {ours} ({b['res'].dt:.3e} s) {_fmt(b['centre'])} Hz, "
-                     f"{b['wall']:.2f} s | beltid - Exudyn " + ", ".join(f"{v:+.3f}" for v in d)
+            line += (f" | beltid {_fmt(b['centre'])} Hz in {b['wall']:.2f} s | beltid - Exudyn "
+                     + ", ".join(f"{v:+.3f}" for v in np.array(b["centre"]) - np.array(e["span_hz"]))
                      + f" Hz | wall-time ratio beltid/Exudyn {b['wall'] / e['wall_time_s']:.2f}")
         print(line)
+    if quick:
+        return out
+    # explicit: Exudyn RK44 over 0.5 s at 0.8 x its stability limit; beltid RK4 at 0.8 x its own
+    e = exm.drive_free_response(F, solver="RK44", components=comps)
+    if not e["success"]:
+        print(f"      Exudyn RK44 FAILED: {e['message']}")
+        return out
+    line = (f"      free response, explicit RK4, 0.5 s: Exudyn RK44 h = {e['h']:.3e} s: "
+            f"{_fmt(e['span_hz'])} Hz, {e['n_steps']} steps in {e['wall_time_s']:.2f} s "
+            f"({e['wall_time_s'] / e['n_steps'] * 1e6:.0f} us/step)")
+    mine = [row for row in ok_rows if row["name"] == "rk4"]
+    if mine:
+        b = mine[0]
+        per_step = b["wall"] / b["res"].n_steps
+        per_s_b = b["wall"] / b["t_end"]
+        per_s_e = e["wall_time_s"] / T_END
+        line += (f" | beltid rk4 h = {b['res'].dt:.3e} s: {per_step * 1e6:.0f} us/step, "
+                 f"{per_s_b:.0f} s per simulated second"
+                 + (f", {_fmt(b['centre'])} Hz" if "centre" in b else f" (window {b['t_end']} s)")
+                 + f" | ratio beltid/Exudyn: per step {per_step / (e['wall_time_s'] / e['n_steps']):.2f}, "
+                 f"per simulated second {per_s_b / per_s_e:.1f}")
+    print(line)
+    if mine and "centre" not in mine[0]:
+        # beltid RK4 checked against Exudyn on the common window
+        m = e["t"] <= mine[0]["t_end"] + 1e-12
+        yi = np.interp(e["t"][m], mine[0]["res"].t, mine[0]["y"])
+        print(f"      on the {mine[0]['t_end']} s window: max |y_beltid,RK4 - y_Exudyn,RK44| = "
+              f"{np.abs(yi - e['y'][m]).max() / np.abs(e['y'][m]).max():.1e} of the amplitude")
     return out
 
 
@@ -252,6 +333,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="198 N only; no RK4 runs (minutes -> seconds)")
     ap.add_argument("--tensions", type=float, nargs="*", default=None)
     ap.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn comparison")
+    ap.add_argument("--full-explicit", action="store_true",
+                    help="run beltid's RK4 and LSODA over the full 0.5 s (hours on this model)")
     args = ap.parse_args(argv)
     tensions = tuple(args.tensions) if args.tensions else ((198.0,) if args.quick else exm.TENSIONS)
     have_exu = exm.exudyn_available() and not args.no_exudyn
@@ -267,14 +350,15 @@ def main(argv=None):
         static[F] = r
 
     print(f"\n(b) {T_END} s free response of the drive released from a static transverse pluck of "
-          f"the upper span ({exm.PLUCK_AMPLITUDE * 1e3:.1f} mm at {exm.PLUCK_FRACTION} L_sp); "
+          f"the upper span ({exm.PLUCK_AMPLITUDE * 1e6:.0f} um at {exm.PLUCK_FRACTION} L_sp); "
           "frequencies fitted to the displacement at 0.2 L_sp: pair centres f1 f2 f3 (Hz), the "
           "fitted pairs in brackets")
     free = {}
     for i, F in enumerate(tensions):
         comps = span_components(static[F])
-        print(f"  F = {F:5.0f} N (linearised pairs: {[[round(f, 3) for f in c] for c in comps]})")
-        rows = free_responses(F, comps, quick=args.quick or i > 0)
+        print(f"  F = {F:5.0f} N (linearised pairs: "
+              + "; ".join("[" + ", ".join(f"{f:.3f}" for f in c) + "]" for c in comps) + ")")
+        rows = free_responses(F, comps, quick=args.quick or i > 0, full_explicit=args.full_explicit)
         print_free_responses(rows)
         free[F] = rows
 

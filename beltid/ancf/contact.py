@@ -2,10 +2,12 @@
 
 Contact points and the two integration schemes (``scheme=``)
 ------------------------------------------------------------
-Every element carries ``m`` contact points equally spaced in xi (default m = 5: xi = 0, 1/4, 1/2,
-3/4, 1, MODEL.md §2). The penalty parameters are *per unit length* (independent of the mesh); the
-scheme decides how the penalty integral  U = k_P/2 * integral max(0, g_N)^2 dx  over the element is
-evaluated from the point gaps g_i = R - |r_i - c|:
+Every element carries ``m`` contact points equally spaced in xi (MODEL.md §2: m = 5, xi = 0, 1/4,
+1/2, 3/4, 1; the default here is m = 9 with the continuous scheme, which halves the point spacing
+at little cost and cut the remaining wiggle of the frequencies vs EI 3x). The penalty parameters
+are *per unit length* (independent of the mesh); the scheme decides how the penalty integral
+U = k_P/2 * integral max(0, g_N)^2 dx  over the element is evaluated from the point gaps
+g_i = R - |r_i - c|:
 
 ``"points"`` (the MODEL.md reference)
     point law (9) at every point with the trapezoidal tributary length
@@ -16,7 +18,8 @@ evaluated from the point gaps g_i = R - |r_i - c|:
     support, so the end of the supported length -- the lift-off point of the belt, which clamps the
     free span -- moves in jumps of one point spacing when a parameter (EI, F) changes. The span
     frequencies then jump by ~2 h / L_span (2 % at 32 elements) and are not monotone in EI
-    (measured, see NOTES.md), and Newton on the statics stalls on toggling points.
+    (measured, see NOTES.md). Kept as the reference: ``build_drive(contact_scheme="points",
+    contact_points=5)``.
 
 ``"continuous"`` (default)
     the same points, but U is integrated *exactly* for the piecewise-linear interpolant of the
@@ -43,7 +46,9 @@ Penalty-value rule
 penetration ``g* = penetration_ratio * R`` (default 1e-4 R) at the wrap pressure ``p = F/R`` of a
 belt of tension F on a pulley of radius R:  ``k_P = F / (penetration_ratio R^2)``
 (:func:`penalty_from_tension`). On the rig (F = 198 N, R = 27 mm) that is 2.7e9 N/m^2, i.e. a
-penetration of 2.7 um, while the pulley contact springs stay far stiffer than the span
+penetration of 2.7 um, while the pulley contact springs stay far stiffer than the span: with the
+continuous scheme (96 elements, pulleys free) ratios 1e-5 ... 3e-4 change the span frequencies by
+<= 0.05 % relative to 1e-4, 1e-3 by <= 0.17 % (odd modes at 198 N)
 (tests/ancf/test_drive.py::test_span_frequencies_insensitive_to_penalty).
 
 Friction laws (``friction=``)
@@ -123,7 +128,7 @@ class ContactParameters:
     k_T: float | None = None         # N/m^2 tangential stick stiffness per unit length (default k_P)
     c_T: float = 0.0                 # N s/m^2 tangential damping of the stick spring
     scheme: str = "continuous"       # "continuous" (default) | "points" (MODEL.md reference)
-    points_per_element: int = 5
+    points_per_element: int = 9      # 5 in the MODEL.md reference
 
     def __post_init__(self):
         if self.friction not in FRICTION_LAWS:

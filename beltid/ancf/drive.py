@@ -12,8 +12,18 @@ uses the friction law chosen (default penalty-stick, sticking about the equilibr
 material-point constraint, and pulley angles fixed or free (``pulleys=``).
 
 By default (``belt_length=None``) the unstretched belt length is chosen so that the equilibrium
-centre distance is exactly C (the rig's measured geometry; 2-3 static solves). With a given
-``belt_length`` the slider finds its own position (reported as ``center_distance_m``).
+centre distance is exactly C (the rig's measured geometry; 2-3 static solves, secant on the belt
+length). With a given ``belt_length`` the slider finds its own position (reported as
+``center_distance_m``).
+
+Mesh (``liftoff_mesh=True``, default): the belt leaves each pulley ~sqrt(EI/F) before the tangent
+point; the mesh puts a node at the predicted contact edge of all four lift-off zones and grades
+the elements away from it (:func:`drive_mesh_coordinates`). The nodes move smoothly with EI and F,
+so the contact edge keeps its place among the contact points: with the continuous contact
+scheme the span frequencies are then smooth in EI to ~1e-8 (a fixed mesh left a 1e-5 saw-tooth,
+one period per contact-point spacing that the edge travels; NOTES.md).
+``initial_state`` (continuation from a nearby EI) is carried over to the moved nodes by
+evaluating the old cubic field at the new nodes (:func:`_transfer`).
 """
 
 from __future__ import annotations
@@ -23,13 +33,14 @@ import numpy as np
 from ..errors import ConvergenceError, InputError
 from .analytic import stretch_from_tension
 from .builders import RIG, _element_data, _positive
+from .element import shape_functions
 from .contact import ContactParameters, penalty_from_tension
-from .mesh import BeltMesh, graded_segments, _check_count
+from .mesh import BeltMesh, _check_count, _symmetric_progression, graded_segments
 from .static import solve_static
 from .system import BeltProperties, MechanicalSystem
 
 FRICTIONS = ("penalty-stick", "regularised", "lcp", "none")
-_POLISH = 4          # Newton steps past the static tolerance, down to the round-off floor
+_POLISH = 1          # Newton steps past the static tolerance (kept only while the residual falls 4x)
 
 
 class LoopPath:
@@ -71,17 +82,62 @@ class LoopPath:
         return p, t, seg
 
 
+_LIFTOFF = dict(outer_fraction=0.3, zone=2.0, arc_growth=0.3)
+
+
+def _half_lengths(L, n, Z, alpha):
+    """n element lengths over [0, L], fine at x = 0: uniform h0 on [0, Z], then growing linearly,
+    h(x) = h0 + alpha (x - Z) (growth ratio ~1 + alpha per element). h0 solves
+    n = Z/h0 + ln(1 + alpha (L - Z)/h0)/alpha; the node positions invert the element count
+    N(x) = int_0^x dx/h, so they are smooth functions of Z."""
+    Z = min(max(Z, 0.0), L)
+
+    def count(h0):
+        return Z / h0 + np.log1p(alpha * (L - Z) / h0) / alpha
+
+    lo, hi = 1e-9 * L, L
+    for _ in range(200):
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if count(mid) > n else (lo, mid)
+    h0 = np.sqrt(lo * hi)
+    j = np.arange(n + 1, dtype=float)
+    nz = Z / h0
+    x = np.where(j <= nz, j * h0, Z + h0 * np.expm1(alpha * (j - nz)) / alpha)
+    x = x * (L / x[-1])                    # absorb the bisection round-off
+    return np.diff(x)
+
+
+def liftoff_scales(EI, F, k_P, R):
+    """(predicted contact edge, bending-transition length sqrt(EI/F), penalty boundary layer
+    (4 EI/k_P)^(1/4)), all in m. The edge, measured from the tangent point back along the pulley,
+    is predicted as sqrt(EI/F) - (4 EI/k_P)^(1/4) + 0.04 (EI/F)^(3/2)/R^2 (the last term: the
+    finite wrap angle of the transition); measured to within 0.05 mm for EI = 0.005-0.1 N m^2,
+    F = 198-693 N, R = 27 mm (penalty rule ratio 1e-4). For the mesh the edge is kept above
+    ~0.01 R by a smooth floor (EI -> 0: no micrometre elements; +0.05 mm at the smallest edge
+    of that range), so the mesh stays a smooth function of EI and F."""
+    ell = float(np.sqrt(max(EI, 0.0) / F))
+    ell_k = float((4.0 * max(EI, 0.0) / k_P) ** 0.25)
+    x = ell - ell_k + 0.04 * ell**3 / R**2
+    x_min = 0.01 * R
+    return 0.5 * (x + np.sqrt(x * x + 4.0 * x_min**2)), ell, ell_k
+
+
 def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_elements=None,
-                           span_grading=6.0, arc_grading=3.0):
+                           span_grading=10.0, arc_grading=3.0, liftoff=None):
     """Path coordinates of the element boundaries (n_el + 1,), from s0 to s0 + path length.
 
-    ``graded``: ``arc_elements`` (default max(2, n // 4)) elements on each pulley arc, the rest on the
-    spans; both graded symmetrically towards the tangent points, where the belt lifts off the
-    pulleys (middle/end length ratios ``arc_grading`` and ``span_grading``). Otherwise uniform.
-    Default 96 elements: 24 per arc, 1.9 mm at the tangent points growing to 5.8 mm mid-arc, so the
-    lift-off zones (contact edge 1.5-20 mm before the tangent point for EI = 0.005-0.1 N m^2 and
-    F = 198-693 N; penalty boundary layer (4 EI/k_P)^(1/4) = 1.2-3.5 mm) are resolved;
-    24 per span, 7.5 mm at the ends (bending transition sqrt(EI/F) = 2.7-22 mm) to 45 mm mid-span.
+    ``graded``: ``arc_elements`` (default n // 4 from 64 elements up, 6 from 24, else
+    max(2, n // 6)) on each pulley arc, the rest on the spans. (Measured, EI = 0.005-0.1 N m^2,
+    F = 198-693 N: frequencies monotone in EI with these counts at 24-56 and >= 64 elements, within
+    0.6 % below 64 and 0.06 % / 0.02 % / 0.01 % at 64 / 96 / 128; 8-12 per arc with 48-56 elements
+    were not monotone at 396-693 N.) ``liftoff`` (``(x_e, ell_k, options)``, from
+    :func:`build_drive` with ``liftoff_mesh=True``, used when the arcs have >= 6 elements): each
+    arc gets a node at the predicted contact edge x_e of both its lift-off zones, with fine
+    elements (~2 penalty boundary layers ell_k) on both sides growing away from it
+    (:func:`_arc_lengths`). The spans are graded symmetrically towards their ends (middle/end
+    length ratio ``span_grading``; 24 per span at 96 elements: 5.3 mm at the ends for the bending
+    transition sqrt(EI/F) = 2.7-22 mm, 53 mm mid-span). Without ``liftoff`` the arcs too are
+    symmetric progressions (middle/end ratio ``arc_grading``). Otherwise uniform.
     ``mesh_shift``: shift of every node along the path, in units of the element length at s = 0.
     """
     n = _check_count(n_elements)
@@ -89,17 +145,47 @@ def drive_mesh_coordinates(C, R, n_elements, graded=True, mesh_shift=0.0, arc_el
         raise InputError(f"the drive needs at least 4 belt elements, got {n}")
     path = LoopPath(C, R)
     if graded:
-        na = max(2, n // 4) if arc_elements is None else _check_count(arc_elements)
+        if arc_elements is None:
+            na = n // 4 if n >= 64 else (6 if n >= 24 else max(2, n // 6))
+        else:
+            na = _check_count(arc_elements)
         ns = n - 2 * na
         if ns < 2:
             raise InputError(f"{n} elements leave too few for the spans with {na} per arc")
         nu, nl = ns // 2, ns - ns // 2
-        s = graded_segments(np.diff(path.bounds), [nu, na, nl, na],
-                            [span_grading, arc_grading, span_grading, arc_grading])
+        if liftoff is None or na < 6:          # lift-off zones need >= 3 elements per half arc
+            s = graded_segments(np.diff(path.bounds), [nu, na, nl, na],
+                                [span_grading, arc_grading, span_grading, arc_grading])
+        else:
+            s = np.concatenate([[0.0], np.cumsum(np.concatenate(
+                [_span_lengths(C, nu, span_grading), _arc_lengths(np.pi * R, na, liftoff),
+                 _span_lengths(C, nl, span_grading), _arc_lengths(np.pi * R, na, liftoff)]))])
     else:
         s = np.linspace(0.0, path.length, n + 1)
     h0 = s[1] - s[0]
     return s + float(mesh_shift) * h0, path
+
+
+def _arc_lengths(A, n, liftoff):
+    """Pulley arc of length A between two tangent points, each with its lift-off zone: per half
+    arc a node at the predicted contact edge x_e, ``outer_fraction`` of the elements between the
+    tangent point and x_e, the rest inside the contact, both fine (~``zone`` penalty boundary
+    layers) next to x_e and growing away from it. The nodes move smoothly with x_e (with EI and
+    F), so the contact edge keeps its place among the contact points instead of crossing them."""
+    x_e, ell_k, o = liftoff
+    out = []
+    for nh in (n // 2, n - n // 2):
+        n_out = min(max(1, int(round(o["outer_fraction"] * nh))), nh - 1)
+        xe = min(x_e, 0.7 * 0.5 * A)
+        Z = float(np.hypot(o["zone"] * ell_k, 0.01 * A / np.pi))   # smooth floor 0.01 R
+        outer = _half_lengths(xe, n_out, min(Z, xe), o["arc_growth"])[::-1]
+        inner = _half_lengths(0.5 * A - xe, nh - n_out, Z, o["arc_growth"])
+        out.append(np.concatenate([outer, inner]))
+    return np.concatenate([out[0], out[1][::-1]])
+
+
+def _span_lengths(C, n, grading):
+    return C * _symmetric_progression(n, float(grading))
 
 
 def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = True,
@@ -112,10 +198,10 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
                 v_reg: float = 1e-3, pulleys: str = "fixed", pulley_mass: float = 0.36,
                 pulley_inertia: float = 1.3e-4, slider_mass: float = 10.0, slider: str = "free",
                 point_masses=(), parameters: str = "unstretched", mesh_shift: float = 0.0,
-                arc_elements: int | None = None, span_grading: float = 6.0, arc_grading: float = 3.0,
+                arc_elements: int | None = None, span_grading: float = 10.0, arc_grading: float = 3.0,
                 gravity: bool = False,
                 solve: bool = True, contact_scheme: str = "continuous",
-                contact_points: int = 9, initial_state=None) -> MechanicalSystem:
+                contact_points: int = 9, initial_state=None, liftoff_mesh: bool = True) -> MechanicalSystem:
     """Closed belt round two pulleys, pre-tensioned by a slider force 2F; returns the system at its
     static equilibrium (``solve=True``; ``system.info["static_state"]``) ready to linearise.
 
@@ -153,34 +239,48 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
               slider=slider, point_masses=point_masses, parameters=parameters, gravity=gravity,
               n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
               span_grading=span_grading, arc_grading=arc_grading, C_target=C, contact_scheme=contact_scheme,
-              contact_points=contact_points)
-    q_start = None
+              contact_points=contact_points, liftoff_mesh=liftoff_mesh)
+    L_geom = (2 * C + 2 * np.pi * R) / lam
     if belt_length is None:
-        L_ref = (2 * C + 2 * np.pi * R) / lam
-        match = True
+        L_ref, match = L_geom, True
     else:
-        L_ref = _positive("belt_length", belt_length)
-        match = False
+        L_ref, match = _positive("belt_length", belt_length), False
+    if not solve:
+        return _assemble(L_ref, **kw)
     if initial_state is not None:
         q_start = np.asarray(initial_state.q_full, float)
-        if match and "belt_length_m" in initial_state.info:
-            L_ref = float(initial_state.info["belt_length_m"])
-    sysm = _assemble(L_ref, **kw)
-    if not solve:
-        return sysm
-    if q_start is not None and q_start.shape != sysm.q_ref.shape:
-        raise InputError(f"initial_state has {q_start.size} coordinates, the drive {sysm.q_ref.size} "
-                         "(build it with the same mesh options)")
+        L_start = float(initial_state.info.get("belt_length_m", L_ref)) if match else L_ref
+        try:
+            sysm = _assemble(L_start, **kw)
+            if q_start.shape != sysm.q_ref.shape:
+                raise InputError(f"initial_state has {q_start.size} coordinates, the drive "
+                                 f"{sysm.q_ref.size} (build it with the same mesh options)")
+            X_old = initial_state.info.get("mesh_X")
+            if X_old is not None and not np.allclose(X_old / X_old[-1], sysm.mesh.X / sysm.mesh.X[-1],
+                                                     rtol=0, atol=1e-12):
+                q_start = _transfer(q_start, np.asarray(X_old, float), sysm)
+            return _solve_drive(sysm, q_start, L_start, match, kw, F, C, lam, L_geom, warm=True)
+        except ConvergenceError:
+            pass          # continuation failed (or found an implausible state): cold start
+    return _solve_drive(_assemble(L_ref, **kw), None, L_ref, match, kw, F, C, lam, L_geom)
+
+
+def _solve_drive(sysm, q_start, L_ref, match, kw, F, C, lam, L_geom, warm=False):
+    """Static equilibrium of an assembled drive; with ``match`` the belt length is adjusted until
+    the centre distance is C. Raises ConvergenceError; from a ``warm`` start also for an
+    implausible equilibrium (span tension off F by > 1 %, or a matched belt length off the
+    geometric one by > 1 %: a warm start far from the solution on a mesh that had moved, before
+    :func:`_transfer`, ended once in a folded belt 10 % too long), so that the caller can restart cold."""
     # the equilibrium is polished to the round-off floor and the centre distance matched to 1e-12 C
-    # (secant on the belt length): the frequencies are then smooth in EI down to ~1e-12 relative,
-    # as a fit's finite-difference derivative (relative steps ~1.5e-8) needs; with the solver
-    # tolerance alone (residual ~1e-8 N, dC ~ 1e-9 C) they carry ~3e-9 relative noise.
+    # (secant on the belt length): the frequencies are then smooth in EI down to the round-off
+    # noise of the statics (~5e-9 relative, see NOTES.md); with the solver tolerance alone
+    # (residual ~1e-8 N, dC ~ 1e-9 C) they carried more.
     state = solve_static(sysm, q_start, polish=_POLISH)
     L_prev = C_prev = None
     for _ in range(10 if match else 0):
         C_now = state.info["center_distance_m"]
         dC = C - C_now
-        if abs(dC) <= 1e-12 * C:
+        if abs(dC) <= 1e-11 * C:
             break
         slope = 0.5 * lam                                  # dC/dL of an inextensible loop
         if L_prev is not None and L_ref != L_prev:
@@ -195,9 +295,37 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
     if match and abs(C - state.info["center_distance_m"]) > 1e-9 * C:
         raise ConvergenceError(f"drive: could not match the centre distance {C} m "
                                f"(off by {C - state.info['center_distance_m']:.3e} m)")
+    T = state.info["tension_N"]
+    if warm and ((match and abs(L_ref / L_geom - 1) > 0.01)
+                 or max(abs(T["upper"] / F - 1), abs(T["lower"] / F - 1)) > 1e-2):
+        raise ConvergenceError(f"drive: implausible equilibrium (span tensions {T['upper']:.4f}, "
+                               f"{T['lower']:.4f} N for {F} N; belt length {L_ref:.5f} m)")
     state.info["belt_length_m"] = float(L_ref)
+    state.info["mesh_X"] = sysm.mesh.X.copy()
     sysm.info["static_state"] = state
     return sysm
+
+
+def _transfer(q_old, X_old, sysm):
+    """Belt coordinates of a solution on the mesh ``X_old`` (element boundaries of the closed
+    belt) carried over to the nodes of ``sysm`` (same element count; the lift-off mesh moves its
+    nodes with EI and F): position and slope of the old cubic Hermite field at each new node's
+    material point, matched by relative position along the belt. Rigid DOFs are copied."""
+    q = q_old.copy()
+    n_el = X_old.size - 1
+    Xn = sysm.mesh.node_X / sysm.mesh.X[-1] * X_old[-1]
+    Xn = X_old[0] + np.mod(Xn - X_old[0], X_old[-1] - X_old[0])
+    L = np.diff(X_old)
+    j = np.clip(np.searchsorted(X_old, Xn, side="right") - 1, 0, n_el - 1)
+    xi = np.clip((Xn - X_old[j]) / L[j], 0.0, 1.0)
+    N, dN, _ = shape_functions(xi, L[j])
+    nodes = sysm.mesh.element_nodes()[j]                        # the old mesh has the same topology
+    E = q_old[: 4 * sysm.mesh.n_nodes].reshape(-1, 4)
+    Ee = np.stack([E[nodes[:, 0], 0:2], E[nodes[:, 0], 2:4], E[nodes[:, 1], 0:2], E[nodes[:, 1], 2:4]], 1)
+    P = q[: 4 * sysm.mesh.n_nodes].reshape(-1, 4)
+    P[:, 0:2] = np.einsum("na,nak->nk", N, Ee)
+    P[:, 2:4] = np.einsum("na,nak->nk", dN, Ee)
+    return q
 
 
 def _rescale_state(sysm, q_prev, dC):
@@ -213,16 +341,20 @@ def _rescale_state(sysm, q_prev, dC):
 def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k_P, c_P, k_T, v_reg,
               pulleys, pulley_mass, pulley_inertia, slider_mass, slider, point_masses, parameters,
               gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, arc_grading, C_target,
-              contact_scheme, contact_points):
+              contact_scheme, contact_points, liftoff_mesh):
     C_geom = 0.5 * (lam * L_ref - 2 * np.pi * R)
     if C_geom <= 2 * R:
         raise InputError(f"belt of length {L_ref} m is too short for pulleys of radius {R} m")
+    rho_e, EI_e = _element_data(parameters, rho, EI, lam)
+    liftoff = None
+    if liftoff_mesh:
+        x_e, _, ell_k = liftoff_scales(EI_e, F, k_P, R)
+        liftoff = (x_e, ell_k, dict(_LIFTOFF))
     s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading,
-                                     arc_grading)
+                                     arc_grading, liftoff)
     # scale path coordinates so that they span exactly the stretched belt (= path length here)
     X = s / lam
     mesh = BeltMesh(X, closed=True)
-    rho_e, EI_e = _element_data(parameters, rho, EI, lam)
     g0 = F / (k_P * R)                                   # expected penetration
     p, t, seg = path(s[:-1], radius=R - g0)
     q = np.zeros((mesh.n_nodes, 4))

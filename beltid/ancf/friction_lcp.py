@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from beltid.ancf.lcp import LCPResult, lemke
+from beltid.ancf.lcp import LCPResult, lemke, single_threaded_blas
 from beltid.errors import InputError
 
 __all__ = ["stick_forces", "StickInfo"]
@@ -72,7 +72,7 @@ def _as_1d(name, value, n):
 
 
 def stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, *, gdot_v=None,
-                 accel_tol=None, full_output=False, **lemke_options):
+                 accel_tol=None, try_all_stick=True, full_output=False, **lemke_options):
     """Tangential contact forces with Coulomb sticking/sliding at one instant.
 
     Parameters
@@ -96,6 +96,11 @@ def stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, *, gdot
     accel_tol : float, optional
         Threshold on ``|gdd|`` below which a candidate is reported as sticking (default
         ``1e-9 * (1 + max|G a_free|)``).
+    try_all_stick : bool
+        First try the solution in which every candidate sticks, ``W F = -w``; when it satisfies
+        ``|F| < mu F_N`` it *is* the LCP solution (all ``gdd = 0``, every reserve positive) and
+        Lemke is skipped -- the common case on a pulley wrap, O(n^3) instead of O(n) pivots of
+        O(n^2) each. ``lcp`` in the info is then ``None``.
     full_output : bool
         Also return a :class:`StickInfo`.
     **lemke_options
@@ -110,6 +115,13 @@ def stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, *, gdot
     info : StickInfo
         Only with ``full_output=True``.
     """
+    with single_threaded_blas():   # small dense algebra: see beltid.ancf.lcp
+        return _stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, gdot_v,
+                             accel_tol, try_all_stick, full_output, lemke_options)
+
+
+def _stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, gdot_v, accel_tol,
+                  try_all_stick, full_output, lemke_options):
     if sp.issparse(G):
         G = G.tocsr()
     else:
@@ -157,11 +169,20 @@ def stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, *, gdot
         w = (G @ a1)[cand] + gdot_v[cand]
         m = cand.size
         lim = limit[cand]
-        A = np.block([[W, np.eye(m)], [-np.eye(m), np.zeros((m, m))]])
-        b = np.concatenate([w - W @ lim, 2.0 * lim])
-        res = lemke(A, b, **lemke_options)
-        lam_plus = res.x[:m]
-        F_T[cand] = np.clip(lam_plus - lim, -lim, lim)
+        F_c = None
+        if try_all_stick:
+            try:
+                F_try = np.linalg.solve(W, -w)
+            except np.linalg.LinAlgError:
+                F_try = None
+            if F_try is not None and np.all(np.isfinite(F_try)) and np.all(np.abs(F_try) < lim):
+                F_c = F_try
+        if F_c is None:
+            A = np.block([[W, np.eye(m)], [-np.eye(m), np.zeros((m, m))]])
+            b = np.concatenate([w - W @ lim, 2.0 * lim])
+            res = lemke(A, b, **lemke_options)
+            F_c = np.clip(res.x[:m] - lim, -lim, lim)
+        F_T[cand] = F_c
         a1 = a1 + MinvGsT @ F_T[cand]
 
     accel = G @ a1 + gdot_v

@@ -30,7 +30,8 @@ Integrators
       alpha_m = (2 rho - 1)/(rho + 1), alpha_f = rho/(rho + 1),
       gamma = 1/2 + alpha_f - alpha_m, beta = (gamma + 1/2)^2 / 4
 
-  For linear systems this is the Chung--Hulbert method (same amplification matrix); for nonlinear
+  For linear systems it reproduces the original Chung--Hulbert recursion (force balance at the
+  alpha-weighted intermediate point) to round-off (tests/ancf/test_integrate.py); for nonlinear
   forces it keeps second order without evaluating forces at intermediate states, which is why it
   was chosen. ``rho_inf = 1`` is the trapezoidal rule (no numerical dissipation, exact energy
   conservation for linear undamped systems); ``rho_inf < 1`` damps the high-frequency content
@@ -45,8 +46,10 @@ Integrators
   reused across iterations and steps while Newton contracts fast (``jacobian="adaptive"``,
   default), i.e. modified Newton, and rebuilt from fresh ``K, C`` when the contraction rate
   exceeds ``theta_refresh`` or the iteration stalls; ``"step"`` rebuilds it once per step and
-  ``"newton"`` at every iteration (full Newton). A step whose Newton iteration fails even with a
-  fresh matrix raises :class:`~beltid.errors.ConvergenceError`.
+  ``"newton"`` at every iteration (full Newton). Newton uses Deuflhard's natural monotonicity test
+  with step halving, because penalty contact makes the residual only piecewise smooth. A step
+  whose Newton iteration fails is retried as two half steps (recursively, ``max_subdivisions``);
+  if it still fails, :class:`~beltid.errors.ConvergenceError` is raised (or ``success=False``).
 
 All integrators return an :class:`IntegrationResult`. Loops run over time steps only; every
 operation on the state is a whole-vector numpy/scipy operation.

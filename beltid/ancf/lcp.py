@@ -20,7 +20,10 @@ method terminates also for degenerate ``b`` (zeros, ties). Whenever ``z0`` is am
 of the ratio test it leaves at once (standard rule; it ends the run with a solution).
 
 Numerics: the full tableau ``B^-1 [I, -A, -d | b]`` is updated by one rank-one Gauss--Jordan pivot per
-step (O(n^2) per pivot, all in numpy). At the end the solution is *polished*: with the final
+step (O(n^2) per pivot: BLAS ``dger`` in place on a Fortran-ordered tableau). BLAS runs
+single-threaded inside :func:`lemke` (threadpoolctl): on these small dense problems a
+multithreaded BLAS was measured 20-200x slower when the machine is busy (a 224-unknown friction
+LCP: 280 ms multithreaded, ~10 ms single-threaded). At the end the solution is *polished*: with the final
 complementary basis fixed, ``A_JJ x_J = -b_J`` is solved directly (J = indices with ``x_j`` basic),
 which removes the round-off accumulated over the pivots; the polished point is kept only if it
 is feasible to the tolerances.
@@ -32,10 +35,22 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg.blas import dger
 
 from beltid.errors import ConvergenceError, InputError
 
-__all__ = ["LCPResult", "lemke", "lcp_violation"]
+__all__ = ["LCPResult", "lemke", "lcp_violation", "single_threaded_blas"]
+
+_CONTROLLER = None
+
+
+def single_threaded_blas():
+    """Context manager limiting BLAS to one thread (a cached threadpoolctl controller: ~20 us)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 @dataclass
@@ -56,6 +71,10 @@ class LCPResult:
     basis: np.ndarray | None = None
     z0: float = 0.0
     violation: float = 0.0
+
+    def __repr__(self):  # compact: x, y and the basis can be long
+        return (f"LCPResult(n={self.x.size}, success={self.success}, iterations={self.iterations}, "
+                f"violation={self.violation:.2e}, message={self.message!r})")
 
 
 def lcp_violation(A, b, x, y=None) -> float:
@@ -135,6 +154,11 @@ def lemke(
     -------
     LCPResult
     """
+    with single_threaded_blas():
+        return _lemke(A, b, d, max_pivots, pivot_tol, tie_rtol, feas_tol, raise_on_failure, polish)
+
+
+def _lemke(A, b, d, max_pivots, pivot_tol, tie_rtol, feas_tol, raise_on_failure, polish):
     A = A.toarray() if sp.issparse(A) else np.array(A, dtype=float)
     b = np.array(b, dtype=float).ravel()
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -163,7 +187,7 @@ def lemke(
 
     # tableau columns: 0..n-1 -> y (w), n..2n-1 -> x (z), 2n -> z0, 2n+1 -> rhs
     iz0, irhs = 2 * n, 2 * n + 1
-    T = np.empty((n, 2 * n + 2))
+    T = np.empty((n, 2 * n + 2), order="F")
     T[:, :n] = np.eye(n)
     T[:, n:2 * n] = -A
     T[:, iz0] = -d
@@ -174,10 +198,11 @@ def lemke(
     binv_cols = list(range(n))  # B^-1 lives in the y columns of the tableau
 
     def pivot(r, c):
+        nonlocal T
         T[r] /= T[r, c]
         col = T[:, c].copy()
         col[r] = 0.0
-        T[:] -= np.outer(col, T[r])
+        T = dger(-1.0, col, T[r].copy(), a=T, overwrite_a=True)   # T -= col (x) row, in place
         T[:, c] = 0.0
         T[r, c] = 1.0
         leaving = basis[r]

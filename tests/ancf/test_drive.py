@@ -44,13 +44,15 @@ def test_span_frequencies_insensitive_to_penalty():
 
 @pytest.mark.slow
 def test_drive_frequencies_converged_and_mesh_position_insensitive():
-    """Graded mesh, 32 elements per pulley arc: 128 vs 192 elements within 0.1 % (measured 0.01-0.04 %),
-    and shifting every node by 0.3 element lengths along the belt changes them by < 0.05 %."""
+    """Lift-off mesh, 32 elements per pulley arc: 128 vs 192 elements within 0.01 % (measured
+    0.001 %; 0.01-0.04 % with the point contact scheme, whose lift-off edge was resolved only by the
+    contact-point spacing), and shifting every node by 0.3 element lengths along the belt changes
+    them by < 0.005 % (measured 1e-5; 0.02 % before)."""
     f128 = upper_span_frequencies(build_drive(198.0, 128, arc_elements=32), 3)
     f192 = upper_span_frequencies(build_drive(198.0, 192, arc_elements=48), 3)
     fsh = upper_span_frequencies(build_drive(198.0, 128, arc_elements=32, mesh_shift=0.3), 3)
-    assert np.abs(f128 / f192 - 1).max() < 1e-3
-    assert np.abs(fsh / f128 - 1).max() < 5e-4
+    assert np.abs(f128 / f192 - 1).max() < 1e-4
+    assert np.abs(fsh / f128 - 1).max() < 5e-5
 
 
 def test_odd_even_split_from_longitudinal_coupling():

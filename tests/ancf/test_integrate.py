@@ -465,3 +465,29 @@ def test_update_state_hook_called_after_every_accepted_step():
     s.commits.clear()
     r = lsoda(s, Q0, V0, 0.1, method="DOP853")
     assert len(s.commits) == r.n_steps
+
+
+@pytest.mark.parametrize("rho_inf", [1.0, 0.8, 0.3, 0.0])
+def test_generalized_alpha_equals_chung_hulbert_recursion_for_linear_sdof(rho_inf):
+    # independent reference: the original Chung-Hulbert (1993) recursion, force balance at the
+    # alpha-weighted intermediate point, written out for m a + c v + k q = F0 cos(w t)
+    m, c, k, F0, w = 1.0, 0.3, 100.0, 2.0, 7.0
+    s = LinearSystem([[m]], [[k]], [[c]], F0=[F0], Om=w)
+    am, af, g, b = generalized_alpha_parameters(rho_inf)
+    h, N = 0.05, 40
+    q, v = 0.1, 0.0
+    a = (F0 - c * v - k * q) / m
+    qs, vs = [q], [v]
+    for n in range(N):
+        A = (1 - am) * m + (1 - af) * (c * h * g + k * h * h * b)
+        rhs = (F0 * ((1 - af) * np.cos(w * (n + 1) * h) + af * np.cos(w * n * h))
+               - am * m * a
+               - (1 - af) * (c * (v + h * (1 - g) * a) + k * (q + h * v + h * h * (0.5 - b) * a))
+               - af * (c * v + k * q))
+        a1 = rhs / A
+        q, v, a = (q + h * v + h * h * ((0.5 - b) * a + b * a1), v + h * ((1 - g) * a + g * a1), a1)
+        qs.append(q)
+        vs.append(v)
+    r = generalized_alpha(s, [0.1], [0.0], N * h, h, rho_inf=rho_inf)
+    np.testing.assert_allclose(r.q[:, 0], qs, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(r.v[:, 0], vs, rtol=0, atol=1e-12)

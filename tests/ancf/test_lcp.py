@@ -267,7 +267,7 @@ def two_blocks(P, m1=2.0, m2=1.0, mu1=0.4, mu2=0.3):
 def test_two_masses_both_stick():
     P = 2.0  # < mu2 m2 g = 2.943
     F_T, stick, info = two_blocks(P)
-    assert stick.all()
+    assert stick.all() and info.lcp is None          # the all-stick fast path solved it
     np.testing.assert_allclose(F_T, [-P, -P], rtol=1e-13)
     np.testing.assert_allclose(info.accel, 0.0, atol=1e-12)
 
@@ -275,7 +275,7 @@ def test_two_masses_both_stick():
 def test_two_masses_top_slips_bottom_sticks():
     m1, m2, mu1, mu2, P = 2.0, 1.0, 0.4, 0.3, 5.0  # top: 5 > 2.943 slips; ground: 2.943 < 11.77
     F_T, stick, info = two_blocks(P, m1, m2, mu1, mu2)
-    assert stick[0] and not stick[1]
+    assert stick[0] and not stick[1] and info.lcp.success   # needed Lemke
     np.testing.assert_allclose(F_T, [-mu2 * m2 * GRAV, -mu2 * m2 * GRAV], rtol=1e-13)
     assert info.accel[1] == pytest.approx((P - mu2 * m2 * GRAV) / m2, rel=1e-12)
 
@@ -323,6 +323,11 @@ def _random_coupled_case(seed):
                                     full_output=True)
     acc = G @ (a_free + Minv @ G.T @ F_T)
     np.testing.assert_allclose(acc, info.accel, atol=1e-10)
+    # W is positive definite here, so the solution is unique: Lemke alone gives the same forces
+    F_lemke, stick_lemke = stick_forces(lambda X: Minv @ X, G, a_free, F_N, mu, v, 1e-9,
+                                        try_all_stick=False)
+    np.testing.assert_allclose(F_lemke, F_T, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(stick_lemke, stick)
     lim = mu * F_N
     tol = 1e-9
     n_stick = n_start = 0

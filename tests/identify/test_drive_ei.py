@@ -30,17 +30,17 @@ def test_recovers_EI_from_drive_generated_table():
 
 @pytest.mark.slow
 def test_drive_fit_converges_with_element_count():
-    """EI fitted to the published table (3 tensions) with 32, 48 and 64 elements: successive
-    changes shrink, and 48 -> 64 moves EI by less than its own 1-sigma."""
+    """EI fitted to the published table (3 tensions) with 64, 96 and 128 elements: successive
+    changes shrink, and 96 -> 128 moves EI by less than 1 % of its own 1-sigma."""
     tb = _subset(read_frequencies(DATA / "span_frequencies.csv"), [198.0, 396.0, 693.0])
     EI = []
-    for n in (32, 48, 64):
+    for n in (64, 96, 128):
         s = DriveFrequencySolver(CFG, elements=n)
         r = fit_ei(tb, "drive", CFG, {}, drive_solver=s)
         EI.append((r.parameters["EI"].value, r.parameters["EI"].std))
     d1, d2 = abs(EI[1][0] - EI[0][0]), abs(EI[2][0] - EI[1][0])
-    assert d2 < d1 or d2 < 0.02 * EI[2][0]
-    assert d2 < EI[2][1]
+    assert d2 < d1
+    assert d2 < 0.01 * EI[2][1]
 
 
 def test_parallel_equals_serial():
@@ -67,9 +67,11 @@ def test_time_route_agrees_with_linearised_route():
     from beltid.models.simulate import free_response_frequencies
 
     EI, F = 0.02, [198.0] * 3
-    dom = DriveFrequencySolver(load_config(None, ['simulator.mode_pairs="dominant"']))(F, [1, 2, 3], EI)
-    ctr = DriveFrequencySolver(CFG)(F, [1, 2, 3], EI)
-    f_time = free_response_frequencies(CFG, 198.0, EI, (), 3)
+    cfg = load_config(None, ["simulator.elements=32"])
+    dom = DriveFrequencySolver(load_config(None, ['simulator.mode_pairs="dominant"',
+                                                  "simulator.elements=32"]))(F, [1, 2, 3], EI)
+    ctr = DriveFrequencySolver(cfg)(F, [1, 2, 3], EI)
+    f_time = free_response_frequencies(cfg, 198.0, EI, (), 3)
     lo, hi = np.minimum(dom, 2 * ctr - dom), np.maximum(dom, 2 * ctr - dom)
     assert np.all(f_time >= lo * (1 - 5e-3)) and np.all(f_time <= hi * (1 + 5e-3)), (f_time, lo, hi)
     assert f_time[1] == pytest.approx(dom[1], rel=2e-3)
