@@ -28,6 +28,10 @@ def timed(args):
 
 
 def main():
+    # imports and first-call set-up (scipy, pandas, h5py) measured apart from the fits
+    t0 = time.perf_counter()
+    timed(["fit-ei", str(DATA), "--format", "json", "--model", "string"])
+    print(f"first command in this process (imports + set-up): {time.perf_counter() - t0:.2f} s")
     rows = [("span", ["--model", "span"]), ("drive, linearised, 1 job", ["--model", "drive"]),
             ("drive, linearised, 2 jobs", ["--model", "drive", "--jobs", "2"])]
     if "--time-route" in sys.argv:

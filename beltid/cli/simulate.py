@@ -15,6 +15,7 @@ import sys
 
 import click
 
+from beltid.report.writers import fmt_number
 from beltid.cli.options import check_plot_path, common_options, finish, guarded
 
 _MODELS = ("drive", "span", "belt-weight")
@@ -57,15 +58,7 @@ def time_options(f):
 
 
 def _fmt(x, digits=6):
-    if x is None:
-        return "-"
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    if not math.isfinite(x):
-        return "nan" if math.isnan(x) else str(x)
-    return f"{x:.{digits}g}"
+    return fmt_number(x, digits)
 
 
 def _header(result) -> str:

@@ -13,16 +13,20 @@ import numpy as np
 from beltid.identify.result import FitResult, Parameter, json_default
 
 
-def _fmt(x, digits=4) -> str:
+def fmt_number(x, digits=4) -> str:
+    """A number for a human table: ``digits`` significant digits, '-' for None, 'nan'/'inf'."""
     if x is None:
         return "-"
     try:
         x = float(x)
     except (TypeError, ValueError):
         return str(x)
-    if math.isnan(x):
-        return "nan"
+    if not math.isfinite(x):
+        return "nan" if math.isnan(x) else str(x)
     return f"{x:.{digits}g}"
+
+
+_fmt = fmt_number
 
 
 def to_json(result: FitResult) -> str:
