@@ -784,9 +784,37 @@ def drive_free_response(tension, solver="GeneralizedAlpha", h=None, t_end=0.5,
                 static=st, t=r["t"], y=r["y"], components=components)
 
 
-MEASURED = """Measured on this machine (Exudyn 1.13.6, Python 3.11, 2 cores): see the report of the
-Exudyn comparison in the repository (benchmarks/README or the lead's notes); run the script to
-reproduce."""
+MEASURED = """\
+Recorded with this script (Exudyn 1.13.6, Python 3.11, 2 cores shared with other jobs, so wall
+times carry some +-30 % load noise).
+
+(a) span, 16 elements, eigenfrequencies f1 f2 f3 (Hz) and relative difference to eq. (11):
+    198 N:  44.291  89.763 137.549   (+5.8e-06 +2.3e-05 +5.6e-05)
+    396 N:  62.496 125.834 190.836   (+5.9e-06 +2.3e-05 +5.5e-05)
+    693 N:  82.595 165.829 250.333   (+5.9e-06 +2.3e-05 +5.4e-05)
+    32 elements change them by < 1e-5 relative; build ~1 ms, eigenvalues 2-20 ms.
+(b) drive, 32 graded elements, upper-span eigenfrequencies (Hz); pair centre (weighted) and the
+    upper/lower pairs; stick friction (mu = 1.2, k_T = k_P) / frictionless:
+    198 N stick: 48.539  89.636 148.689   pairs [48.038, 49.067] [89.637] [148.543, 148.837]
+          none : 46.596  89.760 142.868
+    396 N stick: 64.096 125.353 194.613   pairs [63.858, 64.338] [125.352] [194.552, 194.672]
+          none : 63.217 125.368 192.107
+    693 N stick: 82.975 165.408 251.113   pairs [82.920, 83.029] [165.407] [251.112]
+          none : 82.671 165.404 250.246
+    statics: 3 solves (belt length matched to C = 0.515 m to 1e-8), 0.03-0.07 s; span tensions
+    198.02/198.02, 396.02/396.01, 693.02/693.01 N; regulariser force ~1e-2 N; eigenvalues
+    0.02-0.09 s. omega_max of the linearised drive 4.46e5 rad/s -> RK4 limit 6.2e-6 s.
+(c) 0.5 s free response after a 10 um pluck at 0.3 L_sp, fitted at 0.2 L_sp: every fitted
+    frequency equals the linearised one to <= 0.001 Hz for RK44 (h = 0.8 x limit ~ 5e-6 s, and
+    h/2 at 198 N) and GeneralizedAlpha (rho_inf = 0.9, h = 1e-4, 5e-5, 2.5e-5 s). Wall times:
+    RK44 18.6-19.6 s (100-111k steps, ~190 us/step; h/2 at 198 N: 38.3 s), GeneralizedAlpha
+    h = 1e-4 s 0.6-0.8 s, 5e-5 s 1.0-1.2 s, 2.5e-5 s 2.1 s.
+    Amplitude matters: after a 1 mm sine-shaped release (modes 1-3) f2 came out 0.6 % low
+    (89.09 vs 89.64 Hz), 0.1 mm: agrees with the linearisation to 0.001 Hz -- the wrap contact
+    near the tangent points makes the drive softening at larger amplitude.
+    Exudyn's GeneralizedAlpha failed (Newton, at t = 0.03 s) at h = 2.5e-5 s after the 1 mm
+    sine release (contact/stick switching); it did not fail after the 10 um pluck.
+"""
 
 
 def _fmt(fs):
@@ -798,7 +826,11 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="198 N only, no RK44 step refinement")
     ap.add_argument("--no-time-integration", action="store_true", help="eigenvalues only")
     ap.add_argument("--tensions", type=float, nargs="*", default=None)
+    ap.add_argument("--measured", action="store_true", help="print the recorded figures and exit")
     args = ap.parse_args(argv)
+    if args.measured:
+        print(MEASURED)
+        return 0
     if not exudyn_available():
         print("NOTE: exudyn is not installed, so the Exudyn reference models are skipped.\n"
               "      Install it with `pip install exudyn` (beltid's optional 'bench' extra).")

@@ -165,11 +165,12 @@ def run_integrator(F, name, t_end=T_END, **kw):
     return res, res.q[:, k] - y_eq, wall
 
 
-def free_responses(F, comps, quick=False, short=0.01, full_explicit=False):
+def free_responses(F, comps, quick=False, short=0.005, full_explicit=False):
     """(b): generalised-alpha over the full 0.5 s (h = 1e-4, 5e-5 and, unless quick, 2.5e-5 s);
-    RK4 (0.8 x its stability limit and half) and LSODA (two tolerances) over ``short`` s only,
-    unless ``full_explicit`` -- on this model they cost hours for 0.5 s (see the printed cost
-    per simulated second) -- compared with the finest generalised-alpha run on that window."""
+    RK4 (0.8 x its stability limit and half) over ``short`` s and LSODA (two tolerances) over
+    1 ms and 0.5 ms only, unless ``full_explicit`` -- on this model they cost hours to days for
+    0.5 s (see the printed cost per simulated second) -- compared with the finest
+    generalised-alpha run on that window."""
     rows = []
     plan = [("generalized_alpha", dict(dt=1e-4)), ("generalized_alpha", dict(dt=5e-5))]
     if not quick:
@@ -188,12 +189,11 @@ def free_responses(F, comps, quick=False, short=0.01, full_explicit=False):
     wmax, cmax, h_lim = stiffness_limits(time_drive(F))
     rows.append(dict(name="limits", wmax=wmax, cmax=cmax, h_lim=h_lim,
                      cmax_damped=stiffness_limits(ancf.build_drive(F))[1]))
-    t_win = T_END if full_explicit else short
-    for name, kw in (("rk4", dict(dt=0.8 * h_lim)), ("rk4", dict(dt=0.4 * h_lim)),
-                     ("lsoda", dict(rtol=1e-4, atol_q=1e-9, atol_v=1e-6)),
-                     ("lsoda", dict(rtol=1e-6, atol_q=1e-11, atol_v=1e-8))):
-        if name == "lsoda" and not full_explicit:
-            t_win = min(short, 0.002)
+    for name, kw, window in (("rk4", dict(dt=0.8 * h_lim), short),
+                             ("rk4", dict(dt=0.4 * h_lim), short),
+                             ("lsoda", dict(rtol=1e-4, atol_q=1e-9, atol_v=1e-6), 1e-3),
+                             ("lsoda", dict(rtol=1e-6, atol_q=1e-11, atol_v=1e-8), 5e-4)):
+        t_win = T_END if full_explicit else window
         try:
             res, y, wall = run_integrator(F, name, t_end=t_win, **kw)
         except Exception as exc:
@@ -319,12 +319,6 @@ def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick):
                  + f" | ratio beltid/Exudyn: per step {per_step / (e['wall_time_s'] / e['n_steps']):.2f}, "
                  f"per simulated second {per_s_b / per_s_e:.1f}")
     print(line)
-    if mine and "centre" not in mine[0]:
-        # beltid RK4 checked against Exudyn on the common window
-        m = e["t"] <= mine[0]["t_end"] + 1e-12
-        yi = np.interp(e["t"][m], mine[0]["res"].t, mine[0]["y"])
-        print(f"      on the {mine[0]['t_end']} s window: max |y_beltid,RK4 - y_Exudyn,RK44| = "
-              f"{np.abs(yi - e['y'][m]).max() / np.abs(e['y'][m]).max():.1e} of the amplitude")
     return out
 
 

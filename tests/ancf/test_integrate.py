@@ -376,7 +376,7 @@ def test_duffing_generalized_alpha_second_order_and_newton(duffing_ref):
         assert r.max_newton_per_step <= 5
         assert r.n_newton_iterations / r.n_steps < 3.0
     p = observed_orders(errs)
-    # measured: 1.96, 1.99, 2.00
+    # measured: 2.00, 2.00, 2.00 (2-3 residual evaluations per step, one factorisation reused)
     assert np.all(np.abs(p - 2.0) < 0.2), p
     for mode in ("newton", "step"):
         r2 = generalized_alpha(d, [0.1], [0.0], T, 6.25e-4, rho_inf=0.8, jacobian=mode)
