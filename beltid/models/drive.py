@@ -18,28 +18,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from beltid import units
 from beltid.errors import InputError
 from beltid.executor import Executor
 
 
 def drive_options(cfg, elements=None) -> dict:
-    """Keyword arguments of :func:`beltid.ancf.build_drive` from a config (whole-belt SI)."""
-    b, r, s = cfg["belt"], cfg["rig"], cfg["simulator"]
-    n = int(elements if elements is not None else s["elements"])
+    """Keyword arguments of :func:`beltid.ancf.build_drive` from a config (whole-belt SI): the
+    belt's EA, cA, rho (:func:`beltid.models.simulate.material`) and the rig/simulator settings
+    (:func:`beltid.models.simulate.drive_rig_options`); EI is the fit's parameter."""
+    from beltid.models.simulate import drive_rig_options, material
+
+    n = int(elements if elements is not None else cfg["simulator"]["elements"])
     if n < 8:
         raise InputError(f"the drive needs at least 8 belt elements, got {n}", column="--elements")
-    return dict(
-        n_elements=n, graded=bool(s["graded"]),
-        EA=units.to_whole_belt(float(b["EA_N_per_rib"]), b["ribs"]),
-        cA=units.to_whole_belt(float(b["cA_Ns_per_rib"]), b["ribs"]),
-        rho=float(b["mass_per_length_kg_m"]),
-        pulley_radius=float(r["pulley_radius_m"]), center_distance=float(r["center_distance_m"]),
-        mu=float(r["friction"]), friction=str(s["friction"]), pulleys=str(s["pulleys"]),
-        pulley_inertia=float(s["pulley_inertia_kg_m2"]),
-        slider_mass=float(s.get("slider_mass_kg", 10.0)),
-        penetration_ratio=float(s.get("penetration_ratio", 1e-4)),
-    )
+    mat = material(cfg)
+    return dict(n_elements=n, EA=mat["EA"], cA=mat["cA"], rho=mat["rho"], **drive_rig_options(cfg))
 
 
 def _solve_linear(task):

@@ -122,6 +122,21 @@ def material(cfg) -> dict:
     }
 
 
+def drive_rig_options(cfg) -> dict:
+    """Keyword arguments of :func:`beltid.ancf.build_drive` for the rig and simulator settings of a
+    config (validated; lengths m, inertia kg m^2, slider mass kg): the one place that maps the
+    config's ``[rig]``/``[simulator]`` keys onto the drive builder."""
+    sim = cfg["simulator"]
+    return dict(graded=_bool(cfg, "simulator.graded"),
+                pulleys=str(sim.get("pulleys")), friction=str(sim.get("friction")),
+                pulley_inertia=_num(cfg, "simulator.pulley_inertia_kg_m2", positive=True),
+                slider_mass=_num(cfg, "simulator.slider_mass_kg", positive=True),
+                penetration_ratio=_num(cfg, "simulator.penetration_ratio", positive=True),
+                pulley_radius=_num(cfg, "rig.pulley_radius_m", positive=True),
+                center_distance=_num(cfg, "rig.center_distance_m", positive=True),
+                mu=_num(cfg, "rig.friction", nonneg=True))
+
+
 def _bool(cfg, dotted):
     sec, _, key = dotted.partition(".")
     v = cfg[sec].get(key)
@@ -371,14 +386,7 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
         state = solve_static(system)
         settings.update(span_length_m=span_L, parameters="deformed (equation (11) convention)")
     elif model == "drive":
-        sim = cfg["simulator"]
-        kw = dict(graded=_bool(cfg, "simulator.graded"),
-                  pulleys=str(sim.get("pulleys")), friction=str(sim.get("friction")),
-                  pulley_inertia=_num(cfg, "simulator.pulley_inertia_kg_m2", positive=True),
-                  slider_mass=_num(cfg, "simulator.slider_mass_kg", positive=True),
-                  penetration_ratio=_num(cfg, "simulator.penetration_ratio", positive=True),
-                  pulley_radius=_num(cfg, "rig.pulley_radius_m", positive=True),
-                  center_distance=span_L, mu=_num(cfg, "rig.friction", nonneg=True))
+        kw = drive_rig_options(cfg)
         system = build_drive(F, n_el, EA=mat["EA"], cA=mat["cA"], EI=mat["EI"], rho=mat["rho"],
                              alpha=mat["alpha"], beta=mat["beta"], point_masses=masses,
                              gravity=gravity, **kw)
