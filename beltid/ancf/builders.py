@@ -74,10 +74,7 @@ def build_span(tension: float = 198.0, span_length: float = 0.515, n_elements: i
         sysm.add_dof_force(last, F)
     else:
         raise InputError(f"unknown tension_mode {tension_mode!r}; use 'prestretch' or 'end-force'")
-    for d, m in point_masses:
-        if not 0 <= d <= Lsp:
-            raise InputError(f"point mass position {d!r} m is outside the span [0, {Lsp}] m")
-        sysm.add_point_mass(d / lam, m)
+    sysm.add_span_point_masses(point_masses, Lsp, lam)
     if gravity:
         sysm.set_gravity()
     sysm.node_region[:] = "upper-span"

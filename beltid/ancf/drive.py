@@ -368,10 +368,7 @@ def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k
     sysm.add_dof_force(p2.dofs[0], 2.0 * F)       # on a held slider (slider="fixed") it acts in statics only
     sysm.set_contact(ContactParameters(k_P=k_P, c_P=c_P, mu=mu, friction=friction, v_reg=v_reg, k_T=k_T,
                                        scheme=contact_scheme, points_per_element=contact_points))
-    for d, m in point_masses:
-        if not 0 <= d <= C_geom:
-            raise InputError(f"point mass position {d!r} m is outside the upper span [0, {C_geom:.4f}] m")
-        sysm.add_point_mass(d / lam, m)
+    sysm.add_span_point_masses(point_masses, C_geom, lam)
     if gravity:
         sysm.set_gravity()
     region = np.array(["upper-span", "arc", "lower-span", "arc"], dtype=object)[seg]

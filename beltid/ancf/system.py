@@ -113,6 +113,15 @@ class MechanicalSystem:
         self.pulleys.append(p)
         return p
 
+    def add_span_point_masses(self, point_masses, span_length: float, stretch: float):
+        """Point masses given as (distance along the stretched span from its left end (m), kg):
+        checked against the span length and placed at material coordinate distance/stretch."""
+        for d, m in point_masses:
+            if not 0 <= d <= span_length:
+                raise InputError(f"point mass position {d!r} m is outside the span "
+                                 f"[0, {span_length:.4f}] m")
+            self.add_point_mass(d / stretch, m)
+
     def add_point_mass(self, X: float, mass: float):
         """A point mass (kg) attached at belt material coordinate X (m)."""
         self._require_open()
@@ -276,20 +285,21 @@ class MechanicalSystem:
         cols = np.tile(conn, 2)
         return sp.csr_matrix((S.ravel(), (rows, cols)), shape=(2, self.n_full))
 
+    def _interpolate(self, q_full, X, derivative):
+        """r (derivative 0) or r' (derivative 1) at material points X, shaped (len(X), 2)."""
+        X = np.atleast_1d(X)
+        j, xi = self.mesh.locate(X)
+        shapes = shape_functions(xi, self.elements.L[j])[derivative]
+        E = q_full[self.conn[j]].reshape(-1, 4, 2)
+        return np.einsum("pa,pak->pk", shapes, E)
+
     def positions(self, q_full, X):
         """Positions (len(X), 2) of material points X in configuration q_full."""
-        X = np.atleast_1d(X)
-        j, xi = self.mesh.locate(X)
-        N, _, _ = shape_functions(xi, self.elements.L[j])
-        E = q_full[self.conn[j]].reshape(-1, 4, 2)
-        return np.einsum("pa,pak->pk", N, E)
+        return self._interpolate(q_full, X, 0)
 
     def slopes(self, q_full, X):
-        X = np.atleast_1d(X)
-        j, xi = self.mesh.locate(X)
-        _, dN, _ = shape_functions(xi, self.elements.L[j])
-        E = q_full[self.conn[j]].reshape(-1, 4, 2)
-        return np.einsum("pa,pak->pk", dN, E)
+        """Slopes r' (len(X), 2) at material points X in configuration q_full."""
+        return self._interpolate(q_full, X, 1)
 
     def axial_force(self, q_full, X):
         """Physical axial force EA eps |r'| (N) at material points X."""
