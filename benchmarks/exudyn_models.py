@@ -515,16 +515,29 @@ def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
     MV = Mk @ Vs
     P = np.r_[up, up_slope]
     share = np.einsum("ij,ij->j", Vs[P], MV[P]) / np.einsum("ij,ij->j", Vs, MV)
-    # order of each mode: the sine sin(k pi x / L) carrying most of the upper-span displacement
+    # order of each mode: the sine sin(k pi x / L) carrying most of the upper-span displacement,
+    # fitted to the nodal displacements and slopes (dy/dX = lam dy/dx) -- on a graded mesh the
+    # few span nodes alone would alias low orders onto high ones
     x = np.r_[0.0, model.upper_x, model.span_length] / model.span_length
-    U = np.vstack([np.zeros(len(sel)), Vs[up], np.zeros(len(sel))])
-    B = np.sin(np.pi * np.outer(x, np.arange(1, 21)))
+    n_int = len(model.upper_x)
+    K = min(12, 2 * n_int)
+    k = np.arange(1, K + 1)
+    U = np.vstack([np.zeros(len(sel)), Vs[up], np.zeros(len(sel)), Vs[up_slope]])
+    lam = float(model.info.get("stretch", 1.0))
+    B = np.vstack([np.sin(np.pi * np.outer(x, k)),
+                   lam * (np.pi * k / model.span_length) * np.cos(np.pi * np.outer(x[1:-1], k))])
     coef = np.linalg.lstsq(B, U, rcond=None)[0]
     order = np.argmax(coef**2, axis=0) + 1
+    # a mode of a high order that the few span nodes of a graded mesh do not resolve can alias
+    # onto a low one; a span mode of order k lies near the string value k c / (2 L) (within a
+    # factor 1.5: the bending stiffness and the end conditions raise it by a few per cent), so
+    # modes far from it are left unclassified
+    f_string = np.sqrt(model.tension / RIG["rho"]) / (2 * model.span_length)
+    fit_ok = np.abs(f_all[sel] / (order * f_string) - 1.0) < 0.5
     f_sel = f_all[sel]
     picks, shares = [], []
     for k in range(1, n_modes + 1):
-        w = np.where((order == k) & (share >= 0.05), share, 0.0)
+        w = np.where((order == k) & (share >= 0.05) & fit_ok, share, 0.0)
         if not np.any(w > 0):
             picks.append(np.nan)
             shares.append(np.nan)
@@ -538,7 +551,7 @@ def linear_frequencies(model, n_modes=3, friction="none", method="weighted"):
             picks.append(float((w[m_] * f_sel[m_]).sum() / w[m_].sum()))
             shares.append(float(w[m_].sum()))
     return dict(span_hz=tuple(float(f) for f in picks), share=tuple(float(v) for v in shares),
-                all_hz=f_sel, all_share=share, all_order=order,
+                all_hz=f_sel, all_share=share, all_order=np.where(fit_ok, order, 0),
                 wall_time_s=time.perf_counter() - t0)
 
 

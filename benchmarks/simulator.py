@@ -124,13 +124,24 @@ def initial_state(s, amplitude=exm.PLUCK_AMPLITUDE, fraction=exm.PLUCK_FRACTION)
     return s.q0 + dq, np.zeros(s.n_dof), sensor, float(qf[4 * k + 1]), float(P[k, 0])
 
 
-def time_drive(F):
-    """The drive used for the time integrations: undamped (cA = 0), as the Exudyn model. The
+def exudyn_mesh(s):
+    """beltid's element boundaries along the loop of drive ``s`` (``info["path_coordinates_m"]``),
+    scaled to the loop length of the Exudyn builder (2 C + 2 pi R at the nominal C): Exudyn then
+    integrates the same mesh (same element lengths and node positions relative to the tangent
+    points), so both sides solve the same 32-element model."""
+    pc = np.asarray(s.info["path_coordinates_m"], float)
+    total = 2 * ancf.RIG["center_distance"] + 2 * math.pi * ancf.RIG["pulley_radius"]
+    return pc[0] + (pc - pc[0]) * total / (pc[-1] - pc[0])
+
+
+def time_drive(F, n_elements=32):
+    """The drive used for the time integrations: 32 graded elements, undamped (cA = 0), as the
+    Exudyn model (which gets the same mesh, :func:`exudyn_mesh`). The
     Kelvin-Voigt axial damping cA = 20.5 N s of the rig gives the linearised model a damping
     eigenvalue max eig(M^-1 C) of ~1.9e9 1/s on the short wrap elements (measured), which would
     hold an explicit method below ~1.5e-9 s; it changes the span frequencies by far less than the
     differences studied here."""
-    return ancf.build_drive(F, cA=0.0)
+    return ancf.build_drive(F, n_elements, cA=0.0)
 
 
 def stiffness_limits(s):
@@ -188,7 +199,7 @@ def free_responses(F, comps, quick=False, short=0.005, full_explicit=False):
         return rows
     wmax, cmax, h_lim = stiffness_limits(time_drive(F))
     rows.append(dict(name="limits", wmax=wmax, cmax=cmax, h_lim=h_lim,
-                     cmax_damped=stiffness_limits(ancf.build_drive(F))[1]))
+                     cmax_damped=stiffness_limits(ancf.build_drive(F, 32))[1]))
     for name, kw, window in (("rk4", dict(dt=0.8 * h_lim), short),
                              ("rk4", dict(dt=0.4 * h_lim), short),
                              ("lsoda", dict(rtol=1e-4, atol_q=1e-9, atol_v=1e-6), 1e-3),
@@ -268,11 +279,12 @@ def frf_benchmark(F, n_lines=500, alpha=3.0, beta=3e-5):
 # (d) Exudyn side by side
 # ------------------------------------------------------------------------------------------------
 
-def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick):
-    """(d) for one tension: eigenvalue route and free responses, Exudyn vs beltid."""
+def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick, mesh):
+    """(d) for one tension: eigenvalue route and free responses, Exudyn vs beltid, both on the
+    beltid mesh ``mesh`` (path coordinates, :func:`exudyn_mesh`)."""
     out = {}
     t0 = time.perf_counter()
-    r = exm.drive_frequencies(F, friction="stick")
+    r = exm.drive_frequencies(F, friction="stick", path_coordinates=mesh)
     out["eig_s"] = time.perf_counter() - t0
     out["eig_hz"] = r["span_hz"]
     print(f"  F = {F:5.0f} N, linearised upper-span f1 f2 f3 (pair centres): beltid {_fmt(beltid_eig)} |"
@@ -283,24 +295,47 @@ def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick):
           f"{out['eig_s']:.3f} s -> ratio beltid/Exudyn {beltid_eig_s / out['eig_s']:.2f}")
     comps = [list(c) for c in exm.mode_components(r["linear"], t_end=T_END)]
     ok_rows = [row for row in rows if "error" not in row and row["name"] != "limits"]
-    # implicit: generalised-alpha at 1e-4 s over 0.5 s in both
-    e = exm.drive_free_response(F, solver="GeneralizedAlpha", h=1e-4, components=comps)
-    mine = [row for row in ok_rows if row["name"] == "generalized_alpha" and row["kw"]["dt"] == 1e-4]
-    if not e["success"]:
-        print(f"      Exudyn GeneralizedAlpha FAILED: {e['message']}")
-    else:
-        line = (f"      free response, generalised-alpha h = 1e-4 s, rho_inf = 0.9, 0.5 s: Exudyn "
+    mine = {row["kw"]["dt"]: row for row in ok_rows if row["name"] == "generalized_alpha"}
+    # implicit: generalised-alpha over 0.5 s at the same two steps in both codes
+    ex = {}
+    for h in (1e-4, 5e-5):
+        e = exm.drive_free_response(F, solver="GeneralizedAlpha", h=h, components=comps,
+                                    path_coordinates=mesh)
+        ex[h] = e
+        if not e["success"]:
+            print(f"      Exudyn GeneralizedAlpha h = {h:g} s FAILED: {e['message']}")
+            continue
+        line = (f"      free response, generalised-alpha h = {h:g} s, rho_inf = 0.9, 0.5 s: Exudyn "
                 f"{_fmt(e['span_hz'])} Hz in {e['wall_time_s']:.2f} s")
-        if mine:
-            b = mine[0]
+        if h in mine:
+            b = mine[h]
             line += (f" | beltid {_fmt(b['centre'])} Hz in {b['wall']:.2f} s | beltid - Exudyn "
                      + ", ".join(f"{v:+.3f}" for v in np.array(b["centre"]) - np.array(e["span_hz"]))
                      + f" Hz | wall-time ratio beltid/Exudyn {b['wall'] / e['wall_time_s']:.2f}")
         print(line)
+    # same accuracy: the time-step error of each code at h = 1e-4 s, estimated from its own
+    # refinement to 5e-5 s (second order: err(h) ~ 4/3 (f(h) - f(h/2))), and the distance of
+    # the free-response frequencies from each code's own linearised frequencies
+    if all(ex[h]["success"] for h in ex) and all(h in mine for h in ex):
+        err_e = 4.0 / 3.0 * (np.array(ex[1e-4]["span_hz"]) - np.array(ex[5e-5]["span_hz"]))
+        err_b = 4.0 / 3.0 * (np.array(mine[1e-4]["centre"]) - np.array(mine[5e-5]["centre"]))
+        lin_e = np.array(ex[1e-4]["span_hz"]) - np.array(out["eig_hz"])
+        lin_b = np.array(mine[1e-4]["centre"]) - np.array(beltid_eig)
+        same = bool(np.all(np.abs(err_b) <= np.abs(err_e) * 1.05 + 2e-3))
+        ratio = mine[1e-4]["wall"] / ex[1e-4]["wall_time_s"]
+        print("      accuracy at h = 1e-4 s, step error 4/3 (f(h) - f(h/2)) of f1 f2 f3: beltid "
+              + ", ".join(f"{v:+.4f}" for v in err_b) + " Hz, Exudyn "
+              + ", ".join(f"{v:+.4f}" for v in err_e) + " Hz; free response - own linearisation: beltid "
+              + ", ".join(f"{v:+.3f}" for v in lin_b) + " Hz, Exudyn "
+              + ", ".join(f"{v:+.3f}" for v in lin_e) + " Hz")
+        print(f"      => time-domain free response at the same step and "
+              f"{'no worse' if same else 'WORSE'} step accuracy: wall-time ratio beltid/Exudyn "
+              f"{ratio:.2f} (target <= 1.0: {'met' if ratio <= 1.0 and same else 'NOT met'})")
+        out["ratio"] = ratio
     if quick:
         return out
     # explicit: Exudyn RK44 over 0.5 s at 0.8 x its stability limit; beltid RK4 at 0.8 x its own
-    e = exm.drive_free_response(F, solver="RK44", components=comps)
+    e = exm.drive_free_response(F, solver="RK44", components=comps, path_coordinates=mesh)
     if not e["success"]:
         print(f"      Exudyn RK44 FAILED: {e['message']}")
         return out
@@ -335,6 +370,14 @@ def main(argv=None):
     print(f"beltid simulator benchmark; tensions {tensions} N; drive: 32 graded elements, rig data "
           f"(rho = {ancf.RIG['rho']} kg/m, EA = {ancf.RIG['EA']:.0f} N, EI = {ancf.RIG['EI']:.4g} N m^2,"
           f" R = {ancf.RIG['pulley_radius']} m, C = {ancf.RIG['center_distance']} m)")
+
+    t0 = time.perf_counter()
+    warm = time_drive(tensions[0])
+    integrate.generalized_alpha(warm, warm.q0, np.zeros(warm.n_dof), 2e-4, 1e-4)
+    from beltid.ancf import kernels
+    print(f"compiled kernels (numba {'on' if kernels.AVAILABLE else 'OFF: numpy reference path'}): "
+          f"loaded and one drive solved in {time.perf_counter() - t0:.2f} s before the timings "
+          "(a one-time cost per process; the first run after installing also compiles them)")
 
     print("\n(a) static equilibrium and first 10 modes of the drive")
     static = {}
@@ -374,7 +417,8 @@ def main(argv=None):
           "stick friction in the linearisation (beltid: penalty-stick)")
     for i, F in enumerate(tensions):
         b = static[F]
-        exudyn_side(F, b["upper_hz"], b["build_s"] + b["upper_s"], free[F], quick=args.quick or i > 0)
+        exudyn_side(F, b["upper_hz"], b["build_s"] + b["upper_s"], free[F], quick=args.quick or i > 0,
+                    mesh=exudyn_mesh(b["system"]))
     return 0
 
 

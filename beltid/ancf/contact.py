@@ -80,6 +80,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from . import kernels
 from .element import S_matrix, shape_functions
 
 CONTACT_XI = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
@@ -263,6 +264,13 @@ class Contact:
         B[:, 1, 9] = -1.0
         self.B = B
         self.anchor = np.zeros(self.n_pairs)     # stick anchor angle on the pulley (body frame)
+        # the same geometry for the compiled residual kernels (kernels.py)
+        self._k_Nc = np.ascontiguousarray(N, dtype=float)                 # (n_el, m, 4)
+        self._k_conn = np.ascontiguousarray(conn, dtype=np.int64)
+        self._k_L = np.ascontiguousarray(elements.L, dtype=float)
+        self._k_wpts = np.ascontiguousarray(w_pts, dtype=float)
+        self._k_pdofs = np.ascontiguousarray(pdofs, dtype=np.int64)
+        self._k_R = np.array([p.radius for p in self.pulleys], dtype=float)
 
     # ------------------------------------------------------------------------------------------
     def _kinematics(self, q_full, v_full):
@@ -328,15 +336,40 @@ class Contact:
         self.anchor = np.arctan2(d[:, 1], d[:, 0]) - theta
 
     def _slip(self, d, theta, sel):
+        """Slip R (phi - theta - anchor) of the pairs ``sel``; a NaN anchor ("none yet", set by the
+        compiled update for pairs far from the disc) counts as zero slip."""
         phi = np.arctan2(d[:, 1], d[:, 0]) - theta - self.anchor[sel]
         phi = (phi + np.pi) % (2 * np.pi) - np.pi
-        return self.R[sel] * phi
+        return self.R[sel] * np.nan_to_num(phi, nan=0.0)
 
-    def update_state(self, q_full, v_full):
+    def add_forces(self, f, q_full, v_full, *, friction=None):
+        """Add the contact forces to ``f`` (full coordinates, in place): ``evaluate(...).Q``
+        computed by the compiled kernel when it is available (kernels.py), else by evaluate."""
+        p = self.params
+        law = p.friction if friction is None else friction
+        if not kernels.AVAILABLE:
+            f += self.evaluate(q_full, v_full, friction=law).Q
+            return f
+        kernels.contact_forces(f, q_full, v_full, self._k_conn, self._k_Nc, self._k_L, self._k_wpts,
+                               self._k_pdofs, self._k_R, self.anchor, float(p.k_P), float(p.c_P),
+                               float(p.mu), kernels.LAW_CODES[law], float(p.v_reg), float(p.k_T),
+                               float(p.c_T), kernels.SCHEME_CODES[p.scheme])
+        return f
+
+    def update_state(self, q_full, v_full, *, compiled=None):
         """Commit the penalty-stick anchors after an accepted time step (sliding drags the anchor to
-        the friction cone, lift-off resets it). No-op for the other laws."""
+        the friction cone, lift-off resets it). No-op for the other laws. ``compiled``: use the
+        kernel (default: when available)."""
         p = self.params
         if p.friction != "penalty-stick":
+            return
+        if kernels.AVAILABLE if compiled is None else compiled:
+            anchor = np.array(self.anchor, dtype=float)   # a new array: variants share the old one
+            kernels.update_anchors(anchor, np.asarray(q_full, float), np.asarray(v_full, float),
+                                   self._k_conn, self._k_Nc, self._k_L, self._k_wpts, self._k_pdofs,
+                                   self._k_R, float(p.k_P), float(p.c_P), float(p.mu), float(p.k_T),
+                                   kernels.SCHEME_CODES[p.scheme])
+            self.anchor = anchor
             return
         _, vl, d, dd, rho = self._kinematics(q_full, v_full)
         theta = q_full[self.idx[:, 10]]

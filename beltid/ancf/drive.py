@@ -391,6 +391,8 @@ def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k
         static=dict(fix=fix, release=release, friction="none"),
         measure_static=_measure_drive,
         slider_force_N=2.0 * F,
+        path_coordinates_m=s.copy(),   # element boundaries along the reference path (n_el + 1,)
+        path_length_m=float(path.length),
     )
     return sysm.finalize()
 

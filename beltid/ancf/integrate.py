@@ -67,6 +67,8 @@ import scipy.sparse.linalg as spla
 
 from beltid.errors import ConvergenceError, InputError
 
+from . import kernels
+
 __all__ = [
     "IntegrationResult",
     "rk4",
@@ -131,6 +133,12 @@ class _Counted:
         self.njev = 0
         hook = getattr(system, "update_state", None)
         self.commit = hook if callable(hook) else (lambda q, v, t: None)
+        # systems with compiled residual kernels (MechanicalSystem.kernel_args) get the fused
+        # Newton evaluation of the implicit integrators; kernel_args(t) may still return None
+        self.compiled = kernels.AVAILABLE and callable(getattr(system, "kernel_args", None))
+
+    def kernel_args(self, t):
+        return self.system.kernel_args(t)
 
     def forces(self, q, v, t):
         self.nfev += 1
@@ -447,7 +455,39 @@ class _GAStepper:
         K, C = self.sysw.jacobians(q, v, t)
         self.lu = _factorize(K + self.cC * C + self.cM * self.M,
                              "the generalised-alpha iteration matrix")
+        self.lu_arrays = kernels.lu_arrays(self.lu) if self.sysw.compiled else None
         self.counters["factorizations"] += 1
+
+    def _primitives(self, q_hat, v_hat, weight, t1):
+        """``evaluate(qq) -> (r, dq, err)`` (residual at ``qq``, correction ``-A^-1 r`` and its
+        scaled size) and ``correct(r) -> (dq, err)`` with the current factorisation: one compiled
+        call each when the system offers the kernels (kernels.ga_residual_correction), else numpy."""
+        M, cM, cC, sysw = self.M, self.cM, self.cC, self.sysw
+        args = sysw.kernel_args(t1) if sysw.compiled else None
+        if args is None:
+            def evaluate(qq):
+                r = M @ (cM * (qq - q_hat)) - sysw.forces(qq, v_hat + cC * (qq - q_hat), t1)
+                dq = -self.lu.solve(r)
+                return r, dq, float(np.max(np.abs(dq) * weight))
+
+            def correct(r):
+                dq = -self.lu.solve(r)
+                return dq, float(np.max(np.abs(dq) * weight))
+            return evaluate, correct
+        Mp, Mi, Mx = M.indptr, M.indices, M.data
+        n = q_hat.size
+
+        def evaluate(qq):
+            r, dq = np.empty(n), np.empty(n)
+            sysw.nfev += 1
+            err = kernels.ga_residual_correction(qq, q_hat, v_hat, cM, cC, weight, r, dq, Mp, Mi, Mx,
+                                                 *self.lu_arrays, *args)
+            return r, dq, err
+
+        def correct(r):
+            dq = np.empty(n)
+            return dq, kernels.newton_correction(r, weight, dq, *self.lu_arrays)
+        return evaluate, correct
 
 
     def step(self, q, v, acc, a_aux, t1):
@@ -462,42 +502,29 @@ class _GAStepper:
         """
         h, am, af, beta, gamma = self.h, self.alpha_m, self.alpha_f, self.beta, self.gamma
         cM, cC = self.cM, self.cC
-        w = (af * acc - am * a_aux) / (1.0 - am)
-        q_hat = q + h * v + h * h * ((0.5 - beta) * a_aux + beta * w)
-        v_hat = v + h * ((1.0 - gamma) * a_aux + gamma * w)
-        M, forces = self.M, self.sysw.forces
-
-        def residual(qq):
-            return M @ (cM * (qq - q_hat)) - forces(qq, v_hat + cC * (qq - q_hat), t1)
+        # predictor qdd_{n+1} = qdd_n; one weight per DOF for the whole step, so that
+        # corrections compare consistently
+        w, q_hat, v_hat, q1, weight = kernels.ga_predict(q, v, acc, a_aux, h, am, af, beta, gamma, cM,
+                                                         self.atol, self.rtol)
 
         def refactor(qq):
             self._factor(qq, v_hat + cC * (qq - q_hat), t1)
-
-        q1 = q_hat + acc / cM                 # predictor: qdd_{n+1} = qdd_n
-        # one weight per DOF for the whole step, so that corrections compare consistently
-        weight = 1.0 / (self.atol + self.rtol * np.maximum(np.abs(q), np.abs(q1)))
-
-        def scaled(dq_):
-            return float(np.max(np.abs(dq_) * weight))
 
         if self.lu is None or self.jacobian in ("step", "newton"):
             refactor(q1)
             fresh = True                      # matrix built at the current iterate
         else:
             fresh = False
-        r = residual(q1)
+        evaluate, correct = self._primitives(q_hat, v_hat, weight, t1)
+        r, dq, err = evaluate(q1)
         n_eval = 1
-        dq = -self.lu.solve(r)
-        err = scaled(dq)
         converged = np.isfinite(err) and err <= 1.0
         while not converged and n_eval < self.max_newton and np.isfinite(err):
             lam, ok = 1.0, False
             while n_eval < self.max_newton:
                 q_try = q1 + lam * dq
-                r_try = residual(q_try)
+                r_try, dq_bar, err_bar = evaluate(q_try)
                 n_eval += 1
-                dq_bar = -self.lu.solve(r_try)
-                err_bar = scaled(dq_bar)
                 theta = err_bar / err if np.isfinite(err_bar) else np.inf
                 if theta < 1.0 - lam / 4.0:
                     ok = True
@@ -508,8 +535,7 @@ class _GAStepper:
             if not ok and not fresh:
                 refactor(q1)                  # stale matrix: rebuild here and retry the iterate
                 fresh = True
-                dq = -self.lu.solve(r)
-                err = scaled(dq)
+                dq, err = correct(r)
                 continue
             if not np.isfinite(err_bar):
                 break
@@ -520,25 +546,22 @@ class _GAStepper:
             if self.jacobian == "newton" or not ok or theta > self.theta_refresh:
                 refactor(q1)
                 fresh = True
-                dq = -self.lu.solve(r)
-                err = scaled(dq)
+                dq, err = correct(r)
                 converged = np.isfinite(err) and err <= 1.0
             else:
                 fresh = False
         self.counters["newton"] += n_eval
         if not converged:
             return False, None, None, None, None, n_eval, err
-        q1 = q1 + dq                          # the last correction (converged: |dq| <= tol)
-        acc1 = cM * (q1 - q_hat)
-        v1 = v_hat + cC * (q1 - q_hat)
-        a1 = w + (1.0 - af) / (1.0 - am) * acc1
-        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
+        # apply the last correction (converged: |dq| <= tol)
+        ok, q1, v1, acc1, a1 = kernels.ga_finish(q1, dq, q_hat, v_hat, w, cM, cC, af, am)
+        if not ok:
             return False, None, None, None, None, n_eval, np.inf
         return True, q1, v1, acc1, a1, n_eval, err
 
 
 def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_every=1,
-                      newton_rtol=1e-10, newton_atol=1e-12, max_newton=25,
+                      newton_rtol=0.0, newton_atol=1e-10, max_newton=25,
                       jacobian="adaptive", theta_refresh=0.25, max_subdivisions=4,
                       raise_on_failure=True):
     """Generalised-alpha (Chung--Hulbert, Arnold--Bruls form) with Newton iterations; fixed step.
@@ -553,7 +576,12 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
     t0 : start time
     output_every : store every k-th step (initial and final state always)
     newton_rtol, newton_atol : Newton has converged when the next correction satisfies
-        ``|dq_i| <= newton_atol + newton_rtol |q_i|`` for every DOF (it is then applied)
+        ``|dq_i| <= newton_atol + newton_rtol |q_i|`` for every DOF (it is then applied). The
+        default is absolute, 1e-10 (m for positions, 1 for ANCF slopes, rad for angles): the
+        coordinates are absolute, so a relative tolerance would compare the correction with the
+        belt's distance from the origin, not with its motion. Measured on the drive (10 um pluck,
+        h = 1e-4 s, 0.5 s): the response differs from one with 1e-12 + 1e-10 |q| by 1e-7 of its
+        amplitude, with 2.1 instead of 2.7 force evaluations per step
     max_newton : residual (force) evaluations per step before the step counts as failed
     jacobian : "adaptive" (default: reuse the factorisation over iterations and steps while
         Newton contracts at least by ``theta_refresh`` per iteration, rebuild it otherwise),

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from . import kernels
 from .assembly import Triplets, assemble_vector
 from .contact import Contact, ContactParameters, Pulley
 from .element import ElementSet, S_matrix, shape_functions
@@ -188,6 +189,12 @@ class MechanicalSystem:
         self.M_full = tM.to_csr(ident, n)
         self.KM_full = self._tKM.to_csr(ident, n)
         self.CR_full = self._tCR.to_csr(ident, n)
+        # element arrays of the compiled residual (kernels.belt_forces)
+        self._k_conn = np.ascontiguousarray(self.conn, dtype=np.int64)
+        self._k_KMe = np.ascontiguousarray(KMe, dtype=float)
+        self._k_CRe = np.ascontiguousarray(self.props.alpha * Me + self.props.beta * KMe, dtype=float)
+        self._k_rayleigh = bool(self.props.alpha != 0.0 or self.props.beta != 0.0)
+        self._k_cd = bool(np.any(el.cA != 0.0))
         # loads
         Q0 = np.zeros(n)
         self._timed = []
@@ -321,24 +328,58 @@ class MechanicalSystem:
             Q += vec * fn(t)
         return Q
 
-    def forces_full(self, q_full, v_full, t, *, contact=True):
-        fax = self.elements.axial_forces(self._E(q_full), self._E(v_full), with_tangent=False)
-        f = self.external_forces_full(t) - assemble_vector(self.conn, fax, self.n_full)
-        f -= self.KM_full @ q_full
-        f -= self.CR_full @ v_full
-        if contact and self.contact is not None:
-            f += self.contact.evaluate(q_full, v_full).Q
+    def forces_full(self, q_full, v_full, t, *, contact=True, compiled=None):
+        """f (full coordinates) of M a = f. ``compiled``: use the compiled kernels (kernels.py;
+        default: when available) or the numpy reference (False); the same numbers to round-off."""
+        if kernels.AVAILABLE if compiled is None else compiled:
+            f = self.external_forces_full(t)
+            el = self.elements
+            kernels.belt_forces(f, np.asarray(q_full, float), np.asarray(v_full, float), self._k_conn,
+                                el.dN, el.wL, el.EA, el.cA, self._k_KMe, self._k_CRe, self._k_cd,
+                                self._k_rayleigh)
+            if contact and self.contact is not None:
+                self.contact.add_forces(f, q_full, v_full)
+        else:
+            fax = self.elements.axial_forces(self._E(q_full), self._E(v_full), with_tangent=False)
+            f = self.external_forces_full(t) - assemble_vector(self.conn, fax, self.n_full)
+            f -= self.KM_full @ q_full
+            f -= self.CR_full @ v_full
+            if contact and self.contact is not None:
+                f += self.contact.evaluate(q_full, v_full).Q
         for conn, a, k, target, static_only in self._spring_ops:
             if static_only and not self.static_springs_active:
                 continue
             f[conn] -= k * (a @ q_full[conn] - target) * a
         return f
 
+    def kernel_args(self, t):
+        """Arguments (after ``out, q, v``) of the compiled :func:`kernels.free_forces` that give
+        :meth:`forces` at time ``t``, or None where only the numpy path applies (numba missing or
+        ``BELTID_KERNELS=numpy``, LCP friction, active grounded springs)."""
+        c = self.contact
+        if not kernels.AVAILABLE or (c is not None and c.params.friction == "lcp") or any(
+                self.static_springs_active or not so for *_, so in self._spring_ops):
+            return None
+        el = self.elements
+        Q = self.external_forces_full(t) if self._timed else self.Q0
+        head = (self.q_ref, self.free, Q, self._k_conn, el.dN, el.wL, el.EA, el.cA, self._k_KMe,
+                self._k_CRe, self._k_cd, self._k_rayleigh)
+        if c is None:
+            return head + (False,) + kernels.NO_CONTACT
+        p = c.params
+        return head + (True, c._k_Nc, c._k_L, c._k_wpts, c._k_pdofs, c._k_R, c.anchor, float(p.k_P),
+                       float(p.c_P), float(p.mu), kernels.LAW_CODES[p.friction], float(p.v_reg),
+                       float(p.k_T), float(p.c_T), kernels.SCHEME_CODES[p.scheme])
+
     def forces(self, q, v, t) -> np.ndarray:
-        qf, vf = self.expand(q), self.expand_v(v)
-        if self.contact is None or self.contact.params.friction != "lcp":
-            return self.forces_full(qf, vf, t)[self.free]
-        return self._forces_lcp(qf, vf, t)
+        args = self.kernel_args(t)
+        if args is None:
+            if self.contact is not None and self.contact.params.friction == "lcp":
+                return self._forces_lcp(self.expand(q), self.expand_v(v), t)
+            return self.forces_full(self.expand(q), self.expand_v(v), t)[self.free]
+        out = np.empty(self.free.size)
+        kernels.free_forces(out, np.asarray(q, float), np.asarray(v, float), *args)
+        return out
 
     def _forces_lcp(self, qf, vf, t):
         """Reference Coulomb friction (friction="lcp"): the normal contact forces as usual, then the
