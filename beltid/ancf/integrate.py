@@ -540,7 +540,10 @@ class _GAStepper:
             if not np.isfinite(err_bar):
                 break
             q1, r, dq, err = q_try, r_try, dq_bar, err_bar   # accept (also a damped one)
-            if err <= 1.0:
+            # after applying dq the error is about theta/(1 - theta) |dq| for a contracting
+            # iteration (Hairer & Wanner, Solving ODEs II, IV.8, the stopping rule of RADAU5)
+            if err <= 1.0 or (ok and lam == 1.0 and theta < 0.5
+                              and theta / (1.0 - theta) * err <= 1.0):
                 converged = True
                 break
             if self.jacobian == "newton" or not ok or theta > self.theta_refresh:
