@@ -12,10 +12,15 @@ RK4, a few seconds in all). Every figure is measured in this process and printed
     ``lsoda`` at two tolerances): the upper-span frequencies fitted to the transverse displacement
     at 0.2 L_sp, the change under step refinement (the convergence check) and the wall times;
 (c) one linearised FRF of 500 lines (``beltid.ancf.frf``) and its wall time;
-(d) with Exudyn: the same drive built in Exudyn (``benchmarks/exudyn_models.py``) in the same
-    process -- the ratio of beltid's wall time to Exudyn's for the eigenvalue route (build + static
-    + eigenvalues) and for the time integrations, and the differences of the first three span
-    frequencies (linearised, and from the free responses).
+(d) with Exudyn: the same drive built in Exudyn (``benchmarks/exudyn_models.py``) on beltid's
+    mesh (the same element boundaries, ``path_coordinates``) in the same process -- the ratio of
+    beltid's wall time to Exudyn's for the eigenvalue route (build + static + eigenvalues) and for
+    the time integrations (generalised-alpha at h = 1e-4 and 5e-5 s in both, with each code's step
+    error 4/3 (f(h) - f(h/2)) printed to show the accuracy is the same; RK4 per step), and the
+    differences of the first three span frequencies (linearised, and from the free responses).
+
+The compiled kernels (beltid/ancf/kernels.py) are loaded, and one drive solved, before any timing;
+that one-time cost per process is printed separately.
 
 Without Exudyn, (a)-(c) run and (d) is skipped with a note.
 """
