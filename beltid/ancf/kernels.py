@@ -199,6 +199,29 @@ def _normal_law(G, Gd, h, w0, k_P, c_P, scheme, FN, wact, P, Hd, Ho):
 
 
 @njit(cache=True)
+def _scratch(m):
+    """Per-block work arrays (m,) of the contact kernels: gaps and rates, relative positions and
+    velocities, distances, normal forces, active lengths, trapezoidal weights, and the segment
+    integrals of the continuous scheme."""
+    return (np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty(m))
+
+
+@njit(cache=True)
+def _block_normal(q, v, conn, Nc, j, ix, iy, R, Lel, w_pts, k_P, c_P, scheme,
+                  G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho):
+    """Kinematics and normal law of block (element j, disc): returns whether a point penetrates
+    (else FN, wact are left undefined)."""
+    if not _block_kinematics(q, v, conn, Nc, j, ix, iy, R, G, Gd, dx, dy, ddx, ddy, rho):
+        return False
+    for i in range(Nc.shape[1]):
+        w0[i] = Lel[j] * w_pts[i]
+    _normal_law(G, Gd, Lel[j] / (Nc.shape[1] - 1), w0, k_P, c_P, scheme, FN, wact, P, Hd, Ho)
+    return True
+
+
+@njit(cache=True)
 def _wrap_angle(phi):
     return (phi + math.pi) % (2 * math.pi) - math.pi
 
@@ -211,19 +234,7 @@ def contact_forces(f, q, v, conn, Nc, Lel, w_pts, pdofs, radii, anchor,
     1 regularised, 2 penalty-stick (anchors ``anchor``, pairs ordered (pulley, element, point))."""
     n_pul = pdofs.shape[0]
     n_el, m = Nc.shape[0], Nc.shape[1]
-    G = np.empty(m)
-    Gd = np.empty(m)
-    dx = np.empty(m)
-    dy = np.empty(m)
-    ddx = np.empty(m)
-    ddy = np.empty(m)
-    rho = np.empty(m)
-    FN = np.empty(m)
-    wact = np.empty(m)
-    w0 = np.empty(m)
-    P = np.empty(m)
-    Hd = np.empty(m)
-    Ho = np.empty(m)
+    G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho = _scratch(m)
     for p in range(n_pul):
         ix, iy, ith = pdofs[p, 0], pdofs[p, 1], pdofs[p, 2]
         R = radii[p]
@@ -231,11 +242,9 @@ def contact_forces(f, q, v, conn, Nc, Lel, w_pts, pdofs, radii, anchor,
         for j in range(n_el):
             if _block_far(q, conn, j, q[ix], q[iy], R, Lel[j]):
                 continue
-            if not _block_kinematics(q, v, conn, Nc, j, ix, iy, R, G, Gd, dx, dy, ddx, ddy, rho):
+            if not _block_normal(q, v, conn, Nc, j, ix, iy, R, Lel, w_pts, k_P, c_P, scheme,
+                                 G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho):
                 continue
-            for i in range(m):
-                w0[i] = Lel[j] * w_pts[i]
-            _normal_law(G, Gd, Lel[j] / (m - 1), w0, k_P, c_P, scheme, FN, wact, P, Hd, Ho)
             for i in range(m):
                 if FN[i] <= 0.0:
                     continue
@@ -290,19 +299,7 @@ def update_anchors(anchor, q, v, conn, Nc, Lel, w_pts, pdofs, radii, k_P, c_P, m
     counts as zero slip."""
     n_pul = pdofs.shape[0]
     n_el, m = Nc.shape[0], Nc.shape[1]
-    G = np.empty(m)
-    Gd = np.empty(m)
-    dx = np.empty(m)
-    dy = np.empty(m)
-    ddx = np.empty(m)
-    ddy = np.empty(m)
-    rho = np.empty(m)
-    FN = np.empty(m)
-    wact = np.empty(m)
-    w0 = np.empty(m)
-    P = np.empty(m)
-    Hd = np.empty(m)
-    Ho = np.empty(m)
+    G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho = _scratch(m)
     for p in range(n_pul):
         ix, iy, ith = pdofs[p, 0], pdofs[p, 1], pdofs[p, 2]
         R = radii[p]
@@ -312,11 +309,8 @@ def update_anchors(anchor, q, v, conn, Nc, Lel, w_pts, pdofs, radii, k_P, c_P, m
                 for i in range(m):
                     anchor[(p * n_el + j) * m + i] = np.nan
                 continue
-            pen_any = _block_kinematics(q, v, conn, Nc, j, ix, iy, R, G, Gd, dx, dy, ddx, ddy, rho)
-            if pen_any:
-                for i in range(m):
-                    w0[i] = Lel[j] * w_pts[i]
-                _normal_law(G, Gd, Lel[j] / (m - 1), w0, k_P, c_P, scheme, FN, wact, P, Hd, Ho)
+            pen_any = _block_normal(q, v, conn, Nc, j, ix, iy, R, Lel, w_pts, k_P, c_P, scheme,
+                                    G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho)
             for i in range(m):
                 pair = (p * n_el + j) * m + i
                 phi_now = math.atan2(dy[i], dx[i]) - theta
