@@ -16,7 +16,8 @@ RK4, a few seconds in all). Every figure is measured in this process and printed
     mesh (the same element boundaries, ``path_coordinates``) in the same process -- the ratio of
     beltid's wall time to Exudyn's for the eigenvalue route (build + static + eigenvalues) and for
     the time integrations (generalised-alpha at h = 1e-4 and 5e-5 s in both, with each code's step
-    error 4/3 (f(h) - f(h/2)) printed to show the accuracy is the same; RK4 per step), and the
+    error 4/3 (f(h) - f(h/2)) printed to show the accuracy is the same; wall times the best of 3
+    identical runs on each side; RK4 per step), and the
     differences of the first three span frequencies (linearised, and from the free responses).
 
 The compiled kernels (beltid/ancf/kernels.py) are loaded, and one drive solved, before any timing;
@@ -47,6 +48,7 @@ except ImportError as exc:  # pragma: no cover - only when the package is not im
 
 T_END = 0.5
 SAMPLE_DT = 5e-5            # output spacing of the recorded free responses (s)
+REPEATS = 3                 # the generalised-alpha runs compared with Exudyn: best of 3 on each side
 
 
 def _fmt(fs, w=8, p=3):
@@ -143,8 +145,8 @@ def time_drive(F, n_elements=32):
     """The drive used for the time integrations: 32 graded elements, undamped (cA = 0), as the
     Exudyn model (which gets the same mesh, :func:`exudyn_mesh`). The
     Kelvin-Voigt axial damping cA = 20.5 N s of the rig gives the linearised model a damping
-    eigenvalue max eig(M^-1 C) of ~1.9e9 1/s on the short wrap elements (measured), which would
-    hold an explicit method below ~1.5e-9 s; it changes the span frequencies by far less than the
+    eigenvalue max eig(M^-1 C) of 4.3e7 1/s at 32 elements (1.9e9 at 96; measured), which would
+    hold an explicit method below ~6e-8 s (~1.5e-9 s); it changes the span frequencies by far less than the
     differences studied here."""
     return ancf.build_drive(F, n_elements, cA=0.0)
 
@@ -158,9 +160,18 @@ def stiffness_limits(s):
     return wmax, cmax, 2.785 / max(wmax, 1e-300)
 
 
-def run_integrator(F, name, t_end=T_END, **kw):
+def run_integrator(F, name, t_end=T_END, repeats=1, **kw):
     """Fresh undamped drive at equilibrium, free response after the pluck, one beltid integrator.
-    Returns (result, sensor displacement, wall time)."""
+    Returns (result, sensor displacement, wall time); with ``repeats`` > 1 the wall time is the
+    best of that many identical runs (as ``timeit`` reports: the least disturbed one)."""
+    best = np.inf
+    for _ in range(int(repeats)):
+        res, y, wall = _run_once(F, name, t_end, **kw)
+        best = min(best, wall)
+    return res, y, best
+
+
+def _run_once(F, name, t_end, **kw):
     s = time_drive(F)
     q0, v0, k, y_eq, _ = initial_state(s)
     t0 = time.perf_counter()
@@ -181,19 +192,19 @@ def run_integrator(F, name, t_end=T_END, **kw):
     return res, res.q[:, k] - y_eq, wall
 
 
-def free_responses(F, comps, quick=False, short=0.005, full_explicit=False):
+def free_responses(F, comps, quick=False, full_explicit=False):
     """(b): generalised-alpha over the full 0.5 s (h = 1e-4, 5e-5 and, unless quick, 2.5e-5 s);
-    RK4 (0.8 x its stability limit and half) over ``short`` s and LSODA (two tolerances) over
-    1 ms and 0.5 ms only, unless ``full_explicit`` -- on this model they cost hours to days for
-    0.5 s (see the printed cost per simulated second) -- compared with the finest
-    generalised-alpha run on that window."""
+    unless quick, RK4 over the full 0.5 s at 0.8 x its stability limit and half that (~20 and
+    ~40 s), and LSODA (two tolerances) over 1 ms and 0.5 ms only, unless ``full_explicit``: it
+    resolves the undamped contact oscillations (~1e-6 s steps, ~400-800 s per simulated second,
+    printed) -- compared with the finest generalised-alpha run on that window."""
     rows = []
     plan = [("generalized_alpha", dict(dt=1e-4)), ("generalized_alpha", dict(dt=5e-5))]
     if not quick:
         plan.append(("generalized_alpha", dict(dt=2.5e-5)))
     for name, kw in plan:
         try:
-            res, y, wall = run_integrator(F, name, **kw)
+            res, y, wall = run_integrator(F, name, repeats=REPEATS if kw["dt"] >= 5e-5 else 1, **kw)
         except Exception as exc:   # a solver failure is a result too: report it and go on
             rows.append(dict(name=name, kw=kw, error=f"{type(exc).__name__}: {exc}"))
             continue
@@ -205,8 +216,8 @@ def free_responses(F, comps, quick=False, short=0.005, full_explicit=False):
     wmax, cmax, h_lim = stiffness_limits(time_drive(F))
     rows.append(dict(name="limits", wmax=wmax, cmax=cmax, h_lim=h_lim,
                      cmax_damped=stiffness_limits(ancf.build_drive(F, 32))[1]))
-    for name, kw, window in (("rk4", dict(dt=0.8 * h_lim), short),
-                             ("rk4", dict(dt=0.4 * h_lim), short),
+    for name, kw, window in (("rk4", dict(dt=0.8 * h_lim), T_END),
+                             ("rk4", dict(dt=0.4 * h_lim), T_END),
                              ("lsoda", dict(rtol=1e-4, atol_q=1e-9, atol_v=1e-6), 1e-3),
                              ("lsoda", dict(rtol=1e-6, atol_q=1e-11, atol_v=1e-8), 5e-4)):
         t_win = T_END if full_explicit else window
@@ -304,13 +315,17 @@ def exudyn_side(F, beltid_eig, beltid_eig_s, rows, quick, mesh):
     # implicit: generalised-alpha over 0.5 s at the same two steps in both codes
     ex = {}
     for h in (1e-4, 5e-5):
-        e = exm.drive_free_response(F, solver="GeneralizedAlpha", h=h, components=comps,
-                                    path_coordinates=mesh)
+        runs = [exm.drive_free_response(F, solver="GeneralizedAlpha", h=h, components=comps,
+                                        path_coordinates=mesh) for _ in range(REPEATS)]
+        e = dict(runs[-1])
+        if all(r["success"] for r in runs):
+            e["wall_time_s"] = min(r["wall_time_s"] for r in runs)
         ex[h] = e
         if not e["success"]:
             print(f"      Exudyn GeneralizedAlpha h = {h:g} s FAILED: {e['message']}")
             continue
-        line = (f"      free response, generalised-alpha h = {h:g} s, rho_inf = 0.9, 0.5 s: Exudyn "
+        line = (f"      free response, generalised-alpha h = {h:g} s, rho_inf = 0.9, 0.5 s, best of "
+                f"{REPEATS}: Exudyn "
                 f"{_fmt(e['span_hz'])} Hz in {e['wall_time_s']:.2f} s")
         if h in mine:
             b = mine[h]
@@ -368,7 +383,7 @@ def main(argv=None):
     ap.add_argument("--tensions", type=float, nargs="*", default=None)
     ap.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn comparison")
     ap.add_argument("--full-explicit", action="store_true",
-                    help="run beltid's RK4 and LSODA over the full 0.5 s (hours on this model)")
+                    help="run LSODA over the full 0.5 s too (~10 min on this model)")
     args = ap.parse_args(argv)
     tensions = tuple(args.tensions) if args.tensions else ((198.0,) if args.quick else exm.TENSIONS)
     have_exu = exm.exudyn_available() and not args.no_exudyn

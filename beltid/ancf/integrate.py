@@ -87,7 +87,10 @@ class IntegrationResult:
     ``n_jacobian_evals``: calls of ``system.force_jacobians``; ``n_factorizations``: sparse LU
     factorisations (the mass matrix counts once); ``n_newton_iterations``: total Newton iterations
     (generalised-alpha), ``max_newton_per_step`` their maximum in one step, ``n_subdivided`` the
-    failed steps retried as two half steps; ``dt``: the fixed step used; ``wall_time`` in s.
+    failed steps retried as two half steps, ``n_redone`` the steps whose compiled attempt
+    (kernels.ga_step) handed over to the Python Newton driver (a new factorisation or a damped
+    correction was needed; its evaluations are counted too); ``dt``: the fixed step used;
+    ``wall_time`` in s.
     ``success``/``message`` as in ``scipy.optimize.OptimizeResult``; on failure the arrays hold the
     output up to the failure.
     """
@@ -107,6 +110,7 @@ class IntegrationResult:
     n_newton_iterations: int = 0
     max_newton_per_step: int = 0
     n_subdivided: int = 0
+    n_redone: int = 0
 
     def __repr__(self):  # compact: the arrays can be large
         return (f"IntegrationResult(method={self.method!r}, success={self.success}, "
@@ -257,9 +261,16 @@ def rk4(system, q0, v0, t_end, dt, output_every=1, *, t0=0.0, raise_on_failure=T
     n_steps, h = _step_grid(float(t0), float(t_end), float(dt))
     every = _check_output_every(output_every)
     lu = _factorize(sysw.mass(), "the mass matrix")
+    lu_m = kernels.lu_arrays(lu) if sysw.compiled else None
 
     def acc(qq, vv, tt):
-        return lu.solve(sysw.forces(qq, vv, tt))
+        args = sysw.kernel_args(tt) if lu_m is not None else None
+        if args is None:
+            return lu.solve(sysw.forces(qq, vv, tt))
+        a = np.empty(qq.size)        # forces and M^-1 in one compiled call
+        sysw.nfev += 1
+        kernels.free_accel(a, qq, vv, *lu_m, *args)
+        return a
 
     out = _Output(n_steps // every + 2, sysw.n)
     out.add(t0, q, v)
@@ -502,6 +513,22 @@ class _GAStepper:
         """
         h, am, af, beta, gamma = self.h, self.alpha_m, self.alpha_f, self.beta, self.gamma
         cM, cC = self.cM, self.cC
+        if self.jacobian == "adaptive" and getattr(self, "lu_arrays", None) is not None:
+            # the common case in one compiled call (kernels.ga_step: the branch below that keeps
+            # the factorisation and takes full corrections); anything else is redone here
+            args = self.sysw.kernel_args(t1)
+            if args is not None:
+                M = self.M
+                out = np.empty((4, q.size))
+                status, n_eval, err = kernels.ga_step(
+                    q, v, acc, a_aux, h, am, af, beta, gamma, cM, cC, self.atol, self.rtol,
+                    self.theta_refresh, self.max_newton, out[0], out[1], out[2], out[3],
+                    M.indptr, M.indices, M.data, *self.lu_arrays, *args)
+                self.sysw.nfev += n_eval
+                self.counters["newton"] += n_eval
+                if status == 1:
+                    return True, out[0], out[1], out[2], out[3], n_eval, err
+                self.counters["redone"] += 1
         # predictor qdd_{n+1} = qdd_n; one weight per DOF for the whole step, so that
         # corrections compare consistently
         w, q_hat, v_hat, q1, weight = kernels.ga_predict(q, v, acc, a_aux, h, am, af, beta, gamma, cM,
@@ -620,7 +647,7 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
 
     M = sysw.mass()
     lu_m = _factorize(M, "the mass matrix")
-    counters = {"factorizations": 1, "newton": 0, "subdivisions": 0}
+    counters = {"factorizations": 1, "newton": 0, "subdivisions": 0, "redone": 0}
     acc = lu_m.solve(sysw.forces(q, v, t0))   # true acceleration qdd_0
     a_aux = acc.copy()                         # auxiliary acceleration a_0 = qdd_0
     steppers = {}
@@ -676,5 +703,5 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
                             n_jacobian_evals=sysw.njev, n_factorizations=counters["factorizations"],
                             n_newton_iterations=counters["newton"],
                             max_newton_per_step=max_iter_step[0],
-                            n_subdivided=counters["subdivisions"])
+                            n_subdivided=counters["subdivisions"], n_redone=counters["redone"])
     return _finish(res, raise_on_failure)

@@ -462,3 +462,76 @@ def ga_finish(q1, dq, q_hat, v_hat, w, cM, cC, af, am):
     a1 = w + (1.0 - af) / (1.0 - am) * acc1
     ok = bool(np.all(np.isfinite(qn))) and bool(np.all(np.isfinite(v1)))
     return ok, qn, v1, acc1, a1
+
+
+@njit(cache=True)
+def free_accel(a, q, v, perm_r, perm_c, Lp, Li, Lx, Up, Ui, Ux, Ud,
+               base, free, Q, conn, dN, wL, EA, cA, KMe, CRe, use_cd, use_rayleigh,
+               has_contact, Nc, Lel, w_pts, pdofs, radii, anchor, k_P, c_P, mu, law, v_reg, k_T,
+               c_T, scheme):
+    """Accelerations ``a = M^-1 f(q, v)`` of the explicit integrators (M factorised: the LU
+    arrays of :func:`lu_arrays`), in one call."""
+    f = np.empty(q.shape[0])
+    free_forces(f, q, v, base, free, Q, conn, dN, wL, EA, cA, KMe, CRe, use_cd, use_rayleigh,
+                has_contact, Nc, Lel, w_pts, pdofs, radii, anchor, k_P, c_P, mu, law, v_reg, k_T,
+                c_T, scheme)
+    lu_solve(f, a, perm_r, perm_c, Lp, Li, Lx, Up, Ui, Ux, Ud)
+
+
+@njit(cache=True)
+def ga_step(q, v, acc, a_aux, h, am, af, beta, gamma, cM, cC, atol, rtol, theta_refresh,
+            max_newton, q1_out, v1_out, acc1_out, a1_out, Mp, Mi, Mx,
+            perm_r, perm_c, Lp, Li, Lx, Up, Ui, Ux, Ud,
+            base, free, Q, conn, dN, wL, EA, cA, KMe, CRe, use_cd, use_rayleigh,
+            has_contact, Nc, Lel, w_pts, pdofs, radii, anchor, k_P, c_P, mu, law, v_reg, k_T,
+            c_T, scheme):
+    """The common case of one generalised-alpha step in one call: simplified Newton with the
+    current (stale) factorisation, full corrections, while each one contracts by at most
+    ``theta_refresh`` -- exactly the branch integrate._GAStepper.step takes then, with the same
+    stopping rules. Returns ``(status, n_eval, err)``: status 1 converged (the new state is in
+    the ``*_out`` arrays), 0 when the step needs what only the Python driver does (a new
+    factorisation, a damped correction, a failure); the caller then redoes the step there."""
+    n = q.shape[0]
+    w, q_hat, v_hat, q1, weight = ga_predict(q, v, acc, a_aux, h, am, af, beta, gamma, cM, atol, rtol)
+    r = np.empty(n)
+    dq = np.empty(n)
+    err = ga_residual_correction(q1, q_hat, v_hat, cM, cC, weight, r, dq, Mp, Mi, Mx,
+                                 perm_r, perm_c, Lp, Li, Lx, Up, Ui, Ux, Ud,
+                                 base, free, Q, conn, dN, wL, EA, cA, KMe, CRe, use_cd, use_rayleigh,
+                                 has_contact, Nc, Lel, w_pts, pdofs, radii, anchor, k_P, c_P, mu,
+                                 law, v_reg, k_T, c_T, scheme)
+    n_eval = 1
+    converged = err <= 1.0          # False for inf / NaN
+    if not (err < np.inf):
+        return 0, n_eval, err
+    dq_bar = np.empty(n)
+    while not converged:
+        if n_eval >= max_newton:
+            return 0, n_eval, err
+        q_try = q1 + dq
+        err_bar = ga_residual_correction(q_try, q_hat, v_hat, cM, cC, weight, r, dq_bar, Mp, Mi, Mx,
+                                         perm_r, perm_c, Lp, Li, Lx, Up, Ui, Ux, Ud,
+                                         base, free, Q, conn, dN, wL, EA, cA, KMe, CRe, use_cd,
+                                         use_rayleigh, has_contact, Nc, Lel, w_pts, pdofs, radii,
+                                         anchor, k_P, c_P, mu, law, v_reg, k_T, c_T, scheme)
+        n_eval += 1
+        if not (err_bar < np.inf):
+            return 0, n_eval, err_bar
+        theta = err_bar / err
+        if not (theta < 0.75):      # the monotonicity test fails: a new matrix is needed
+            return 0, n_eval, err_bar
+        q1 = q_try
+        dq[:] = dq_bar
+        err = err_bar
+        if err <= 1.0 or (theta < 0.5 and theta / (1.0 - theta) * err <= 1.0):
+            converged = True
+        elif theta > theta_refresh:
+            return 0, n_eval, err
+    ok, qn, v1, acc1, a1 = ga_finish(q1, dq, q_hat, v_hat, w, cM, cC, af, am)
+    if not ok:
+        return 0, n_eval, np.inf
+    q1_out[:] = qn
+    v1_out[:] = v1
+    acc1_out[:] = acc1
+    a1_out[:] = a1
+    return 1, n_eval, err

@@ -157,3 +157,17 @@ def test_generalized_alpha_compiled_equals_numpy(monkeypatch):
     dq = np.abs(fast.q - ref.q).max()
     motion = np.abs(ref.q - ref.q[0]).max()
     assert dq < 1e-6 * motion
+
+
+def test_rk4_compiled_equals_numpy(monkeypatch):
+    """RK4's compiled accelerations (kernels.free_accel) give the numpy path's trajectory."""
+    def run():
+        s = build_span(198.0, 0.515, 8, cA=0.0, alpha=1.0)
+        q0 = s.q0 + 1e-5 * np.sin(np.arange(s.n_dof))
+        return integrate.rk4(s, q0, np.zeros(s.n_dof), 1e-3, 1e-6)
+
+    fast = run()
+    monkeypatch.setattr(kernels, "AVAILABLE", False)
+    ref = run()
+    assert fast.n_force_evals == ref.n_force_evals == 4 * 1000
+    assert np.abs(fast.q - ref.q).max() < 1e-9 * np.abs(ref.q - ref.q[0]).max()
