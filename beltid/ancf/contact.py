@@ -62,7 +62,9 @@ Friction laws (``friction=``)
 ``"penalty-stick"`` a tangential spring ``F_T = -w (k_T s + c_T ds/dt)`` to a stick anchor on the
                  pulley surface, capped at ``mu F_N`` (then sliding, ``F_T = -mu F_N sign``). The
                  anchor is state: :meth:`Contact.update_state` moves it after an accepted time step
-                 (sliding drags it, lift-off resets it); :meth:`Contact.set_anchors` puts every anchor
+                 (sliding drags it; a point out of contact has none, NaN, and one that lands gets
+                 it where it is at the end of that step -- the slip counts as zero until then);
+                 :meth:`Contact.set_anchors` puts every anchor
                  at the current position (zero tangential force), which is how the static
                  equilibrium becomes the sticking reference of the linearised model. The spring uses
                  the slip ``s = R (phi(r - c) - theta - phi_anchor)`` and the generalised force
@@ -336,8 +338,8 @@ class Contact:
         self.anchor = np.arctan2(d[:, 1], d[:, 0]) - theta
 
     def _slip(self, d, theta, sel):
-        """Slip R (phi - theta - anchor) of the pairs ``sel``; a NaN anchor ("none yet", set by the
-        compiled update for pairs far from the disc) counts as zero slip."""
+        """Slip R (phi - theta - anchor) of the pairs ``sel``; a NaN anchor (the point was out of
+        contact at the last committed step) counts as zero slip."""
         phi = np.arctan2(d[:, 1], d[:, 0]) - theta - self.anchor[sel]
         phi = (phi + np.pi) % (2 * np.pi) - np.pi
         return self.R[sel] * np.nan_to_num(phi, nan=0.0)
@@ -358,7 +360,7 @@ class Contact:
 
     def update_state(self, q_full, v_full, *, compiled=None):
         """Commit the penalty-stick anchors after an accepted time step (sliding drags the anchor to
-        the friction cone, lift-off resets it). No-op for the other laws. ``compiled``: use the
+        the friction cone, lift-off removes it, landing sets it). No-op for the other laws. ``compiled``: use the
         kernel (default: when available)."""
         p = self.params
         if p.friction != "penalty-stick":
@@ -392,7 +394,7 @@ class Contact:
         slide = np.abs(FT) > cap
         s_new = np.where(slide, np.sign(s) * cap / wk, s)
         new_anchor = phi_now - s_new / self.R
-        self.anchor = np.where(on, new_anchor, phi_now)
+        self.anchor = np.where(on, new_anchor, np.nan)
 
     # ------------------------------------------------------------------------------------------
     def evaluate(self, q_full, v_full, *, jacobians=False, friction=None) -> ContactResult:

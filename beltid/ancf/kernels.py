@@ -291,12 +291,10 @@ def contact_forces(f, q, v, conn, Nc, Lel, w_pts, pdofs, radii, anchor,
 
 @njit(cache=True)
 def update_anchors(anchor, q, v, conn, Nc, Lel, w_pts, pdofs, radii, k_P, c_P, mu, k_T, scheme):
-    """Penalty-stick anchors after an accepted step (Contact.update_state): sliding points are
-    dragged to the friction cone, points out of contact reset to their current angle. Points of
-    blocks that cannot touch the disc (``_block_far``, a margin of one element length) get NaN, "no
-    anchor": such a point reaches contact only after steps in which its block is near and the
-    anchor is reset to the current angle, as in the numpy reference; a NaN anchor met in contact
-    counts as zero slip."""
+    """Penalty-stick anchors after an accepted step (Contact.update_state, the same rule): sliding
+    points are dragged to the friction cone, points out of contact get NaN ("no anchor"), a point
+    in contact without an anchor gets one at its current angle. Blocks that cannot touch the disc
+    (``_block_far``) are not evaluated."""
     n_pul = pdofs.shape[0]
     n_el, m = Nc.shape[0], Nc.shape[1]
     G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho = _scratch(m)
@@ -313,10 +311,10 @@ def update_anchors(anchor, q, v, conn, Nc, Lel, w_pts, pdofs, radii, k_P, c_P, m
                                     G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho)
             for i in range(m):
                 pair = (p * n_el + j) * m + i
-                phi_now = math.atan2(dy[i], dx[i]) - theta
                 if not pen_any or FN[i] <= 0.0:
-                    anchor[pair] = phi_now
+                    anchor[pair] = np.nan
                     continue
+                phi_now = math.atan2(dy[i], dx[i]) - theta
                 if math.isnan(anchor[pair]):
                     anchor[pair] = phi_now
                     continue

@@ -88,11 +88,12 @@ def test_anchor_update_matches_numpy():
     s.contact.update_state(qf, vf, compiled=True)
     a_fast = s.contact.anchor.copy()
     near = ~np.isnan(a_fast)
-    assert near.any() and (~near).any()      # far blocks get "no anchor"
+    assert near.any() and (~near).any()      # points out of contact get "no anchor"
+    assert np.array_equal(near, ~np.isnan(a_ref))
     assert np.abs(a_fast[near] - a_ref[near]).max() < 1e-10
-    # NaN anchors only where no point can touch, and the forces after the update agree
+    # NaN anchors only where no point penetrates, and the forces after the update agree
     g = s.contact.gaps(qf)
-    assert np.all(g[~near] < 0)
+    assert np.all(g[~near] <= 0)
     s.contact.anchor = a_fast
     f_fast = s.forces_full(qf, vf, 0.0, compiled=True)
     f_np = s.forces_full(qf, vf, 0.0, compiled=False)
