@@ -201,14 +201,19 @@ def render_free(result, fmt) -> str:
            + (f"; pair rule '{e['settings'].get('mode_pairs')}' gives "
               + ", ".join(_fmt(v, 6) for v in e["linearised"]["upper_span_Hz_by_config_rule"]) + " Hz"
               if result.model != "belt-weight" else "")]
+    chk = e.get("step_check")
+    if chk:
+        out.append(f"  step check: dt {_fmt(chk['dt_s'], 4)} s and {_fmt(chk['dt_half_s'], 4)} s, "
+                   f"step error = (f(h) - f(h/2)) 2^{chk['order']}/(2^{chk['order']} - 1) "
+                   f"({_fmt(chk['wall_time_s'], 3)} s)")
     rows = []
     for i in range(len(tab.measured)):
         f, fl = tab.measured[i], tab.model[i]
         rows.append([str(tab.keys["mode"][i]), str(tab.keys["sensor"][i]), _fmt(f, 7), _fmt(fl, 7),
                      _fmt(f - fl, 3), _fmt(100 * (f / fl - 1), 3), _fmt(damp.measured[i], 3),
-                     _fmt(damp.model[i], 3)])
+                     _fmt(damp.model[i], 3)] + ([_fmt(chk["step_error_Hz"][i], 3)] if chk else []))
     out += _rows(["mode", "sensor", "free_Hz", "linearised_Hz", "difference_Hz", "difference_%",
-                  "xi_free", "xi_linearised"], rows)
+                  "xi_free", "xi_linearised"] + (["step_error_Hz"] if chk else []), rows)
     return "\n".join(out + _footer(result)) + "\n"
 
 
@@ -333,12 +338,16 @@ def modes(n_modes, damped, model, tension_N, elements, length_m, mass_kg, config
                    "so that the span's stretching (~EA (pi a/L)^2/(16 F) on f1) stays negligible.")
 @click.option("--pluck-at", "pluck_at_m", type=float, default=None,
               help="Pluck point in m from the left tangent point (default L_sp/5).")
+@click.option("--step-check", "step_check", is_flag=True,
+              help="Integrate again with half the step and report each frequency's time-step "
+                   "error (Richardson: (f(h) - f(h/2)) 2^p/(2^p - 1), p = 2 generalized-alpha, "
+                   "4 rk4); warns above 0.1 %. Doubles+ the run time.")
 @time_options
 @model_options
 @common_options
 @guarded
-def free(n_modes, amplitude_m, pluck_at_m, integrator, dt, t_end, model, tension_N, elements,
-         length_m, mass_kg, config_path, overrides, effects, fmt, store_path, plot_path):
+def free(n_modes, amplitude_m, pluck_at_m, step_check, integrator, dt, t_end, model, tension_N,
+         elements, length_m, mass_kg, config_path, overrides, effects, fmt, store_path, plot_path):
     """Free response after a triangular transverse pluck of the upper span: integrate, extract the
     natural frequencies at the sensors (rig.span_sensor_positions_m) and compare them with the
     linearised model (the mode of each span order that the upper span dominates). --format csv

@@ -38,6 +38,7 @@ from beltid.identify.result import FitResult, Table
 MODELS = ("span", "drive", "belt-weight")
 SOLUTIONS = ("static", "modes", "free", "frf")
 INTEGRATORS = ("generalized-alpha", "rk4", "lsoda")
+STEP_ORDER = {"generalized-alpha": 2, "rk4": 4}   # convergence order of the fixed-step integrators
 FRF_METHODS = ("linear", "time")
 
 #: Span force when ``--tension-N`` is not given (the lowest tension of the published campaign).
@@ -720,14 +721,20 @@ def _match_peaks(ext, sensors, f_ref, all_f, T, warnings):
 
 
 def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_end=None,
-             amplitude_m=DEFAULT_AMPLITUDE_M, pluck_at_m=None, n_modes=None, **build) -> FitResult:
+             amplitude_m=DEFAULT_AMPLITUDE_M, pluck_at_m=None, n_modes=None, step_check=False,
+             **build) -> FitResult:
     """Release the upper span from a transverse pluck (belt-weight: the weight from an axial pull),
     integrate, extract the natural frequencies of the free response at the sensors
     (``rig.span_sensor_positions_m``; belt-weight: the weight) with
     :func:`beltid.identify.sinusoids.extract_frequencies` and compare them with the linearised
     ones. Table ``frequencies``: measured = free response, model = linearised (Hz); table
     ``damping``: damping ratios (free response vs the modal estimate of the linearised model).
-    Series ``free_response`` (time_s, disp_<sensor>_m) and ``free_spectrum``."""
+    Series ``free_response`` (time_s, disp_<sensor>_m) and ``free_spectrum``.
+
+    ``step_check`` (fixed-step integrators): integrate once more with half the step and report,
+    per row, the time-step error of the frequencies by Richardson's estimate
+    ``(f(h) - f(h/2)) 2^p / (2^p - 1)`` (p = 2 generalised-alpha, 4 RK4) in
+    ``extra["step_check"]``, with a warning where it exceeds 0.1 % of the frequency."""
     from beltid.identify.sinusoids import extract_frequencies
 
     if not (isinstance(amplitude_m, (int, float)) and math.isfinite(amplitude_m) and amplitude_m != 0):
@@ -736,6 +743,9 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise InputError(f"--modes must be a positive integer, got {n_modes!r}")
     n = int(n)
+    if step_check and integrator not in STEP_ORDER:
+        raise InputError(f"--step-check needs a fixed-step integrator ({', '.join(STEP_ORDER)}); "
+                         f"{integrator} controls its own error")
     sm = build_model(cfg, model, **build)
     warnings = sm.warnings
     if sm.eta:
@@ -774,25 +784,47 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
                          f"{max(0.5, 20.0 / float(f_ref[0])):.3g} s)")
     f_top = float(np.max(f_ref))
     q_full0 = _pluck_state(sm, amplitude_m, p)
-    res, info = _integrate(sm, s, q_full0[s.free], np.zeros(s.n_dof), float(t_end), dt, integrator,
-                           f_top, max(2000.0, 10.0 * f_top), rho_inf)
     C = _measure_rows(sm, list(sensors.values()), direction)
-    Y = (res.q - s.q_ref[s.free][None, :]) @ C.T                     # (n_t, n_sensors)
     names = list(sensors)
-    channels = {nm: Y[:, k] for k, nm in enumerate(names)}
-    fs = 1.0 / float(np.median(np.diff(res.t)))
-    T = res.t[-1] - res.t[0]
-    t1 = time.perf_counter()
-    ext = extract_frequencies(res.t, channels, fmax=min(0.45 * fs, max(2.0 * f_top, f_top + 20.0)))
-    t_ext = time.perf_counter() - t1
-    warnings += [f"free response: {w}" for w in ext.warnings]
-    matched = _match_peaks(ext, names, f_ref, all_f, T, warnings)
 
+    def response(h):
+        """Integrate with step h (None: the default), extract and match the frequencies."""
+        res, info = _integrate(sm, s, q_full0[s.free], np.zeros(s.n_dof), float(t_end), h,
+                               integrator, f_top, max(2000.0, 10.0 * f_top), rho_inf)
+        Y = (res.q - s.q_ref[s.free][None, :]) @ C.T                 # (n_t, n_sensors)
+        fs = 1.0 / float(np.median(np.diff(res.t)))
+        t1 = time.perf_counter()
+        ext = extract_frequencies(res.t, {nm: Y[:, k] for k, nm in enumerate(names)},
+                                  fmax=min(0.45 * fs, max(2.0 * f_top, f_top + 20.0)))
+        t_ext = time.perf_counter() - t1
+        w = [f"free response: {x}" for x in ext.warnings]
+        matched = _match_peaks(ext, names, f_ref, all_f, res.t[-1] - res.t[0], w)
+        return res, info, Y, fs, ext, t_ext, w, matched
+
+    res, info, Y, fs, ext, t_ext, w, matched = response(dt)
+    warnings += w
+    T = res.t[-1] - res.t[0]
     keys_mode = np.tile(order, len(names))
     keys_sensor = np.repeat(np.asarray(names, dtype=object), order.size)
     f_free = np.concatenate([matched[nm][0] for nm in names])
     z_free = np.concatenate([matched[nm][1] for nm in names])
     u_free = np.concatenate([matched[nm][2] for nm in names])
+    check = None
+    if step_check:
+        res2, info2, *_, matched2 = response(info["dt_s"] / 2.0)
+        f_half = np.concatenate([matched2[nm][0] for nm in names])
+        p_ord = STEP_ORDER[integrator]
+        est = (f_free - f_half) * 2.0**p_ord / (2.0**p_ord - 1.0)
+        check = {"dt_s": info["dt_s"], "dt_half_s": info2["dt_s"], "order": p_ord,
+                 "frequency_half_Hz": f_half.tolist(), "step_error_Hz": est.tolist(),
+                 "wall_time_s": res2.wall_time}
+        rel_err = np.abs(est) / np.abs(f_free)
+        if np.any(rel_err > 1e-3):
+            k = int(np.nanargmax(rel_err))
+            warnings.append(f"time step {info['dt_s']:.3g} s: the estimated step error of mode "
+                            f"{keys_mode[k]} ({keys_sensor[k]}) is {est[k]:+.3g} Hz "
+                            f"({100 * rel_err[k]:.2g} % > 0.1 %); use a smaller --dt "
+                            f"(the error scales with dt^{p_ord})")
     r = _result(sm, "free", cfg, "")
     r.tables["frequencies"] = Table("frequencies", {"mode": keys_mode, "sensor": keys_sensor},
                                     f_free, np.tile(f_ref, len(names)), "Hz", "frequency_Hz")
@@ -804,6 +836,9 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
                  f"{res.wall_time:.3g} s): largest |free/linearised - 1| = {100 * worst:.3g} %")
     r.extra["timings_s"].update(linearise_and_modes=t_lin, integrate=res.wall_time, extract=t_ext)
     r.extra["integration"] = info
+    if check is not None:
+        r.extra["step_check"] = check
+        r.extra["timings_s"]["step_check"] = check["wall_time_s"]
     r.extra["release"] = {"amplitude_m": float(amplitude_m), "pluck_at_m": p,
                           "sensors_X_m": {k: float(v) for k, v in sensors.items()},
                           "direction": direction}

@@ -193,3 +193,29 @@ def test_failed_static_solve_exits_3_nothing_stored(tmp_path):
     r = run("modes", "--elements", "16", "--set", "belt.EA_N_per_rib=1", "--store", str(store))
     assert r.exit_code == 3 and "not converged" in r.stderr and "Nothing was stored" in r.stderr
     assert len(list_runs(store)) == 1
+
+
+def test_free_step_check_predicts_the_time_step_error():
+    """--step-check: Richardson's estimate (f(h) - f(h/2)) 4/3 of generalised-alpha's frequency
+    error, checked against the true error (the free-response frequency minus the linearised one:
+    at 0.1 mm the stretching is 2.5e-5 of f1) on a deliberately coarse step, and the warning."""
+    r = ok(run("free", "--model", "span", "--elements", "8", "--t-end", "0.2", "--dt", "5e-4",
+               "--step-check", "--format", "json"))
+    d = json.loads(r.stdout)
+    chk = d["step_check"]
+    assert chk["order"] == 2 and chk["dt_half_s"] == pytest.approx(chk["dt_s"] / 2)
+    rows = d["residuals"]
+    est = chk["step_error_Hz"]
+    checked = 0
+    for x, e in zip(rows, est):
+        if x["measured"] is None:
+            continue
+        true_err = x["measured"] - x["model"]
+        if abs(true_err) > 0.01:          # modes 2-3: errors of 0.5-2 %
+            assert e == pytest.approx(true_err, rel=0.1)
+            checked += 1
+    assert checked >= 3
+    assert "estimated step error" in r.stderr
+    # and the flag is refused where the error is controlled by the solver itself
+    bad = run("free", "--model", "span", "--integrator", "lsoda", "--step-check")
+    assert bad.exit_code == 2 and "fixed-step integrator" in bad.output
