@@ -16,6 +16,10 @@ The kernels compute exactly what ``ElementSet.axial_forces`` + the bending and R
 the continuous or the point scheme, friction "none", "regularised" or "penalty-stick"); tests
 compare the two to round-off (tests/ancf/test_kernels.py).
 
+Compilation: on first use after installing, numba compiles the kernels and caches them next to
+this file (``__pycache__``; measured: ~4 s for the forces, ~7 s more for the generalised-alpha
+step); later processes load them in ~0.2 s.
+
 Selection: numba is a dependency; if it cannot be imported, or the environment variable
 ``BELTID_KERNELS=numpy`` is set, :data:`AVAILABLE` is False and the numpy reference runs (the same
 numbers, slower). ``BELTID_KERNELS`` is read once at import.
