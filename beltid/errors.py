@@ -25,7 +25,8 @@ class BeltidError(Exception):
 class InputError(BeltidError, ValueError):
     """Bad input: a missing column, NaN, non-increasing time axis, empty file, unknown name, ...
 
-    The message names the file, column, row or parameter. The CLI turns it into exit status 2.
+    The message names the file, column, row or parameter (``column="--name"``: a command-line
+    option, printed as such). The CLI turns it into exit status 2.
     """
 
     exit_status = EXIT_INPUT
@@ -37,8 +38,9 @@ class InputError(BeltidError, ValueError):
         where = []
         if self.path is not None:
             where.append(f"file '{self.path}'")
-        if column is not None:
-            where.append(f"column '{column}'")
+        if column is not None:   # a command-line option named as the "column" is called one
+            kind = "option" if str(column).startswith("--") else "column"
+            where.append(f"{kind} '{column}'")
         if row is not None:
             where.append(f"row {row}")
         prefix = (", ".join(where) + ": ") if where else ""

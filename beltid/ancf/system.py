@@ -352,16 +352,19 @@ class MechanicalSystem:
             f[conn] -= k * (a @ q_full[conn] - target) * a
         return f
 
-    def kernel_args(self, t):
+    def kernel_args(self, t, extra_force=None):
         """Arguments (after ``out, q, v``) of the compiled :func:`kernels.free_forces` that give
-        :meth:`forces` at time ``t``, or None where only the numpy path applies (numba missing or
-        ``BELTID_KERNELS=numpy``, LCP friction, active grounded springs)."""
+        :meth:`forces` at time ``t`` (plus ``extra_force``, a full-coordinate force vector, N), or
+        None where only the numpy path applies (numba missing or ``BELTID_KERNELS=numpy``, LCP
+        friction, active grounded springs)."""
         c = self.contact
         if not kernels.AVAILABLE or (c is not None and c.params.friction == "lcp") or any(
                 self.static_springs_active or not so for *_, so in self._spring_ops):
             return None
         el = self.elements
         Q = self.external_forces_full(t) if self._timed else self.Q0
+        if extra_force is not None:
+            Q = Q + extra_force
         head = (self.q_ref, self.free, Q, self._k_conn, el.dN, el.wL, el.EA, el.cA, self._k_KMe,
                 self._k_CRe, self._k_cd, self._k_rayleigh)
         if c is None:

@@ -877,6 +877,15 @@ class _Forced:
     def __init__(self, system, b, force):
         self.system, self.b, self.force = system, b, force
         self.n_dof = system.n_dof
+        self._b_full = system.expand_v(b) if hasattr(system, "expand_v") else None
+
+    def kernel_args(self, t):
+        """The compiled-residual arguments of the system with the point force added (so the
+        implicit integrators take their compiled path, see ancf/kernels.py), or None."""
+        ka = getattr(self.system, "kernel_args", None)
+        if not callable(ka) or self._b_full is None:
+            return None
+        return ka(t, extra_force=self._b_full * self.force(t))
 
     def mass_matrix(self):
         return self.system.mass_matrix()
