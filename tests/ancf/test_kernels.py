@@ -172,3 +172,20 @@ def test_rk4_compiled_equals_numpy(monkeypatch):
     ref = run()
     assert fast.n_force_evals == ref.n_force_evals == 4 * 1000
     assert np.abs(fast.q - ref.q).max() < 1e-9 * np.abs(ref.q - ref.q[0]).max()
+
+
+def test_forced_system_kernel_args_add_the_point_force():
+    """The FRF time method's forced system (a point force F(t) b on the drive) hands the
+    integrators compiled-residual arguments that include the force at t."""
+    from beltid.models.simulate import _Forced
+
+    s = build_drive(198.0, 12)
+    rng = np.random.default_rng(4)
+    b = rng.standard_normal(s.n_dof)
+    forced = _Forced(s, b, lambda t: 2.0 * np.sin(50.0 * t))
+    q = s.q0 + 1e-7 * rng.standard_normal(s.n_dof)
+    v = 1e-3 * rng.standard_normal(s.n_dof)
+    out = np.empty(s.n_dof)
+    kernels.free_forces(out, q, v, *forced.kernel_args(0.013))
+    assert rel(out, forced.forces(q, v, 0.013)) < 1e-10
+    assert rel(out - s.forces(q, v, 0.013), 2.0 * np.sin(0.65) * b) < 1e-9
