@@ -738,18 +738,20 @@ def mode_components(linear, n_modes=3, t_end=0.5, min_share=0.05):
     """Starting frequencies for :func:`response_frequencies` from :func:`linear_frequencies`: per
     span order k = 1..n_modes the linearised modes of that order (the upper/lower pair), merged
     into one when closer than 0.02/t_end (a record of length t_end cannot tell them apart)."""
-    comps = []
-    for k in range(1, n_modes + 1):
-        sel = (linear["all_order"] == k) & (linear["all_share"] >= min_share)
-        f = np.sort(linear["all_hz"][sel])
-        merged = [float(f[0])]
-        for fi in f[1:]:
-            if fi - merged[-1] < 0.02 / t_end:
-                merged[-1] = 0.5 * (merged[-1] + float(fi))
-            else:
-                merged.append(float(fi))
-        comps.append(merged)
-    return comps
+    return [merge_close(linear["all_hz"][(linear["all_order"] == k) & (linear["all_share"] >= min_share)],
+                        0.02 / t_end) for k in range(1, n_modes + 1)]
+
+
+def merge_close(frequencies, tol):
+    """Sorted frequencies with neighbours closer than ``tol`` (Hz) merged into their mean."""
+    f = np.sort(np.asarray(frequencies, float))
+    merged = [float(f[0])]
+    for fi in f[1:]:
+        if fi - merged[-1] < tol:
+            merged[-1] = 0.5 * (merged[-1] + float(fi))
+        else:
+            merged.append(float(fi))
+    return merged
 
 
 def fit_mode_frequencies(t, y, components):

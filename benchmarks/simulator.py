@@ -92,17 +92,7 @@ def print_statics_and_modes(F, r):
 def span_components(r, min_share=0.05):
     """Linearised frequencies of span orders 1-3 (the upper/lower pairs) for the response fits."""
     m, W = r["upper_modes"], r["upper_weights"]
-    comps = []
-    for k in range(3):
-        f = np.sort(m.frequency_Hz[W[:, k] >= min_share])
-        merged = [float(f[0])]
-        for fi in f[1:]:
-            if fi - merged[-1] < 0.02 / T_END:
-                merged[-1] = 0.5 * (merged[-1] + float(fi))
-            else:
-                merged.append(float(fi))
-        comps.append(merged)
-    return comps
+    return [exm.merge_close(m.frequency_Hz[W[:, k] >= min_share], 0.02 / T_END) for k in range(3)]
 
 
 # ------------------------------------------------------------------------------------------------
