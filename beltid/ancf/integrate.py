@@ -52,7 +52,11 @@ Integrators
   if it still fails, :class:`~beltid.errors.ConvergenceError` is raised (or ``success=False``).
 
 All integrators return an :class:`IntegrationResult`. Loops run over time steps only; every
-operation on the state is a whole-vector numpy/scipy operation.
+operation on the state is a whole-vector numpy/scipy operation -- or, for a system that offers
+``kernel_args(t)`` (the ANCF MechanicalSystem), one compiled call (kernels.py): RK4's
+accelerations M^-1 f, generalised-alpha's Newton evaluations, and the whole generalised-alpha step
+while it keeps the factorisation and takes full corrections. The compiled path follows the same
+equations and branches; tests/ancf/test_kernels.py compares whole runs with the numpy path.
 """
 
 from __future__ import annotations
@@ -609,9 +613,11 @@ def generalized_alpha(system, q0, v0, t_end, dt, rho_inf=0.8, *, t0=0.0, output_
         ``|dq_i| <= newton_atol + newton_rtol |q_i|`` for every DOF (it is then applied). The
         default is absolute, 1e-10 (m for positions, 1 for ANCF slopes, rad for angles): the
         coordinates are absolute, so a relative tolerance would compare the correction with the
-        belt's distance from the origin, not with its motion. Measured on the drive (10 um pluck,
-        h = 1e-4 s, 0.5 s): the response differs from one with 1e-12 + 1e-10 |q| by 1e-7 of its
-        amplitude, with 2.1 instead of 2.7 force evaluations per step
+        belt's distance from the origin, not with its motion. Newton also stops once a
+        contracting iteration's remaining error theta/(1 - theta) |dq| is below it (RADAU5's
+        rule). Measured on the drive (10 um pluck, h = 1e-4 s, 0.5 s): the response differs from
+        one with tolerance 1e-13 by 2e-7 (198 N) and 7e-7 (693 N) of its amplitude, with 2.0
+        force evaluations per step (2.7-3.0 with the former 1e-12 + 1e-10 |q|)
     max_newton : residual (force) evaluations per step before the step counts as failed
     jacobian : "adaptive" (default: reuse the factorisation over iterations and steps while
         Newton contracts at least by ``theta_refresh`` per iteration, rebuild it otherwise),
