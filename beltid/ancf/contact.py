@@ -352,22 +352,24 @@ class Contact:
         if not kernels.AVAILABLE:
             f += self.evaluate(q_full, v_full, friction=law).Q
             return f
-        kernels.contact_forces(f, q_full, v_full, self._k_conn, self._k_Nc, self._k_L, self._k_wpts,
-                               self._k_pdofs, self._k_R, self.anchor, float(p.k_P), float(p.c_P),
+        kernels.contact_forces(f, np.ascontiguousarray(q_full, dtype=float),
+                               np.ascontiguousarray(v_full, dtype=float), self._k_conn, self._k_Nc,
+                               self._k_L, self._k_wpts, self._k_pdofs, self._k_R, self.anchor, float(p.k_P), float(p.c_P),
                                float(p.mu), kernels.LAW_CODES[law], float(p.v_reg), float(p.k_T),
                                float(p.c_T), kernels.SCHEME_CODES[p.scheme])
         return f
 
     def update_state(self, q_full, v_full, *, compiled=None):
         """Commit the penalty-stick anchors after an accepted time step (sliding drags the anchor to
-        the friction cone, lift-off removes it, landing sets it). No-op for the other laws. ``compiled``: use the
-        kernel (default: when available)."""
+        the friction cone, lift-off removes it, landing sets it). No-op for the other laws.
+        ``compiled``: use the kernel (default: when available)."""
         p = self.params
         if p.friction != "penalty-stick":
             return
         if kernels.AVAILABLE if compiled is None else compiled:
             anchor = np.array(self.anchor, dtype=float)   # a new array: variants share the old one
-            kernels.update_anchors(anchor, np.asarray(q_full, float), np.asarray(v_full, float),
+            kernels.update_anchors(anchor, np.ascontiguousarray(q_full, dtype=float),
+                                   np.ascontiguousarray(v_full, dtype=float),
                                    self._k_conn, self._k_Nc, self._k_L, self._k_wpts, self._k_pdofs,
                                    self._k_R, float(p.k_P), float(p.c_P), float(p.mu), float(p.k_T),
                                    kernels.SCHEME_CODES[p.scheme])

@@ -334,7 +334,9 @@ class MechanicalSystem:
         if kernels.AVAILABLE if compiled is None else compiled:
             f = self.external_forces_full(t)
             el = self.elements
-            kernels.belt_forces(f, np.asarray(q_full, float), np.asarray(v_full, float), self._k_conn,
+            qc = np.ascontiguousarray(q_full, dtype=float)
+            vc = np.ascontiguousarray(v_full, dtype=float)
+            kernels.belt_forces(f, qc, vc, self._k_conn,
                                 el.dN, el.wL, el.EA, el.cA, self._k_KMe, self._k_CRe, self._k_cd,
                                 self._k_rayleigh)
             if contact and self.contact is not None:
@@ -381,7 +383,8 @@ class MechanicalSystem:
                 return self._forces_lcp(self.expand(q), self.expand_v(v), t)
             return self.forces_full(self.expand(q), self.expand_v(v), t)[self.free]
         out = np.empty(self.free.size)
-        kernels.free_forces(out, np.asarray(q, float), np.asarray(v, float), *args)
+        kernels.free_forces(out, np.ascontiguousarray(q, dtype=float),
+                            np.ascontiguousarray(v, dtype=float), *args)
         return out
 
     def _forces_lcp(self, qf, vf, t):
@@ -452,7 +455,7 @@ class MechanicalSystem:
     def adopt_equilibrium(self, q_full):
         """Make ``q_full`` the reference configuration (values of fixed DOFs, initial state ``q0``)
         and put every stick anchor there."""
-        self.q_ref = np.asarray(q_full, float).copy()
+        self.q_ref = np.ascontiguousarray(q_full, dtype=float).copy()
         self.set_stick_anchors(self.q_ref)
 
     def update_state(self, q, v, t):
