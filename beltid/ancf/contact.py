@@ -354,9 +354,10 @@ class Contact:
             return f
         kernels.contact_forces(f, np.ascontiguousarray(q_full, dtype=float),
                                np.ascontiguousarray(v_full, dtype=float), self._k_conn, self._k_Nc,
-                               self._k_L, self._k_wpts, self._k_pdofs, self._k_R, self.anchor, float(p.k_P), float(p.c_P),
-                               float(p.mu), kernels.LAW_CODES[law], float(p.v_reg), float(p.k_T),
-                               float(p.c_T), kernels.SCHEME_CODES[p.scheme])
+                               self._k_L, self._k_wpts, self._k_pdofs, self._k_R, self.anchor,
+                               float(p.k_P), float(p.c_P), float(p.mu), kernels.LAW_CODES[law],
+                               float(p.v_reg), float(p.k_T), float(p.c_T),
+                               kernels.SCHEME_CODES[p.scheme])
         return f
 
     def update_state(self, q_full, v_full, *, compiled=None):
