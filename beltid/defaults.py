@@ -46,3 +46,41 @@ FIT = {
     "xtol": 1e-12,
     "check_disagreement": 0.05,  # relative disagreement of decay checks that triggers a warning
 }
+
+
+# ---- simulation (beltid simulate, the virtual rig, the fits' time routes) ----------------------
+
+MODELS = ("span", "drive", "belt-weight")
+SOLUTIONS = ("static", "modes", "free", "frf")
+INTEGRATORS = ("generalized-alpha", "rk4", "lsoda")
+STEP_ORDER = {"generalized-alpha": 2, "rk4": 4}   # convergence order of the fixed-step integrators
+FRF_METHODS = ("linear", "time")
+#: Span force when ``--tension-N`` is not given (the lowest tension of the published campaign).
+DEFAULT_TENSION_N = 198.0
+#: Belt-weight specimen when not given (MODEL.md §4.1: L = 0.3 m of the three, m = 66.4 kg).
+DEFAULT_SPECIMEN_LENGTH_M = 0.3
+DEFAULT_SPECIMEN_MASS_KG = 66.4
+#: A force point closer than this fraction of the span to a span end is "at the tangent point".
+END_ZONE_FRACTION = 0.02
+#: Where the force goes when the configured excitation point is at a span end: L_sp/20 from the
+#: left tangent point (near the left end, as the rig's shaker; modes 1-3 respond with
+#: sin(k pi / 20) = 0.16, 0.31, 0.45 of their peak).
+DEFAULT_FORCE_FRACTION = 0.05
+#: Default pluck point: L_sp/5 from the left tangent point (modes 1-4 excited by
+#: sin(k pi/5)/k^2 = 0.59, 0.24, 0.11, 0.04; no node of mode 1-4 there).
+DEFAULT_PLUCK_FRACTION = 0.2
+#: Default pluck amplitude (m). Small on purpose: a transverse amplitude a stretches the span and
+#: raises mode 1 by about EA (pi a / L)^2 / (16 F) (Kirchhoff-Carrier), 0.25 % at a = 1 mm, 198 N;
+#: at 0.1 mm this is 2.5e-5, below the integration error, so free and linearised must agree.
+DEFAULT_AMPLITUDE_M = 1e-4
+#: Free response: upper-span modes compared with the linearised ones when --modes is not given.
+DEFAULT_FREE_MODES = 3
+#: FRF band and resolution defaults (Hz, lines).
+DEFAULT_FMIN_HZ = 5.0
+DEFAULT_FMAX_HZ = 300.0
+DEFAULT_LINES = 500
+#: Time-domain FRF: Welch averages (50 % overlap, Hann) and RMS of the random force (N).
+DEFAULT_AVERAGES = 8
+DEFAULT_FORCE_RMS_N = 0.1
+#: Simulator effects that a simulation can include (the others belong to other models).
+SIM_EFFECTS = ("added-mass", "hysteretic-damping", "tension-offset")

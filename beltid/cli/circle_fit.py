@@ -79,7 +79,7 @@ def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, f
     tension_N,sensor,mode,frequency_Hz,damping_ratio,damping_ratio_std,loss_factor
     """
     from beltid.cli.options import finish
-    from beltid.identify.circle_fit import circle_fit, circle_fit_result, parse_band
+    from beltid.signal.circle_fit import circle_fit, circle_fit_result, parse_band
     from beltid.io import read_frf
     from beltid.report.plot_frf import plot_circle_fits
     from beltid.store import utc_now

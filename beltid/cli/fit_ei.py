@@ -49,7 +49,7 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
 
         solver = DriveFrequencySolver(cfg, elements=elements, jobs=jobs)
         if method == "time":
-            from beltid.models.simulate import FreeResponseSolver
+            from beltid.models.drive_time import FreeResponseSolver
 
             time_solver = FreeResponseSolver(cfg, elements=elements, jobs=jobs)
 

@@ -35,7 +35,7 @@ def command(files, manifest, length_m, mass_kg, diagnose, ribs, config_path, ove
     """
     # heavy imports (scipy.signal, pandas, h5py) here, so that `beltid --help` starts fast
     from beltid.effects import resolve_effects
-    from beltid.identify.decay import fit_decay
+    from beltid.signal.decay import fit_decay
     from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
     from beltid.io import detect_kind, load_config, read_csv, read_decay, read_manifest, read_modal
     from beltid.report.plot_longitudinal import plot_longitudinal

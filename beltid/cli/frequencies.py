@@ -75,7 +75,7 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
     tension_N,sensor,mode,frequency_Hz,uncertainty_Hz
     """
     from beltid.cli.options import finish
-    from beltid.identify.sinusoids import extract_frequencies, frequencies_result
+    from beltid.signal import extract_frequencies, frequencies_result
     from beltid.io import read_manifest, read_timeseries
     from beltid.report.plot_spectrum import plot_spectrum
     from beltid.store import utc_now

@@ -45,7 +45,7 @@ def _as_receptance(frf):
     """The FRF as receptance (m/N), DATA.md's frf table; lines at 0 Hz are dropped if needed."""
     import numpy as np
 
-    from beltid.identify.circle_fit import convert_frf
+    from beltid.signal.circle_fit import convert_frf
     from beltid.io.types import FRF
 
     if frf.kind == "receptance":
@@ -115,7 +115,7 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
                         fr.tension_N = tension_N
             click.echo(f"beltid: read {len(frfs)} FRF(s) from {source}", err=True)
         else:
-            from beltid.identify.h1 import frf_from_timeseries, welch_settings
+            from beltid.signal.h1 import frf_from_timeseries, welch_settings
             from beltid.io import read_timeseries
 
             ts = read_timeseries(source, required=("time_s", "force_N"), tension_N=tension_N,

@@ -5,7 +5,7 @@ import json
 import click
 import numpy as np
 
-from beltid.identify.result import json_default
+from beltid.result import json_default
 
 from beltid.cli.options import guarded
 from beltid.store import read_run

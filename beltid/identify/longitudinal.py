@@ -22,8 +22,8 @@ import numpy as np
 from scipy import optimize
 
 from beltid import units
-from beltid.identify.decay import DecayFit
-from beltid.identify.result import FitResult, Parameter, Table
+from beltid.signal.decay import DecayFit
+from beltid.result import FitResult, Parameter, Table
 from beltid.models import belt_weight as bw
 
 TWO_PI = 2 * np.pi

@@ -23,7 +23,7 @@ from beltid.effects.added_mass import point_masses
 from beltid.effects.tension_offset import effective_tension
 from beltid.errors import InputError
 from beltid.identify import lsq
-from beltid.identify.result import FitResult, Parameter, Table
+from beltid.result import FitResult, Parameter, Table
 from beltid.models import span as span_model
 from beltid.models import string as string_model
 

@@ -4,9 +4,11 @@ specimen manifests. ``--set section.key=value`` overrides go through :func:`appl
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from pathlib import Path
 
+from beltid import units
 from beltid.defaults import DEFAULT_CONFIG
 from beltid.errors import InputError
 from beltid.io.csvtable import read_bytes
@@ -94,6 +96,80 @@ def apply_overrides(cfg: Config, overrides):
         cfg[sec][key] = val
     if overrides:
         cfg.text += "\n# --set overrides\n" + "\n".join(f"# {o}" for o in overrides) + "\n"
+
+
+# ---- typed accessors: the one place that reads and checks config values -------------------------
+
+def number(cfg, dotted, *, positive=False, nonneg=False) -> float:
+    """The config value ``section.key`` as a finite float (optionally > 0 or >= 0); a missing key
+    or a value of the wrong type is an InputError naming the key."""
+    sec, _, key = dotted.partition(".")
+    try:
+        v = cfg[sec][key]
+    except KeyError:
+        raise InputError(f"config key {dotted} is missing") from None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise InputError(f"config {dotted} must be a finite number, got {v!r}")
+    if positive and not v > 0:
+        raise InputError(f"config {dotted} must be positive, got {v!r}")
+    if nonneg and not v >= 0:
+        raise InputError(f"config {dotted} must be non-negative, got {v!r}")
+    return float(v)
+
+
+def positions(cfg, dotted) -> dict:
+    """The config table ``section.key`` of sensor name = position (m) as {name: float}."""
+    sec, _, key = dotted.partition(".")
+    val = cfg[sec].get(key)
+    if not isinstance(val, dict) or not val:
+        raise InputError(f"config {dotted} must be a table of sensor name = position in m, got {val!r}")
+    out = {}
+    for name, pos in val.items():
+        if isinstance(pos, bool) or not isinstance(pos, (int, float)) or not math.isfinite(pos):
+            raise InputError(f"config {dotted}.{name} must be a number (m), got {pos!r}")
+        out[str(name)] = float(pos)
+    return out
+
+
+def material(cfg) -> dict:
+    """Whole-belt SI material values of the config's ``[belt]`` section (per rib -> whole belt by
+    :func:`beltid.units.to_whole_belt`): EA (N), cA (N s), EI (N m^2), rho (kg/m), alpha (1/s),
+    beta (s)."""
+    ribs = cfg["belt"].get("ribs")
+    if isinstance(ribs, bool) or not isinstance(ribs, int) or ribs < 1:
+        raise InputError(f"config belt.ribs must be a positive integer, got {ribs!r}")
+    return {
+        "EA": units.to_whole_belt(number(cfg, "belt.EA_N_per_rib", positive=True), ribs),
+        "cA": units.to_whole_belt(number(cfg, "belt.cA_Ns_per_rib", nonneg=True), ribs),
+        "EI": units.to_whole_belt(number(cfg, "belt.EI_Nm2_per_rib", nonneg=True), ribs),
+        "rho": number(cfg, "belt.mass_per_length_kg_m", positive=True),
+        "alpha": number(cfg, "belt.alpha_1_s", nonneg=True),
+        "beta": number(cfg, "belt.beta_s", nonneg=True),
+    }
+
+
+def drive_rig_options(cfg) -> dict:
+    """Keyword arguments of :func:`beltid.ancf.build_drive` for the rig and simulator settings of a
+    config (validated; lengths m, inertia kg m^2, slider mass kg): the one place that maps the
+    config's ``[rig]``/``[simulator]`` keys onto the drive builder."""
+    sim = cfg["simulator"]
+    return dict(graded=flag(cfg, "simulator.graded"),
+                pulleys=str(sim.get("pulleys")), friction=str(sim.get("friction")),
+                pulley_inertia=number(cfg, "simulator.pulley_inertia_kg_m2", positive=True),
+                slider_mass=number(cfg, "simulator.slider_mass_kg", positive=True),
+                penetration_ratio=number(cfg, "simulator.penetration_ratio", positive=True),
+                pulley_radius=number(cfg, "rig.pulley_radius_m", positive=True),
+                center_distance=number(cfg, "rig.center_distance_m", positive=True),
+                mu=number(cfg, "rig.friction", nonneg=True))
+
+
+def flag(cfg, dotted) -> bool:
+    """The config value ``section.key`` as a bool (TOML true/false only)."""
+    sec, _, key = dotted.partition(".")
+    v = cfg[sec].get(key)
+    if not isinstance(v, bool):
+        raise InputError(f"config {dotted} must be true or false, got {v!r}")
+    return v
 
 
 def read_manifest(path) -> tuple[dict, list[Specimen]]:

@@ -1,7 +1,7 @@
 """The ``drive`` model for the fits: upper-span natural frequencies of the two-pulley ANCF belt
 drive (MODEL.md §0, §4.2), pre-tensioned to the span force F, from the simulator
-:mod:`beltid.ancf` (linearised modes about the static equilibrium, or the free response after a
-transverse release of the upper span, ``method="time"``).
+:mod:`beltid.ancf` (linearised modes about the static equilibrium). The free-response (time) route is
+:class:`beltid.models.drive_time.FreeResponseSolver`.
 
 Runs at different tensions are independent: they go through the executor seam
 (:mod:`beltid.executor`), in parallel with ``jobs > 1``. Results are cached per
@@ -24,9 +24,9 @@ from beltid.executor import Executor
 
 def drive_options(cfg, elements=None) -> dict:
     """Keyword arguments of :func:`beltid.ancf.build_drive` from a config (whole-belt SI): the
-    belt's EA, cA, rho (:func:`beltid.models.simulate.material`) and the rig/simulator settings
-    (:func:`beltid.models.simulate.drive_rig_options`); EI is the fit's parameter."""
-    from beltid.models.simulate import drive_rig_options, material
+    belt's EA, cA, rho (:func:`beltid.io.config.material`) and the rig/simulator settings
+    (:func:`beltid.io.config.drive_rig_options`); EI is the fit's parameter."""
+    from beltid.io.config import drive_rig_options, material
 
     n = int(elements if elements is not None else cfg["simulator"]["elements"])
     if n < 8:
@@ -72,12 +72,9 @@ class DriveFrequencySolver:
 
     LATTICE_ORIGIN = 1e-3              # N m^2 (whole belt): EI of lattice node 0
 
-    def __init__(self, cfg, method="linear", elements=None, jobs=1, lattice=0.02):
-        if method not in ("linear", "time"):
-            raise InputError(f"unknown method '{method}' (linear | time)", column="--method")
+    def __init__(self, cfg, elements=None, jobs=1, lattice=0.02):
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
             raise InputError(f"drive lattice ratio must be 0 (off) or in [1e-4, 0.5], got {lattice!r}")
-        self.method = method
         self.options = drive_options(cfg, elements)
         self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
         self.executor = Executor(jobs, desc="drive model")
@@ -118,12 +115,7 @@ class DriveFrequencySolver:
         Fs = list(dict.fromkeys(float(F) for F in tensions))
         todo = [F for F in Fs if (F, EI, masses, n_modes) not in self.cache]
         if todo:
-            if self.method == "time":
-                tasks = [(F, EI, masses, n_modes, self.options, self.pairs) for F in todo]
-                for F, f in zip(todo, self.executor.map(_solve_time, tasks)):
-                    self.cache[(F, EI, masses, n_modes)] = np.asarray(f)
-                self.n_solves += len(todo)
-            elif not self.lattice or not EI > 0:
+            if not self.lattice or not EI > 0:
                 for F, f in zip(todo, self._solve([(F, EI) for F in todo], masses, n_modes)):
                     self.cache[(F, EI, masses, n_modes)] = f
             else:
@@ -168,11 +160,3 @@ class DriveFrequencySolver:
 
     def close(self):
         self.executor.close()
-
-
-def _solve_time(task):
-    """Upper-span frequencies (Hz) from the free response after a transverse release."""
-    from beltid.models.simulate import free_response_frequencies  # noqa: F401  (see simulate)
-
-    F, EI, masses, n, opts, pairs = task
-    return free_response_frequencies(F, EI, masses, n, opts)

@@ -84,10 +84,10 @@ def _fit_unit(fit) -> str:
 
 
 def plot_nyquist(fit, ax=None, *, frf=None, margin: float = 1.5):
-    """Nyquist plot of a :class:`~beltid.identify.circle_fit.CircleFit`: the points used, the
+    """Nyquist plot of a :class:`~beltid.signal.circle_fit.CircleFit`: the points used, the
     fitted circle and centre, the natural-frequency point and (with ``frf``) the FRF around the
     band in the fitted form. Real and imaginary parts in m/N (receptance) or m/s/N (mobility)."""
-    from beltid.identify.circle_fit import convert_frf
+    from beltid.signal.circle_fit import convert_frf
 
     if ax is None:
         fig = _new_figure(5.0, 5.0)
@@ -157,11 +157,11 @@ def plot_damping_surface(fit, ax=None):
 def plot_circle_fits(fits, path=None, *, frfs=None, max_rows: int = 12) -> Figure:
     """One row per circle fit: Nyquist plot with the circle, and the damping surface.
 
-    ``fits``: list of :class:`~beltid.identify.circle_fit.CircleFit`, or a
-    :class:`~beltid.identify.result.FitResult` of ``circle-fit`` (rebuilt from its ``series``, so
+    ``fits``: list of :class:`~beltid.signal.circle_fit.CircleFit`, or a
+    :class:`~beltid.result.FitResult` of ``circle-fit`` (rebuilt from its ``series``, so
     a stored run can be plotted again). ``frfs`` (optional) adds the FRF around each band.
     """
-    from beltid.identify.result import FitResult
+    from beltid.result import FitResult
 
     if isinstance(fits, FitResult):
         fits = fits_from_series(fits.series)

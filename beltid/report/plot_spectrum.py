@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=None):
     """Write the spectrum figure to ``path`` (format from the suffix, e.g. .png, .pdf, .svg).
 
-    ``spectra``: a :class:`beltid.identify.sinusoids.FrequencyExtraction` (its ``spectra``) or a
-    dict label -> :class:`~beltid.identify.sinusoids.SensorSpectrum` (one panel each, titled
+    ``spectra``: a :class:`beltid.signal.FrequencyExtraction` (its ``spectra``) or a
+    dict label -> :class:`~beltid.signal.SensorSpectrum` (one panel each, titled
     "sensor <name>" when the label is the sensor's name, else the label). ``unit``: the signal's unit
     for the amplitude axis label. The frequency axis runs from 0 to ``fmax_plot`` (default: the
     analysis band's upper limit or twice the highest mode found, whichever is lower; outside the

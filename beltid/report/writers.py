@@ -1,4 +1,4 @@
-"""Text renderings of a :class:`~beltid.identify.result.FitResult`: a human table, the JSON object
+"""Text renderings of a :class:`~beltid.result.FitResult`: a human table, the JSON object
 and the parameter CSV of DATA.md ('Results on standard output')."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from beltid.identify.result import FitResult, Parameter, json_default
+from beltid.result import FitResult, Parameter, json_default
 
 
 def fmt_number(x, digits=4) -> str:

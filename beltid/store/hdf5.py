@@ -23,7 +23,7 @@ from filelock import FileLock, Timeout
 
 from beltid import __version__
 from beltid.errors import StoreError
-from beltid.identify.result import FitResult, json_default
+from beltid.result import FitResult, json_default
 
 SCHEMA = "beltid-store"
 SCHEMA_VERSION = 1

@@ -177,7 +177,7 @@ def test_rk4_compiled_equals_numpy(monkeypatch):
 def test_forced_system_kernel_args_add_the_point_force():
     """The FRF time method's forced system (a point force F(t) b on the drive) hands the
     integrators compiled-residual arguments that include the force at t."""
-    from beltid.models.simulate import _Forced
+    from beltid.models.virtual_rig import _Forced
 
     s = build_drive(198.0, 12)
     rng = np.random.default_rng(4)

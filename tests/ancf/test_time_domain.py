@@ -77,7 +77,7 @@ def test_free_response_spectrum_matches_linearised_span_modes():
     """Pluck by 10 um (small enough that the stretching of a 1 mm pluck, +0.3 % here, stays below
     1e-5), integrate 0.2 s with generalised-alpha, extract the frequencies: modes 1 and 2 of the
     6-element span within 0.02 % of its linearised modes."""
-    from beltid.identify.sinusoids import extract_frequencies
+    from beltid.signal import extract_frequencies
 
     s, q0 = _plucked_span(amp=1e-5)
     f_lin = upper_span_frequencies(s, 2)

@@ -16,8 +16,8 @@ from click.testing import CliRunner
 from beltid.cli.main import cli
 from beltid.io import read_damping, read_frequencies
 from tests.conftest import write_csv
-from tests.identify.test_circle_fit import SPAN_396, hyst
-from tests.identify.test_h1 import simulate, two_dof
+from tests.signal.test_circle_fit import SPAN_396, hyst
+from tests.signal.test_h1 import simulate, two_dof
 
 HEADER = "tension_N,sensor,mode,frequency_Hz,damping_ratio,damping_ratio_std,loss_factor"
 

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from beltid.cli.main import cli
-from beltid.identify.sinusoids import damped_sinusoids
+from beltid.signal import damped_sinusoids
 from beltid.io import read_csv, read_frequencies
 from tests.conftest import write_csv
 

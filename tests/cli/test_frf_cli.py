@@ -12,7 +12,7 @@ from beltid.cli.main import cli
 from beltid.io.types import FRF
 from beltid.io.uff import write_uff
 from tests.conftest import write_csv
-from tests.identify.test_h1 import simulate, two_dof
+from tests.signal.test_h1 import simulate, two_dof
 
 FS = 512.0
 

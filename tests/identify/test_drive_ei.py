@@ -64,7 +64,7 @@ def test_time_route_agrees_with_linearised_route():
     0.5 %, the mirror estimate of the second member being approximate): the members are the dominant one and, with the pair's near 50/50 energy shares, the
     mirror of it about the share-weighted centre."""
     from beltid.io import load_config
-    from beltid.models.simulate import free_response_frequencies
+    from beltid.models.drive_time import free_response_frequencies
 
     EI, F = 0.02, [198.0] * 3
     cfg = load_config(None, ["simulator.elements=32"])

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from beltid.identify.decay import fit_decay
+from beltid.signal.decay import fit_decay
 from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
 from beltid.io import read_modal
 from tests.conftest import CA_TRUE, DATA, EA_TRUE, MASS_KG, RIBS, modal_of, synth_decay

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from beltid.errors import StoreError
-from beltid.identify.result import FitResult, Parameter, Table
+from beltid.result import FitResult, Parameter, Table
 from beltid.store import SCHEMA_VERSION, list_runs, read_run, write_run
 
 

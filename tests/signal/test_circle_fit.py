@@ -1,4 +1,4 @@
-"""Circle fit (beltid.identify.circle_fit, MODEL.md §4.3, equation (12)).
+"""Circle fit (beltid.signal.circle_fit, MODEL.md §4.3, equation (12)).
 
 Tolerances, and where they come from:
 
@@ -15,7 +15,7 @@ Tolerances, and where they come from:
   pair's eta by about delta/sin(theta); averaged over the n points the std of eta/eta is about
   1.5 delta/sqrt(n) (Monte Carlo, 100 runs); the test allows 4 x 2 delta/sqrt(n) around the
   noise-free estimate.
-* H1 FRFs: leakage bias b = (2/3)(1.5 df / B_r)^2 (beltid.identify.h1.damping_resolution_bias)
+* H1 FRFs: leakage bias b = (2/3)(1.5 df / B_r)^2 (beltid.signal.h1.damping_resolution_bias)
   plus the random error.
 """
 
@@ -28,12 +28,12 @@ import numpy as np
 import pytest
 
 from beltid.errors import InputError
-from beltid.identify.circle_fit import (ALIKE_DEG, MIN_ANGLE_DEG, circle_fit, circle_fit_mode,
+from beltid.signal.circle_fit import (ALIKE_DEG, MIN_ANGLE_DEG, circle_fit, circle_fit_mode,
                                         circle_fit_result, damping_records, find_mode_bands,
                                         fit_circle, fit_circle_algebraic, parse_band)
-from beltid.identify.h1 import damping_resolution_bias, estimate_frf, random_error, welch_settings
+from beltid.signal.h1 import damping_resolution_bias, estimate_frf, random_error, welch_settings
 from beltid.io.types import FRF
-from tests.identify.test_h1 import exact_continuous, simulate, two_dof
+from tests.signal.test_h1 import exact_continuous, simulate, two_dof
 
 TWO_PI = 2 * np.pi
 

@@ -1,4 +1,4 @@
-"""Damped-sinusoid estimation (beltid.identify.sinusoids): spectrum, ESPRIT, nonlinear least squares
+"""Damped-sinusoid estimation (beltid.signal): spectrum, ESPRIT, nonlinear least squares
 and the extraction of span natural frequencies (MODEL.md §4.2).
 
 Tolerances come from the noise: the Cramer-Rao bound (CRB) of every parameter is computed here from
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from beltid.errors import InputError
-from beltid.identify.sinusoids import (amplitude_spectrum, damped_sinusoids, detection_threshold,
+from beltid.signal import (amplitude_spectrum, damped_sinusoids, detection_threshold,
                                        esprit, extract_frequencies, first_estimates,
                                        fit_damped_sinusoids, interpolate_peaks, model_order,
                                        noise_floor)

@@ -46,7 +46,7 @@ For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in H
 
 Warnings (strings, returned, never printed) when fewer than ``min_lines_half_power`` (3) lines lie
 inside the half-power band, when the analysis window's resolution bias on the damping is likely above
-5 % (FRFs estimated from time series, :func:`beltid.identify.h1.damping_resolution_bias`), when the surface
+5 % (FRFs estimated from time series, :func:`beltid.signal.h1.damping_resolution_bias`), when the surface
 is not flat along its diagonal, or the points lie poorly on a circle. A mode without a usable peak,
 or with too few points, is an :class:`~beltid.errors.InputError` naming the FRF and the mode.
 """
@@ -62,8 +62,8 @@ import scipy.optimize
 import scipy.signal
 
 from beltid.errors import InputError
-from beltid.identify.h1 import damping_resolution_bias
-from beltid.identify.result import FitResult, Parameter, Table
+from beltid.signal.h1 import damping_resolution_bias
+from beltid.result import FitResult, Parameter, Table
 from beltid.io.types import FRF
 
 #: Angle thresholds of the damping-surface diagonal (degrees); see module docstring, step 4.
@@ -83,7 +83,7 @@ MIN_LINES_HALF_POWER = 3.0
 MAX_RESOLUTION_BIAS = 0.05
 MAX_DIAGONAL_SPREAD = 0.10
 MAX_CIRCLE_RMS = 0.05
-#: Equivalent noise bandwidth (lines) of the Hann window used by :mod:`beltid.identify.h1`.
+#: Equivalent noise bandwidth (lines) of the Hann window used by :mod:`beltid.signal.h1`.
 HANN_ENBW_BINS = 1.5
 
 MODAL_CONSTANT_UNIT = "1/kg"

@@ -1,7 +1,7 @@
 """Damped free decay of a 1-DOF system: natural frequency and damping ratio (MODEL.md §4.1).
 
 The reference estimate is a nonlinear least-squares fit of a damped sinusoid with offset,
-y(t) = c + A exp(-delta omega0 t) cos(omega_d t + phi) (:func:`beltid.identify.sinusoids.
+y(t) = c + A exp(-delta omega0 t) cos(omega_d t + phi) (:func:`beltid.signal.
 fit_damped_sinusoids` with one mode), started from the FFT peak and the logarithmic decrement. The logarithmic
 decrement and the Hilbert envelope are independent checks. The same model holds for displacement,
 velocity and acceleration records (a derivative of a damped sinusoid is one with the same omega0
@@ -18,7 +18,7 @@ import numpy as np
 from scipy import signal
 
 from beltid.errors import InputError
-from beltid.identify.sinusoids import fit_damped_sinusoids
+from beltid.signal.damped_sinusoids import fit_damped_sinusoids
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""H1/H2 estimation (beltid.identify.h1) on a simulated 2-DOF system driven by random force.
+"""H1/H2 estimation (beltid.signal.h1) on a simulated 2-DOF system driven by random force.
 
 The system is discretised exactly (zero-order hold) and run through scipy.signal.lfilter, so the
 exact FRF an estimator should return is the discrete system's, freqz(b, a). Tolerances come from
@@ -14,7 +14,7 @@ import scipy.linalg
 import scipy.signal
 
 from beltid.errors import InputError
-from beltid.identify.h1 import (damping_resolution_bias, estimate_frf, frf_from_timeseries,
+from beltid.signal.h1 import (damping_resolution_bias, estimate_frf, frf_from_timeseries,
                                 random_error, welch_settings)
 from beltid.io.types import TimeSeries
 

@@ -4,7 +4,7 @@ reported uncertainty honest (coverage over noise realisations)."""
 import numpy as np
 import pytest
 
-from beltid.identify.decay import fit_decay, logarithmic_decrement
+from beltid.signal.decay import fit_decay, logarithmic_decrement
 from tests.conftest import synth_decay
 
 
