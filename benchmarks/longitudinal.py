@@ -16,7 +16,7 @@ import numpy as np
 from click.testing import CliRunner
 
 from beltid.cli.main import cli
-from beltid.identify.decay import fit_decay
+from beltid.signal.decay import fit_decay
 
 
 def best_of(fn, n=7):
