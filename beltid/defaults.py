@@ -1,5 +1,5 @@
 """The one defaults table: rig and belt values used when no ``--config`` is given, and the
-numerical defaults of the fits. Values are those of the published 5PK1200 rig (MODEL.md §4,
+numerical defaults of the fits. Values are those of the published 5PK1200 rig (docs/model.md §4,
 data/paper-5pk1200/README.md); ``configs/5pk1200.toml`` holds the same values (a test checks it).
 """
 
@@ -27,7 +27,7 @@ DEFAULT_CONFIG = {
     "simulator": {
         "elements": 96,                  # drive: 0.02 % converged (ancf/NOTES.md); 32 is 0.6 % off
         "graded": True,
-        "pulleys": "free",               # revolute joints to ground (MODEL.md §2); "fixed" holds them
+        "pulleys": "free",               # revolute joints to ground (docs/model.md §2); "fixed" holds them
         "pulley_inertia_kg_m2": 1.3e-4,
         "friction": "penalty-stick",     # "penalty-stick" | "regularised" | "lcp" | "none"
         "mode_pairs": "weighted",        # upper-span frequency of a top/bottom mode pair
@@ -57,7 +57,7 @@ STEP_ORDER = {"generalized-alpha": 2, "rk4": 4}   # convergence order of the fix
 FRF_METHODS = ("linear", "time")
 #: Span force when ``--tension-N`` is not given (the lowest tension of the published campaign).
 DEFAULT_TENSION_N = 198.0
-#: Belt-weight specimen when not given (MODEL.md §4.1: L = 0.3 m of the three, m = 66.4 kg).
+#: Belt-weight specimen when not given (docs/model.md §4.1: L = 0.3 m of the three, m = 66.4 kg).
 DEFAULT_SPECIMEN_LENGTH_M = 0.3
 DEFAULT_SPECIMEN_MASS_KG = 66.4
 #: A force point closer than this fraction of the span to a span end is "at the tangent point".

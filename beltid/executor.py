@@ -1,4 +1,4 @@
-"""The one executor seam for independent model runs (ARCHITECTURE.md: 'Parallel and distributed
+"""The one executor seam for independent model runs (docs/architecture.md: 'Parallel and distributed
 runs sit behind one executor seam'). Fits call :func:`map_jobs`; they never know where a job
 runs, and only the calling process writes the store.
 

@@ -119,7 +119,7 @@ def _py(x):
 class FitResult:
     """The outcome of one identification (see module docstring).
 
-    ``parameters`` name -> :class:`Parameter` (DATA.md names: EA, cA, EI, alpha, beta,
+    ``parameters`` name -> :class:`Parameter` (docs/data.md names: EA, cA, EI, alpha, beta,
     ``<effect>.<parameter>``); ``tables`` name -> :class:`Table`; ``groups`` a list of
     ``{"name"/"specimen"/...: ..., "parameters": {name: Parameter}}``; ``series`` name -> dict of
     arrays (with optional ``"_units"`` dict); ``extra`` command-specific JSON fields.
@@ -155,7 +155,7 @@ class FitResult:
         return len(t.measured) if t is not None else 0
 
     def to_dict(self) -> dict:
-        """The JSON object of DATA.md ('Results on standard output')."""
+        """The JSON object of docs/data.md ('Results on standard output')."""
         t = self.main_table
         d = {
             "command": self.command,

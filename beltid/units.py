@@ -1,4 +1,4 @@
-"""SI unit names and the per-rib convention, in one place (DATA.md, 'Per-rib convention').
+"""SI unit names and the per-rib convention, in one place (docs/data.md, 'Per-rib convention').
 
 A poly-V belt with ``ribs`` ribs is described per rib for EA (N/rib), cA (N s/rib) and EI (N m^2/rib);
 mass per length and tensions are whole-belt. Every conversion between the two goes through

@@ -5,11 +5,11 @@ Run ``python benchmarks/exudyn_models.py`` (add ``--quick`` for one tension, ``-
 Exudyn is an optional dependency (the ``bench`` extra: ``pip install exudyn``); it is imported
 lazily, and without it the script says so and exits with status 0.
 
-Models (whole-belt SI values of MODEL.md and the rig: rho = 0.096 kg/m, EA = 5*30400 N,
+Models (whole-belt SI values of docs/model.md and the rig: rho = 0.096 kg/m, EA = 5*30400 N,
 EI = 5*9.6e-3 N m^2)
 ------------------------------------------------------------------------------------------------
 (a) :func:`build_span` -- a pinned-pinned span of ``L_sp = 0.515 m`` of Exudyn's
-    ``ObjectANCFCable2D`` (the planar ANCF cable element without shear, the element of MODEL.md
+    ``ObjectANCFCable2D`` (the planar ANCF cable element without shear, the element of docs/model.md
     section 1), pre-stretched between two pins so that its axial force is exactly F
     (Exudyn's strain is ``|r'| - 1``, so the stretch is ``1 + F/EA``). ``parameters="deformed"``
     (default) gives the element ``rho*lambda`` so that the mass per *stretched* length is rho, the
@@ -693,7 +693,7 @@ def response_frequencies(t, y, f_guess, fft_refine=True, pad=16):
 # ------------------------------------------------------------------------------------------------
 
 def pinned_span_frequencies(EI, rho, tension, span_length, modes=(1, 2, 3)):
-    """MODEL.md equation (11)."""
+    """docs/model.md equation (11)."""
     i = np.asarray(modes, float)
     return np.sqrt(EI / rho * (np.pi * i**2 / (2 * span_length**2)) ** 2
                    + tension / rho * (i / (2 * span_length)) ** 2)

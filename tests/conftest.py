@@ -8,7 +8,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data" / "paper-5pk1200"
 
-# The published 5PK1200 rig (MODEL.md §4.1)
+# The published 5PK1200 rig (docs/model.md §4.1)
 MASS_KG = 66.4
 RIBS = 5
 EA_TRUE = 30400.0 * RIBS   # N, whole belt

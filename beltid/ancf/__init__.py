@@ -1,4 +1,4 @@
-"""The planar ANCF belt simulator (MODEL.md §1-§3): pure numpy/scipy, no files, no printing.
+"""The planar ANCF belt simulator (docs/model.md §1-§3): pure numpy/scipy, no files, no printing.
 
 Top-level API (whole-belt SI units: N, N s, N m^2, kg/m, m, kg, Hz)::
 

@@ -1,4 +1,4 @@
-"""Closed-form references used to check the simulator (MODEL.md (10), (11)).
+"""Closed-form references used to check the simulator (docs/model.md (10), (11)).
 
 These are the formulas of the spec, in the simulator's units, so that tests and benchmarks compare
 against one implementation. The fitting code of ``models/`` keeps its own copy of the physics it fits.

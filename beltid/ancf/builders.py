@@ -26,7 +26,7 @@ from .analytic import stretch_from_tension
 from .mesh import uniform_mesh
 from .system import BeltProperties, MechanicalSystem
 
-# Rig defaults (MODEL.md, data/paper-5pk1200/README.md), whole belt of 5 ribs.
+# Rig defaults (docs/model.md, data/paper-5pk1200/README.md), whole belt of 5 ribs.
 RIG = dict(EA=5 * 30400.0, cA=5 * 4.1, EI=5 * 9.6e-3, rho=0.096, pulley_radius=0.027,
            center_distance=0.515, belt_length=1.2, mu=1.2, transducer_mass=0.020)
 

@@ -2,14 +2,14 @@
 
 Contact points and the two integration schemes (``scheme=``)
 ------------------------------------------------------------
-Every element carries ``m`` contact points equally spaced in xi (MODEL.md §2: m = 5, xi = 0, 1/4,
+Every element carries ``m`` contact points equally spaced in xi (docs/model.md §2: m = 5, xi = 0, 1/4,
 1/2, 3/4, 1; the default here is m = 9 with the continuous scheme, which halves the point spacing
 at little cost and cut the remaining wiggle of the frequencies vs EI 3x). The penalty parameters
 are *per unit length* (independent of the mesh); the scheme decides how the penalty integral
 U = k_P/2 * integral max(0, g_N)^2 dx  over the element is evaluated from the point gaps
 g_i = R - |r_i - c|:
 
-``"points"`` (the MODEL.md reference)
+``"points"`` (the docs/model.md reference)
     point law (9) at every point with the trapezoidal tributary length
     ``w = L_el (1/8, 1/4, 1/4, 1/4, 1/8)`` (so a node shared by two elements stands for L/4 like the
     interior points):  ``F_N = w max(0, k_P g_N + c_P dg_N/dt)  if g_N > 0``.
@@ -101,7 +101,7 @@ def penalty_from_tension(tension: float, radius: float, penetration_ratio: float
 
 def contact_points(m: int = 5):
     """Local coordinates xi (m,) and trapezoidal tributary weights (fractions of L_el) of m equally
-    spaced contact points per element (m = 5: MODEL.md's xi = 0, 1/4, 1/2, 3/4, 1)."""
+    spaced contact points per element (m = 5: docs/model.md's xi = 0, 1/4, 1/2, 3/4, 1)."""
     if isinstance(m, (bool, np.bool_)) or int(m) != m or int(m) < 2:
         raise InputError(f"contact points per element must be an integer >= 2, got {m!r}")
     m = int(m)
@@ -130,8 +130,8 @@ class ContactParameters:
     v_reg: float = 1e-3              # m/s, regularised law
     k_T: float | None = None         # N/m^2 tangential stick stiffness per unit length (default k_P)
     c_T: float = 0.0                 # N s/m^2 tangential damping of the stick spring
-    scheme: str = "continuous"       # "continuous" (default) | "points" (MODEL.md reference)
-    points_per_element: int = 9      # 5 in the MODEL.md reference
+    scheme: str = "continuous"       # "continuous" (default) | "points" (docs/model.md reference)
+    points_per_element: int = 9      # 5 in the docs/model.md reference
 
     def __post_init__(self):
         if self.friction not in FRICTION_LAWS:

@@ -214,7 +214,7 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
     ``slider``: "free" (force-controlled, mass ``slider_mass``) or "fixed" (held at its equilibrium).
     ``point_masses``: (distance from the left end of the upper span (m), mass (kg)) pairs, e.g. the
     20 g transducer at the excitation point.
-    ``contact_scheme``: "continuous" (default) or "points" (MODEL.md reference), ``contact_points``
+    ``contact_scheme``: "continuous" (default) or "points" (docs/model.md reference), ``contact_points``
     per element (see contact.py). Mesh: ``graded`` with ``arc_elements`` per pulley arc (default
     n // 4) graded towards the tangent points (``arc_grading``, middle/end element length) and the
     spans graded towards their ends (``span_grading``); see :func:`drive_mesh_coordinates`.

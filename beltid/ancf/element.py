@@ -1,4 +1,4 @@
-"""Planar ANCF beam element (no shear): shape functions and element terms, MODEL.md equations (1)-(7).
+"""Planar ANCF beam element (no shear): shape functions and element terms, docs/model.md equations (1)-(7).
 
 Element ``j`` of reference length ``L_j`` has 8 absolute coordinates
 ``e = [x1, y1, x1', y1', x2, y2, x2', y2']``. Internally every element vector is viewed as four nodal

@@ -1,4 +1,4 @@
-"""Coulomb sticking forces as a linear complementarity problem (MODEL.md section 2, reference friction).
+"""Coulomb sticking forces as a linear complementarity problem (docs/model.md section 2, reference friction).
 
 Setting (one instant)
 ---------------------

@@ -1,4 +1,4 @@
-"""Time integrators for second-order mechanical systems ``M a = f(q, v, t)`` (MODEL.md section 3).
+"""Time integrators for second-order mechanical systems ``M a = f(q, v, t)`` (docs/model.md section 3).
 
 The system protocol (duck-typed; the ANCF belt drive implements it)::
 

@@ -12,7 +12,7 @@ as scalar loops and compiled with numba (``@njit(cache=True)``): one call per ev
 microseconds. Tangents (rarely needed: the integrators reuse factorisations) stay in numpy.
 
 The kernels compute exactly what ``ElementSet.axial_forces`` + the bending and Rayleigh terms
-(MODEL.md (4)-(7)) and ``Contact.evaluate(...).Q`` / ``Contact.update_state`` compute (law (9),
+(docs/model.md (4)-(7)) and ``Contact.evaluate(...).Q`` / ``Contact.update_state`` compute (law (9),
 the continuous or the point scheme, friction "none", "regularised" or "penalty-stick"); tests
 compare the two to round-off (tests/ancf/test_kernels.py).
 

@@ -1,4 +1,4 @@
-"""Linear complementarity problems by Lemke's complementary pivoting (MODEL.md section 2).
+"""Linear complementarity problems by Lemke's complementary pivoting (docs/model.md section 2).
 
 Problem (LCP(A, b))::
 

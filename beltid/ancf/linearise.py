@@ -1,4 +1,4 @@
-"""Linearisation about an equilibrium: M, tangent stiffness K_t, tangent damping C_t (MODEL.md §3).
+"""Linearisation about an equilibrium: M, tangent stiffness K_t, tangent damping C_t (docs/model.md §3).
 
 ``K_t = -df/dq`` and ``C_t = -df/dv`` of the system protocol at ``(q_eq, v = 0)``, i.e.
 ``K_t = d(f_l + K_M e - Q_contact)/de`` and ``C_t = alpha M + beta K_M + d f_c/de' + contact damping``
@@ -8,7 +8,7 @@ Options:
 
 * ``eta``: hysteretic loss factor, ``K_t -> K_t (1 + i eta)`` (frequency-independent; meaningful in
   the frequency domain: FRFs and complex modes).
-* ``rayleigh="bending"`` (default, MODEL.md (7)): the beta term damps the bending stiffness K_M only.
+* ``rayleigh="bending"`` (default, docs/model.md (7)): the beta term damps the bending stiffness K_M only.
   ``rayleigh="tangent"``: replace ``beta K_M`` by ``beta K_t`` (classical Rayleigh damping of the
   linearised model, for which every mode has xi = alpha/(2 omega) + beta omega/2 when alpha acts on
   the whole mass; see :func:`linearise`).
@@ -49,7 +49,7 @@ def linearise(system, state=None, *, eta: float = 0.0, rayleigh: str = "bending"
     for the system's reference configuration, which solve_static sets to the equilibrium).
 
     ``rayleigh="tangent"`` uses ``alpha M + beta K_t`` with the *whole* mass matrix M (point masses
-    and rigid bodies included) instead of the belt-element Rayleigh matrix of MODEL.md (7).
+    and rigid bodies included) instead of the belt-element Rayleigh matrix of docs/model.md (7).
     """
     if rayleigh not in ("bending", "tangent"):
         raise InputError(f"unknown rayleigh option {rayleigh!r}; choose 'bending' or 'tangent'")

@@ -11,7 +11,7 @@ Protocol used by the time integrators (integrate.py) and by static/linearise/mod
 coordinates (belt nodal coordinates first, ``4 * n_nodes`` of them, then the rigid DOFs in the order
 they were added). Fixed DOFs keep their reference value (and zero velocity).
 
-Damping of the belt follows MODEL.md (5), (7): Kelvin-Voigt axial damping ``cA`` and Rayleigh
+Damping of the belt follows docs/model.md (5), (7): Kelvin-Voigt axial damping ``cA`` and Rayleigh
 damping ``alpha M^j + beta K_M^j`` of the *belt elements* (point masses and rigid bodies are not
 Rayleigh-damped).
 """

@@ -1,4 +1,4 @@
-"""``beltid circle-fit``: modal damping ratios by circle fit of FRFs (MODEL.md §4.3, eq. (12))."""
+"""``beltid circle-fit``: modal damping ratios by circle fit of FRFs (docs/model.md §4.3, eq. (12))."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import click
 
 from beltid.cli.options import check_plot_path, guarded, output_options
 
-#: Columns of ``--format csv``: one row per (tension, sensor, mode); a damping table (DATA.md §4)
-#: that is also a frequencies table (DATA.md §2).
+#: Columns of ``--format csv``: one row per (tension, sensor, mode); a damping table (docs/data.md §4)
+#: that is also a frequencies table (docs/data.md §2).
 CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "damping_ratio",
                "damping_ratio_std", "loss_factor")
 #: Fits drawn in one --plot figure (one row each).
@@ -69,7 +69,7 @@ def damping_table_text(fits, damping: str) -> str:
 def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, fmt, store_path,
             plot_path):
     """Damping ratio, loss factor, natural frequency and modal constant of each mode of each FRF
-    by circle fit (MODEL.md §4.3).
+    by circle fit (docs/model.md §4.3).
 
     FRF is an frf table (frequency_Hz,re,im[,tension_N][,sensor][,coherence]; '-' reads stdin,
     e.g. from `beltid frf ... --format csv`) or a UFF dataset-58 file (.uff/.unv).

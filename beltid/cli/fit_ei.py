@@ -20,7 +20,7 @@ from beltid.errors import InputError
 @click.option("--jobs", type=int, default=1, show_default=True,
               help="drive only: tensions solved in parallel processes.")
 @click.option("--diagnose", is_flag=True,
-              help="Refit with each candidate effect added and rank them (MODEL.md §5).")
+              help="Refit with each candidate effect added and rank them (docs/model.md §5).")
 @common_options
 @guarded
 def command(freqs, model, method, elements, jobs, diagnose, config_path, overrides, effects, fmt,

@@ -21,7 +21,7 @@ TWO_PI = 6.283185307179586
 @click.option("--mass-kg", "mass_kg", type=float, multiple=True,
               help="Weight in kg (once for all files, or once per file).")
 @click.option("--diagnose", is_flag=True,
-              help="Refit with each candidate effect added and rank them (MODEL.md §5).")
+              help="Refit with each candidate effect added and rank them (docs/model.md §5).")
 @click.option("--ribs", type=int, default=None, help="Number of ribs (default: from the manifest, "
               "the modal table or the config).")
 @common_options

@@ -1,4 +1,4 @@
-"""``beltid frequencies``: span natural frequencies from free responses (MODEL.md §4.2, DATA.md §2)."""
+"""``beltid frequencies``: span natural frequencies from free responses (docs/model.md §4.2, docs/data.md §2)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import click
 from beltid.cli.options import check_plot_path, guarded, output_options, per_file
 from beltid.errors import InputError
 
-#: Columns of ``--format csv``: a frequencies table (DATA.md §2) that ``beltid fit-ei -`` reads.
+#: Columns of ``--format csv``: a frequencies table (docs/data.md §2) that ``beltid fit-ei -`` reads.
 CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz")
 
 

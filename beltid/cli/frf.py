@@ -1,4 +1,4 @@
-"""``beltid frf``: FRF table (DATA.md §3) from force/response time series by H1/H2, or from UFF 58."""
+"""``beltid frf``: FRF table (docs/data.md §3) from force/response time series by H1/H2, or from UFF 58."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence
 
 
 def _as_receptance(frf):
-    """The FRF as receptance (m/N), DATA.md's frf table; lines at 0 Hz are dropped if needed."""
+    """The FRF as receptance (m/N), docs/data.md's frf table; lines at 0 Hz are dropped if needed."""
     import numpy as np
 
     from beltid.signal.circle_fit import convert_frf

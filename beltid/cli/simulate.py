@@ -172,14 +172,14 @@ def render_free(result, fmt) -> str:
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        if result.model == "belt-weight":  # DATA.md §1 modal table (fit-longitudinal reads it)
+        if result.model == "belt-weight":  # docs/data.md §1 modal table (fit-longitudinal reads it)
             st = result.extra["settings"]
             w.writerow(["length_m", "mass_kg", "frequency_Hz", "damping_ratio"])
             for i in range(len(tab.measured)):
                 if math.isfinite(tab.measured[i]):
                     w.writerow([repr(st["length_m"]), repr(st["mass_kg"]), repr(float(tab.measured[i])),
                                 repr(float(damp.measured[i]))])
-        else:  # DATA.md §2 frequencies table (fit-ei reads it)
+        else:  # docs/data.md §2 frequencies table (fit-ei reads it)
             w.writerow(["tension_N", "mode", "frequency_Hz", "sensor", "uncertainty_Hz"])
             for i in range(len(tab.measured)):
                 if math.isfinite(tab.measured[i]):
@@ -226,7 +226,7 @@ def render_frf(result, fmt) -> str:
     recs = frf_records(result)
     if fmt == "json":
         return to_json(result) + "\n"
-    if fmt == "csv":  # DATA.md §3 frf table (receptance, m/N)
+    if fmt == "csv":  # docs/data.md §3 frf table (receptance, m/N)
         lines = ["frequency_Hz,re,im,tension_N,sensor"]
         for f, H, t, s in recs:
             ts = "" if t is None else f"{t:g}"
@@ -287,7 +287,7 @@ def _run(solution, *, model, tension_N, elements, length_m, mass_kg, config_path
 
 @click.group("simulate")
 def command():
-    """Simulate the planar ANCF belt models (MODEL.md §1-§3) with the config's belt, rig and
+    """Simulate the planar ANCF belt models (docs/model.md §1-§3) with the config's belt, rig and
     [simulator] values (per-rib EA, cA, EI converted to the whole belt).
 
     \b

@@ -1,4 +1,4 @@
-"""Switchable model effects (MODEL.md §5), registered in :mod:`beltid.effects.registry`."""
+"""Switchable model effects (docs/model.md §5), registered in :mod:`beltid.effects.registry`."""
 
 from beltid.effects.registry import EFFECTS, Effect, EffectParam, get_effect, resolve_effects
 

@@ -1,4 +1,4 @@
-"""``added-mass`` (MODEL.md §5): a point mass m_p (kg) on the span at x_p (m from the left pulley's
+"""``added-mass`` (docs/model.md §5): a point mass m_p (kg) on the span at x_p (m from the left pulley's
 tangent point), e.g. the shaker's mounting plate and force-transducer base. Applied as
 m_p N(x_p)^T N(x_p) in the span FE mass matrix and as a point mass in the ANCF drive."""
 

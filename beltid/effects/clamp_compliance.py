@@ -1,4 +1,4 @@
-"""``clamp-compliance`` (MODEL.md §5): an effective extra length dL at the clamps of a belt–weight
+"""``clamp-compliance`` (docs/model.md §5): an effective extra length dL at the clamps of a belt–weight
 specimen, so that k = EA/(L + dL) and c = cA/(L + dL)."""
 
 import numpy as np

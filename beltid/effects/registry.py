@@ -1,4 +1,4 @@
-"""The one table of model effects (MODEL.md §5). Each effect names its parameters (JSON names
+"""The one table of model effects (docs/model.md §5). Each effect names its parameters (JSON names
 ``<effect>.<parameter>``), their default start values and bounds, and the models it applies to.
 The physics of an effect lives in its own module beside this one; this table only describes."""
 

@@ -1,4 +1,4 @@
-"""``tension-offset`` (MODEL.md §5): the span force differs from the measured one,
+"""``tension-offset`` (docs/model.md §5): the span force differs from the measured one,
 F_model = scale * F_measured + dF (N)."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Model discrepancy: where a fit fails and which missing effect explains it (MODEL.md §5).
+"""Model discrepancy: where a fit fails and which missing effect explains it (docs/model.md §5).
 
 :func:`residual_structure` summarises residuals per mode, per tension (per specimen, per sensor)
 and their trends. :func:`rank_effects` refits with each candidate effect added, one at a time,

@@ -1,4 +1,4 @@
-"""Longitudinal stiffness EA and Kelvin–Voigt damping cA from belt–weight specimens (MODEL.md §4.1).
+"""Longitudinal stiffness EA and Kelvin–Voigt damping cA from belt–weight specimens (docs/model.md §4.1).
 
 Per specimen, equation (10) turns the natural frequency omega0 and damping ratio delta (from a
 decay fit or a modal table) into EA = omega0^2 m L and cA = 2 delta m L omega0 (whole belt).

@@ -1,4 +1,4 @@
-"""Bending stiffness EI from span natural frequencies (MODEL.md §4.2).
+"""Bending stiffness EI from span natural frequencies (docs/model.md §4.2).
 
 EI (N m^2/rib) and the parameters of the enabled effects are fitted by weighted least squares to
 every (tension, mode[, sensor]) point of a frequencies table, with the model's frequencies from
@@ -72,7 +72,7 @@ def parameter_specs(model: str, effects: dict, cfg) -> tuple[list[ParamSpec], di
             if p.name in given:
                 fixed[full] = float(given[p.name])
             elif name == "added-mass" and p.name == "position_m":
-                fixed[full] = float(cfg["rig"]["excitation_position_m"])  # MODEL.md §5 default
+                fixed[full] = float(cfg["rig"]["excitation_position_m"])  # docs/model.md §5 default
             elif p.name in eff.exclusive and p.name != fit_ex:
                 continue
             else:
@@ -169,7 +169,7 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
 
 def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solver,
                       *, max_iter=4) -> FitResult:
-    """EI by the reference free-response route of MODEL.md §4.2 (``fit-ei --model drive
+    """EI by the reference free-response route of docs/model.md §4.2 (``fit-ei --model drive
     --method time``), as a Gauss–Newton iteration on the time-route residuals that uses the
     linearised route's Jacobian.
 

@@ -1,4 +1,4 @@
-"""Input layer: readers and validators for every input of DATA.md (see :mod:`beltid.io.readers`)."""
+"""Input layer: readers and validators for every input of docs/data.md (see :mod:`beltid.io.readers`)."""
 
 from beltid.io.config import Config, load_config, read_manifest
 from beltid.io.csvtable import RawTable, read_bytes, read_csv

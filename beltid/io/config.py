@@ -1,4 +1,4 @@
-"""Rig/belt configuration (``configs/*.toml``, DATA.md 'Rig and belt description') and
+"""Rig/belt configuration (``configs/*.toml``, docs/data.md 'Rig and belt description') and
 specimen manifests. ``--set section.key=value`` overrides go through :func:`apply_overrides`."""
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def flag(cfg, dotted) -> bool:
 
 
 def read_manifest(path) -> tuple[dict, list[Specimen]]:
-    """A specimen manifest (DATA.md §1): top-level keys (e.g. ``ribs``) and ``[[specimen]]`` entries.
+    """A specimen manifest (docs/data.md §1): top-level keys (e.g. ``ribs``) and ``[[specimen]]`` entries.
 
     File paths are resolved relative to the manifest.
     """

@@ -1,4 +1,4 @@
-"""Low-level CSV reading with validation that names the file, column and line (DATA.md, header).
+"""Low-level CSV reading with validation that names the file, column and line (docs/data.md, header).
 
 Comment lines (starting with ``#``) and blank lines are skipped, but line numbers in error messages
 are those of the file as a user sees it in an editor. ``-`` reads standard input.

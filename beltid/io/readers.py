@@ -1,4 +1,4 @@
-"""Readers and validators for every input of DATA.md, returning the typed structures of
+"""Readers and validators for every input of docs/data.md, returning the typed structures of
 :mod:`beltid.io.types`. Every failure names the file, column and row (InputError -> exit 2)."""
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def sampling_jitter(t: np.ndarray) -> float:
 
 
 def read_decay(path, *, length_m=None, mass_kg=None, ribs=None, table=None) -> DecaySeries:
-    """Belt-weight free decay (DATA.md §1): ``time_s`` + displacement/velocity/acceleration."""
+    """Belt-weight free decay (docs/data.md §1): ``time_s`` + displacement/velocity/acceleration."""
     tb = _table(path, table)
     t = tb.numeric("time_s")
     quantity = next((c for c in DECAY_SIGNALS if tb.has(c)), None)
@@ -174,12 +174,12 @@ def read_timeseries(path, *, required=("time_s",), tension_N=None, table=None,
 
 
 def read_force_response(path, *, tension_N=None) -> TimeSeries:
-    """Force/response records ``time_s,force_N,disp_<sensor>_m...`` (DATA.md §3)."""
+    """Force/response records ``time_s,force_N,disp_<sensor>_m...`` (docs/data.md §3)."""
     return read_timeseries(path, required=("time_s", "force_N"), tension_N=tension_N)
 
 
 def detect_kind(table: RawTable) -> str:
-    """Which DATA.md input a CSV is, from its header: 'modal', 'decay', 'frequencies', 'damping',
+    """Which docs/data.md input a CSV is, from its header: 'modal', 'decay', 'frequencies', 'damping',
     'frf', 'force-response', 'span-response' or 'unknown'."""
     c = set(table.columns)
     if {"length_m", "mass_kg", "frequency_Hz", "damping_ratio"} <= c:

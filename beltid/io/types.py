@@ -1,6 +1,6 @@
 """Typed, unit-named structures that the readers of :mod:`beltid.io` return.
 
-Every array is SI, named with its unit suffix as in DATA.md. ``source`` is the file the data came from
+Every array is SI, named with its unit suffix as in docs/data.md. ``source`` is the file the data came from
 (``'-'`` for standard input), kept so later errors and the store's provenance can name it.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 
 @dataclass
 class DecaySeries:
-    """Belt-weight free decay (DATA.md §1): time and one motion signal of the weight.
+    """Belt-weight free decay (docs/data.md §1): time and one motion signal of the weight.
 
     ``signal`` is displacement (m), velocity (m/s) or acceleration (m/s^2) as ``quantity`` says.
     """
@@ -34,7 +34,7 @@ class DecaySeries:
 
 @dataclass
 class ModalTable:
-    """Belt-weight modal parameters, one row per specimen (DATA.md §1 'modal table')."""
+    """Belt-weight modal parameters, one row per specimen (docs/data.md §1 'modal table')."""
 
     length_m: np.ndarray
     mass_kg: np.ndarray
@@ -47,7 +47,7 @@ class ModalTable:
 
 @dataclass
 class FrequencyTable:
-    """Span natural frequencies, long format (DATA.md §2)."""
+    """Span natural frequencies, long format (docs/data.md §2)."""
 
     tension_N: np.ndarray
     mode: np.ndarray
@@ -63,7 +63,7 @@ class FrequencyTable:
 
 @dataclass
 class DampingTable:
-    """Modal damping ratios, long format (DATA.md §4). Viscous ratio; 2 xi = eta."""
+    """Modal damping ratios, long format (docs/data.md §4). Viscous ratio; 2 xi = eta."""
 
     tension_N: np.ndarray
     mode: np.ndarray
@@ -80,7 +80,7 @@ class DampingTable:
 
 @dataclass
 class FRF:
-    """One measured or simulated frequency response function (DATA.md §3).
+    """One measured or simulated frequency response function (docs/data.md §3).
 
     ``H`` is complex, in m/N for receptance (m/s/N mobility, m/s^2/N accelerance as ``kind`` says);
     ``frequency_Hz`` strictly increasing.
@@ -130,7 +130,7 @@ class TimeSeries:
 
 @dataclass
 class Specimen:
-    """One entry of a manifest (DATA.md §1): a file and its metadata."""
+    """One entry of a manifest (docs/data.md §1): a file and its metadata."""
 
     file: str
     length_m: float | None = None

@@ -1,4 +1,4 @@
-"""Universal File Format dataset 58 (function at nodal DOF) -> :class:`~beltid.io.types.FRF` (DATA.md §3).
+"""Universal File Format dataset 58 (function at nodal DOF) -> :class:`~beltid.io.types.FRF` (docs/data.md §3).
 
 Reads ASCII and binary (58b) files through ``pyuff``. Every dataset 58 of function type 4 (frequency
 response function) becomes one FRF. Its kind comes from the ordinate's specific data type (record 9):

@@ -1,6 +1,6 @@
 """Linear transverse finite-element model of a pre-tensioned Euler–Bernoulli span.
 
-This is the ANCF span of MODEL.md §1 linearised about its straight, tensioned equilibrium: for a
+This is the ANCF span of docs/model.md §1 linearised about its straight, tensioned equilibrium: for a
 straight reference the transverse motion decouples from the axial one and the ANCF tangent
 stiffness reduces to EI * K_bending + F * K_geometric with the same cubic Hermite shape functions.
 It is written out here (rather than building the nonlinear ANCF system and solving its statics)
@@ -31,7 +31,7 @@ def _element_matrices(h):
 
 
 def hermite(xi, h):
-    """Cubic Hermite shape functions (w1, w1', w2, w2') at xi in [0, 1] (MODEL.md (1))."""
+    """Cubic Hermite shape functions (w1, w1', w2, w2') at xi in [0, 1] (docs/model.md (1))."""
     return np.array([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
                      3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)])
 

@@ -1,4 +1,4 @@
-"""The ``belt-weight`` model as a 1-DOF spring–damper (MODEL.md equation (10)).
+"""The ``belt-weight`` model as a 1-DOF spring–damper (docs/model.md equation (10)).
 
 A specimen of free length L (m) carrying a weight m (kg) has stiffness k = EA/L and damping
 c = cA/L (EA in N, cA in N s, whole belt), hence

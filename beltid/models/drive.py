@@ -1,5 +1,5 @@
 """The ``drive`` model for the fits: upper-span natural frequencies of the two-pulley ANCF belt
-drive (MODEL.md §0, §4.2), pre-tensioned to the span force F, from the simulator
+drive (docs/model.md §0, §4.2), pre-tensioned to the span force F, from the simulator
 :mod:`beltid.ancf` (linearised modes about the static equilibrium). The free-response (time) route is
 :class:`beltid.models.drive_time.FreeResponseSolver`.
 

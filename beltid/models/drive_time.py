@@ -17,7 +17,7 @@ from beltid.models.free import run_free
 
 def free_response_frequencies(cfg, tension_N, EI_Nm2, masses=(), n_modes=3, t_end=0.3):
     """First ``n_modes`` upper-span frequencies (Hz) of the drive by the reference method of
-    MODEL.md §4.2: displace the upper span, release, integrate (generalised-alpha), extract the
+    docs/model.md §4.2: displace the upper span, release, integrate (generalised-alpha), extract the
     frequencies of the free response at the span sensors. ``EI_Nm2`` whole belt; ``masses``
     [(kg, m from the left tangent point)]. Per mode the sensor with the smallest frequency
     uncertainty is taken; a mode no sensor shows is NaN (the fit then reports failure)."""

@@ -1,4 +1,4 @@
-"""The ``span`` model: a tensioned pinned–pinned beam of span L_sp (MODEL.md §0, §4.2).
+"""The ``span`` model: a tensioned pinned–pinned beam of span L_sp (docs/model.md §0, §4.2).
 
 Frequencies by equation (11),
 

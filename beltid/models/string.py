@@ -1,4 +1,4 @@
-"""The ``string`` model: a tensioned string of span L_sp (MODEL.md §0),
+"""The ``string`` model: a tensioned string of span L_sp (docs/model.md §0),
 
     f_i = i / (2 L_sp) * sqrt(F / rho)        (F in N, rho in kg/m whole belt, f in Hz)
 

@@ -1,4 +1,4 @@
-"""Figures of FRFs and circle fits (MODEL.md §4.3): magnitude/phase/coherence, Nyquist plot with the
+"""Figures of FRFs and circle fits (docs/model.md §4.3): magnitude/phase/coherence, Nyquist plot with the
 fitted circle, and the damping surface of equation (12) as a heat map.
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no GUI, no

@@ -2,7 +2,7 @@
 
 One panel per sensor: the windowed, zero-padded amplitude spectrum (m against Hz, log amplitude),
 the median noise floor of the fit residual and the detection threshold above it, and a marker with
-the mode number at every reported natural frequency (MODEL.md §4.2, the f_i that equation (11) is
+the mode number at every reported natural frequency (docs/model.md §4.2, the f_i that equation (11) is
 fitted to). Drawn with matplotlib's Agg canvas directly (no pyplot state, no display needed).
 """
 

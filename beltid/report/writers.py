@@ -1,5 +1,5 @@
 """Text renderings of a :class:`~beltid.result.FitResult`: a human table, the JSON object
-and the parameter CSV of DATA.md ('Results on standard output')."""
+and the parameter CSV of docs/data.md ('Results on standard output')."""
 
 from __future__ import annotations
 

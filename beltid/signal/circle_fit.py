@@ -1,4 +1,4 @@
-"""Modal damping by circle fit of FRFs (MODEL.md §4.3, equation (12)).
+"""Modal damping by circle fit of FRFs (docs/model.md §4.3, equation (12)).
 
 For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in Hz given per mode):
 
@@ -38,7 +38,7 @@ For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in H
    an error delta_r of the natural-frequency point changes tan(theta_a/2) + tan(theta_b/2) by
    (sec^2(theta_a/2) - sec^2(theta_b/2)) delta_r / 2, which vanishes for theta_a = theta_b and is
    small for alike angles. The standard deviation of the diagonal values (the surface's spread) is
-   the uncertainty. The viscous damping ratio is xi = eta / 2 (DATA.md §4).
+   the uncertainty. The viscous damping ratio is xi = eta / 2 (docs/data.md §4).
 5. **Modal constant** from the diameter D = 2R: hysteretic |A_r| = D eta omega_r^2, arg A_r =
    arg(z_r - c) + 90 deg; viscous |A_r| = 2 D xi omega_r, arg A_r = arg(z_r - c) (z_r the natural-
    frequency point, c the centre). A_r is the receptance modal constant of
@@ -232,7 +232,7 @@ class CircleFit:
 
     @property
     def damping_ratio(self) -> float:
-        """Viscous damping ratio xi = eta / 2 (DATA.md §4)."""
+        """Viscous damping ratio xi = eta / 2 (docs/data.md §4)."""
         return self.loss_factor / 2.0
 
     @property
@@ -748,7 +748,7 @@ def _series_name(fit: CircleFit, i: int) -> str:
 
 
 def damping_records(fits) -> list[dict]:
-    """One dict per (tension, sensor, mode): the columns of the damping table (DATA.md §4)."""
+    """One dict per (tension, sensor, mode): the columns of the damping table (docs/data.md §4)."""
     return [{"tension_N": ft.tension_N, "sensor": ft.sensor, "mode": ft.mode,
              "frequency_Hz": ft.frequency_Hz, "damping_ratio": ft.damping_ratio,
              "damping_ratio_std": ft.damping_ratio_std, "loss_factor": ft.loss_factor}

@@ -1,4 +1,4 @@
-"""Damped free decay of a 1-DOF system: natural frequency and damping ratio (MODEL.md §4.1).
+"""Damped free decay of a 1-DOF system: natural frequency and damping ratio (docs/model.md §4.1).
 
 The reference estimate is a nonlinear least-squares fit of a damped sinusoid with offset,
 y(t) = c + A exp(-delta omega0 t) cos(omega_d t + phi) (:func:`beltid.signal.

@@ -1,7 +1,7 @@
 """Natural frequencies and damping ratios of free responses: sums of exponentially damped sinusoids.
 
-This is the signal-processing core of ``beltid frequencies`` (MODEL.md §4.2: the measured f_1..f_3 at
-every tension that equation (11) is fitted to) and of the belt-weight free-decay fit (MODEL.md §4.1:
+This is the signal-processing core of ``beltid frequencies`` (docs/model.md §4.2: the measured f_1..f_3 at
+every tension that equation (11) is fitted to) and of the belt-weight free-decay fit (docs/model.md §4.1:
 omega_0 and delta in equation (10)). Pure functions over numpy arrays; nothing here reads files,
 prints or knows about the command line.
 
@@ -149,7 +149,7 @@ class FrequencyExtraction:
                                    warnings=list(self.warnings), spectra=self.spectra, fits=self.fits)
 
     def to_frequency_table(self, tension_N, source=""):
-        """As a :class:`beltid.io.types.FrequencyTable` (DATA.md §2) at span force ``tension_N`` (N)."""
+        """As a :class:`beltid.io.types.FrequencyTable` (docs/data.md §2) at span force ``tension_N`` (N)."""
         from beltid.io.types import FrequencyTable
 
         n = len(self)
@@ -454,7 +454,7 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     """Natural frequencies (Hz), damping ratios and amplitudes of a span free response, per sensor.
 
     ``t``: uniform time axis (s); ``channels``: sensor name -> displacement (m), e.g. the
-    ``disp_<sensor>_m`` columns of DATA.md §2 (``TimeSeries.sensors()``). Frequencies are reported in
+    ``disp_<sensor>_m`` columns of docs/data.md §2 (``TimeSeries.sensors()``). Frequencies are reported in
     [``fmin``, ``fmax``] Hz (defaults 1.5/T and 0.45 fs); every significant peak of the spectrum is
     fitted, so modes just outside the band do not bias those inside or inflate their uncertainty.
 

@@ -1,4 +1,4 @@
-"""FRF estimation from force and response time series by Welch averaging (MODEL.md §4.3, DATA.md §3).
+"""FRF estimation from force and response time series by Welch averaging (docs/model.md §4.3, docs/data.md §3).
 
 With ``F`` the force and ``X`` the response of one segment (windowed, Fourier transformed) and
 ``<.>`` the average over overlapping segments (Welch), the spectra are
@@ -7,7 +7,7 @@ With ``F`` the force and ``X`` the response of one segment (windowed, Fourier tr
 
 and the estimators
 
-    H1 = S_fx / S_ff        (unbiased by noise on the response; the toolkit's default, MODEL.md §4.3)
+    H1 = S_fx / S_ff        (unbiased by noise on the response; the toolkit's default, docs/model.md §4.3)
     H2 = S_xx / S_xf        (unbiased by noise on the force)
     gamma^2 = |S_fx|^2 / (S_ff S_xx)   (ordinary coherence; H1 / H2 = gamma^2 exactly)
 
@@ -262,7 +262,7 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
                         nperseg: int | None = None, overlap: float = DEFAULT_OVERLAP,
                         window=DEFAULT_WINDOW, n_averages: int = DEFAULT_N_AVERAGES,
                         f_min_Hz: float | None = None, f_max_Hz: float | None = None) -> list[FRF]:
-    """One FRF (with coherence) per response channel of a force/response record (DATA.md §3).
+    """One FRF (with coherence) per response channel of a force/response record (docs/data.md §3).
 
     ``ts`` holds ``force_N`` and ``disp_<sensor>_m`` (or ``vel_<sensor>_m_s``/``acc_<sensor>_m_s2``)
     channels; ``sensors`` selects some of them. ``tension_N`` (N) defaults to ``ts.tension_N``.

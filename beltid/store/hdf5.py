@@ -1,4 +1,4 @@
-"""The HDF5 result store (DATA.md 'HDF5 result store').
+"""The HDF5 result store (docs/data.md 'HDF5 result store').
 
 Crash safety by copy-on-write: under an exclusive file lock (``<store>.lock``, filelock) the store
 is copied to a temporary file beside it, the new run is written into the copy, the copy is flushed

@@ -1,6 +1,6 @@
 """The drive's upper-span frequencies are smooth, monotone functions of EI (what the EI fit needs).
 
-With point-wise stiff penalty contact (the MODEL.md reference scheme, ``contact_scheme="points"``)
+With point-wise stiff penalty contact (the docs/model.md reference scheme, ``contact_scheme="points"``)
 the lift-off point of the belt, which clamps the span, jumped by a contact-point spacing as EI
 changed: frequencies fell by up to 2 % when EI rose by 13 % (32 elements), 0.6 % at 64 and
 0.17 % at 128. The continuous contact integral plus the lift-off mesh (nodes at the predicted
@@ -50,7 +50,7 @@ def test_frequencies_smooth_at_fine_scale():
 
 
 def test_reference_point_scheme_still_available_and_jumps():
-    """The MODEL.md reference (5 points per element, point law) stays selectable; on the old
+    """The docs/model.md reference (5 points per element, point law) stays selectable; on the old
     32-element mesh it shows the jump this module guards against (mode 2 falls 2 %)."""
     kw = dict(contact_scheme="points", contact_points=5, liftoff_mesh=False, arc_elements=5,
               arc_grading=1.0, span_grading=3.0)

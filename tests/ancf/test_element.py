@@ -1,4 +1,4 @@
-"""Element terms (MODEL.md (1)-(7)): rigid-body motion, exact integrals, analytic tangents vs finite differences."""
+"""Element terms (docs/model.md (1)-(7)): rigid-body motion, exact integrals, analytic tangents vs finite differences."""
 
 import numpy as np
 import pytest

@@ -82,7 +82,7 @@ V0 = np.array([0.0, 0.1, 0.0, 0.0])
 
 
 class Bounce:
-    """1-D mass under gravity on a stiff unilateral penalty spring (MODEL.md eq. 9 in 1-D)."""
+    """1-D mass under gravity on a stiff unilateral penalty spring (docs/model.md eq. 9 in 1-D)."""
 
     def __init__(self, m=1.0, k=1e6, c=0.0, g=9.81):
         self.m, self.k, self.c, self.g = m, k, c, g

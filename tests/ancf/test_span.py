@@ -56,7 +56,7 @@ def test_rayleigh_damped_complex_modes(alpha, beta):
     m = modes(linearise(s, rayleigh="tangent"), 6, damped=True)
     w = 2 * np.pi * m.frequency_Hz
     assert np.allclose(m.damping_ratio, alpha / (2 * w) + beta * w / 2, rtol=1e-6, atol=1e-12)
-    # MODEL.md (7): beta acts on K_M only -> xi = alpha/(2w) + beta w_b^2/(2w), w_b^2 = phi^T K_M phi / phi^T M phi
+    # docs/model.md (7): beta acts on K_M only -> xi = alpha/(2w) + beta w_b^2/(2w), w_b^2 = phi^T K_M phi / phi^T M phi
     lin = linearise(s)
     mu = modes(lin, 6)
     KM = s._tKM.to_csr(s.free_index, s.n_dof).toarray()

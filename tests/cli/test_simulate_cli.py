@@ -113,7 +113,7 @@ def test_free_span_agrees_with_modes_and_is_stored(tmp_path):
     assert np.max(np.abs(ser["disp_mid_m"])) < 1.05e-4
     assert "frequencies" in run_["measured"] and "frequencies" in run_["model"]
     assert (tmp_path / "free.png").stat().st_size > 10_000
-    # the csv is the DATA.md frequencies table that fit-ei reads
+    # the csv is the docs/data.md frequencies table that fit-ei reads
     csv_ = ok(run("free", *common, "--t-end", "0.2", "--format", "csv")).stdout.splitlines()
     assert csv_[0] == "tension_N,mode,frequency_Hz,sensor,uncertainty_Hz"
 

@@ -1,4 +1,4 @@
-"""Every failure mode of DATA.md gives an InputError naming the file, column and row."""
+"""Every failure mode of docs/data.md gives an InputError naming the file, column and row."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Circle fit (beltid.signal.circle_fit, MODEL.md §4.3, equation (12)).
+"""Circle fit (beltid.signal.circle_fit, docs/model.md §4.3, equation (12)).
 
 Tolerances, and where they come from:
 

@@ -1,5 +1,5 @@
 """Damped-sinusoid estimation (beltid.signal): spectrum, ESPRIT, nonlinear least squares
-and the extraction of span natural frequencies (MODEL.md §4.2).
+and the extraction of span natural frequencies (docs/model.md §4.2).
 
 Tolerances come from the noise: the Cramer-Rao bound (CRB) of every parameter is computed here from
 an independent implementation of the signal model (finite-difference Fisher information
@@ -141,9 +141,9 @@ def test_esprit_decimates_long_records():
 
 
 # ------------------------------------------------------------------------------------------------
-# damped-sinusoid fit: one mode (the belt-weight decay, MODEL.md §4.1)
+# damped-sinusoid fit: one mode (the belt-weight decay, docs/model.md §4.1)
 
-DECAY = dict(f=16.9, z=0.007, A=1e-3, ph=0.4, c=0.3)   # L = 0.2 m specimen of MODEL.md §4.1
+DECAY = dict(f=16.9, z=0.007, A=1e-3, ph=0.4, c=0.3)   # L = 0.2 m specimen of docs/model.md §4.1
 
 
 def decay_record(seed, *, sigma=5e-5, fs=1000.0, T=2.0):
