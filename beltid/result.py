@@ -139,6 +139,8 @@ class FitResult:
     input_files: list = field(default_factory=list)
     config_text: str = ""
     run_id: str | None = None
+    #: in-memory objects for plots and callers (e.g. spectra); never serialised or stored
+    artifacts: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def main_table(self) -> Table | None:
@@ -153,6 +155,20 @@ class FitResult:
     def n_points(self) -> int:
         t = self.main_table
         return len(t.measured) if t is not None else 0
+
+    def to_frame(self, what: str = "parameters"):
+        """A :class:`pandas.DataFrame` of the parameters (``what="parameters"``: name, value, std,
+        unit, per_rib, whole_belt, whole_belt_std), of the main table's residuals
+        (``"residuals"``: its keys, measured, model, residual) or of the table named ``what``."""
+        import pandas as pd
+
+        if what == "parameters":
+            rows = [{"name": k, **p.to_dict()} for k, p in self.parameters.items()]
+            return pd.DataFrame(rows, columns=None if rows else ["name", "value", "std", "unit"])
+        t = self.main_table if what == "residuals" else self.tables.get(what)
+        if t is None:
+            raise KeyError(f"no table {what!r}; tables: {', '.join(self.tables) or 'none'}")
+        return pd.DataFrame(t.records())
 
     def to_dict(self) -> dict:
         """The JSON object of docs/data.md ('Results on standard output')."""

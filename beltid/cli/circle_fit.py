@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import sys
-import warnings as _warnings
 
 import click
 
@@ -78,39 +77,16 @@ def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, f
     \b
     tension_N,sensor,mode,frequency_Hz,damping_ratio,damping_ratio_std,loss_factor
     """
+    from beltid import api
     from beltid.cli.options import finish
-    from beltid.signal.circle_fit import circle_fit, circle_fit_result, parse_band
-    from beltid.io import read_frf
     from beltid.report.plot_frf import plot_circle_fits
     from beltid.store import utc_now
 
     started = utc_now()
     check_plot_path(plot_path)
-    band_list = [parse_band(b) for b in bands] or None
-    with _warnings.catch_warnings(record=True) as caught:
-        _warnings.simplefilter("always")
-        if str(frf_path).lower().endswith((".uff", ".unv")) and kind is not None:
-            from beltid.io.uff import read_uff
-
-            frfs = read_uff(frf_path, kind=kind)
-        else:
-            frfs = read_frf(frf_path)
-    read_warnings = [str(w.message) for w in caught]
-    if tension_N is not None:
-        for fr in frfs:
-            if fr.tension_N is None:
-                fr.tension_N = tension_N
-    fits = circle_fit(frfs, band_list, n_modes, damping=damping, min_coherence=min_coherence)
-    provenance = []
-    for fr in frfs:
-        p = dict(getattr(fr, "provenance", {}) or {})
-        p.pop("dataset", None)
-        if p and p not in provenance:
-            provenance.append(p)
-    settings = {"damping": damping, "bands_Hz": [list(b) for b in band_list or []],
-                "modes": n_modes, "min_coherence": min_coherence}
-    result = circle_fit_result(fits, input_files=provenance, warnings=read_warnings,
-                               settings=settings)
+    result = api.circle_fit(frf_path, bands=list(bands), n_modes=n_modes, damping=damping,
+                            min_coherence=min_coherence, tension_N=tension_N, kind=kind)
+    fits, frfs, provenance = result.artifacts["fits"], result.artifacts["frfs"], result.input_files
     stdout = None
     if fmt == "csv":
         stdout = damping_csv(fits)

@@ -8,8 +8,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, output_options, per_file
-from beltid.errors import InputError
+from beltid.cli.options import check_plot_path, guarded, output_options
 
 #: Columns of ``--format csv``: a frequencies table (docs/data.md §2) that ``beltid fit-ei -`` reads.
 CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz")
@@ -74,57 +73,17 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
     \b
     tension_N,sensor,mode,frequency_Hz,uncertainty_Hz
     """
+    from beltid import api
     from beltid.cli.options import finish
-    from beltid.signal import extract_frequencies, frequencies_result
-    from beltid.io import read_manifest, read_timeseries
     from beltid.report.plot_spectrum import plot_spectrum
     from beltid.store import utc_now
 
     started = utc_now()
     check_plot_path(plot_path)
-    if fmin is not None and fmin < 0:
-        raise InputError(f"--fmin must not be negative, got {fmin:g}", column="--fmin")
-    if fmin is not None and fmax is not None and fmax <= fmin:
-        raise InputError(f"--fmax {fmax:g} must be above --fmin {fmin:g}", column="--fmax")
-    entries = []  # (path, tension)
-    if manifest:
-        _, specs = read_manifest(manifest)
-        entries += [(s.file, s.tension_N) for s in specs]
-    if files:
-        entries += list(zip(files, per_file(tension_N, len(files), "--tension-N")))
-    elif tension_N and not manifest:
-        raise InputError("--tension-N given but no response files", column="FILES")
-    if not entries:
-        raise InputError("no input: give span free-response CSV files or --manifest", column="FILES")
-    if sum(1 for e in entries if e[0] == "-") > 1:
-        raise InputError("standard input '-' can be read only once", column="FILES")
-    for path, F in entries:
-        if F is None:
-            raise InputError("needs the span force: give --tension-N or a --manifest entry with tension_N",
-                             path=path)
-        if not F > 0:
-            raise InputError(f"tension {F:g} N must be positive", path=path, column="--tension-N")
-
-    records, provenance, warnings = [], [], []
-    for path, F in entries:
-        ts = read_timeseries(path, tension_N=F)
-        provenance.append(ts.provenance)
-        channels = ts.sensors()
-        if sensors:
-            missing = [s for s in sensors if s not in channels]
-            if missing:
-                raise InputError(f"no column disp_{missing[0]}_m (sensors present: "
-                                 f"{', '.join(channels) or 'none'})", path=ts.source,
-                                 column=f"disp_{missing[0]}_m")
-            channels = {s: channels[s] for s in sensors}
-        ex = extract_frequencies(ts.time_s, channels, n_modes=n_modes, fmin=fmin, fmax=fmax,
-                                 numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm,
-                                 t_start=t_start)
-        warnings += [f"{ts.source}: {w}" for w in ex.warnings]
-        records.append((F, ts.source, ex))
-    settings = {"modes": n_modes, "fmin_Hz": fmin, "fmax_Hz": fmax, "numbering": numbering,
-                "sensors": list(sensors), "false_alarm": p_false_alarm, "t_start_s": t_start}
-    result = frequencies_result(records, input_files=provenance, warnings=warnings, settings=settings)
+    result = api.frequencies(list(files), tension_N=tension_N, manifest=manifest, n_modes=n_modes,
+                             fmin=fmin, fmax=fmax, numbering=numbering, sensors=sensors,
+                             t_start=t_start, p_false_alarm=p_false_alarm)
+    records, provenance = result.artifacts["records"], result.input_files
     rows = result.extra["frequencies"]
     stdout = None
     if fmt == "csv":

@@ -7,7 +7,7 @@ import logging
 
 import click
 
-from beltid import __version__
+from beltid._version import __version__
 
 #: Subcommand modules of beltid.cli; each defines a click command named ``command``.
 _COMMANDS = [

@@ -1,0 +1,393 @@
+"""The Python API: the operations of the command line for notebooks and scripts.
+
+Every function takes what a notebook has at hand — a path, a :class:`pandas.DataFrame` with the
+columns of docs/data.md, or numpy arrays where a record is meant — and returns a
+:class:`beltid.result.FitResult` (``.to_dict()``, ``.to_frame()``). Bad input raises
+:class:`beltid.errors.InputError` (a ``ValueError``), a fit or solver that does not converge
+:class:`beltid.errors.ConvergenceError`: the same exceptions the CLI maps to exit statuses 2 and 3.
+The CLI (:mod:`beltid.cli`) calls these functions and only adds parsing, printing, plots and the
+store.
+
+Example::
+
+    import beltid
+    r = beltid.fit_ei("data/paper-5pk1200/span_frequencies.csv", model="span")
+    r.parameters["EI"].value, r.parameters["EI"].std      # N m^2/rib
+    r.to_frame("residuals")                               # measured, model, residual per point
+
+Heavy modules are imported inside the functions, so that ``import beltid`` stays fast.
+"""
+
+from __future__ import annotations
+
+from beltid.errors import ConvergenceError, InputError
+
+__all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
+           "load_config"]
+
+TWO_PI = 6.283185307179586
+
+
+def load_config(config=None, set=()):
+    """The rig/belt config: defaults (:mod:`beltid.defaults`), a TOML file ``config`` (path) and
+    ``set`` overrides ``"section.key=value"`` (docs/data.md 'Rig and belt description'). A config
+    object already loaded is returned as it is (with ``set`` applied to a copy)."""
+    from beltid.io.config import Config, apply_overrides
+    from beltid.io.config import load_config as _load
+
+    if isinstance(config, Config):
+        if not set:
+            return config
+        import copy
+
+        c = Config(copy.deepcopy(dict(config)), config.text, config.source)
+        apply_overrides(c, list(set))
+        return c
+    return _load(config, list(set))
+
+
+def _seq(x):
+    """One input or several -> a list (a str/Path/DataFrame is one input)."""
+    if x is None:
+        return []
+    if isinstance(x, (list, tuple)):
+        return list(x)
+    return [x]
+
+
+def per_file(values, n, name):
+    """An option given once (for all n files) or once per file -> a list of n values (None if absent)."""
+    values = _seq(values)
+    if not values:
+        return [None] * n
+    if len(values) == 1:
+        return list(values) * n
+    if len(values) != n:
+        raise InputError(f"{name} given {len(values)} times for {n} files: give it once (for all) "
+                         "or once per file", column=name)
+    return list(values)
+
+
+def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=None, config=None,
+                     set=(), effects=(), diagnose=False):
+    """EA (N/rib) and cA (N s/rib) by equation (10) of docs/model.md, per specimen and jointly.
+
+    ``files``: decay time series (``time_s`` + ``displacement_m`` | ``velocity_m_s`` |
+    ``acceleration_m_s2``; each needs ``length_m`` and ``mass_kg``) or modal tables
+    (``length_m,mass_kg,frequency_Hz,damping_ratio[,ribs]``), as paths or DataFrames.
+    ``manifest``: a TOML manifest of decay files. ``diagnose``: rank the candidate effects
+    (``result.extra["diagnosis"]``)."""
+    from beltid.effects import resolve_effects
+    from beltid.identify.longitudinal import SpecimenObs
+    from beltid.identify.longitudinal import fit_longitudinal as _fit
+    from beltid.io import detect_kind, read_csv, read_decay, read_manifest, read_modal
+    from beltid.signal.decay import fit_decay
+
+    files = _seq(files)
+    cfg = load_config(config, set)
+    eff = resolve_effects("belt-weight", tuple(effects), cfg.get("effects"))
+    entries = []  # (path, length, mass)
+    if manifest:
+        top, specs = read_manifest(manifest)
+        if ribs is None and "ribs" in top:
+            ribs = top["ribs"]
+        entries += [(s.file, s.length_m, s.mass_kg) for s in specs]
+    if files:
+        Ls = per_file(length_m, len(files), "--length-m")
+        ms = per_file(mass_kg, len(files), "--mass-kg")
+        entries += list(zip(files, Ls, ms))
+    elif _seq(length_m) or _seq(mass_kg):
+        if not manifest:
+            raise InputError("--length-m/--mass-kg given but no decay files", column="FILES")
+    if not entries:
+        raise InputError("no input: give decay CSV files, a modal table or --manifest", column="FILES")
+    if sum(1 for e in entries if isinstance(e[0], str) and e[0] == "-") > 1:
+        raise InputError("standard input '-' can be read only once", column="FILES")
+
+    specimens, provenance, warnings = [], [], []
+    table_ribs = set_()
+    for path, L, m in entries:
+        tb = read_csv(path)
+        kind = detect_kind(tb)
+        provenance.append(tb.provenance)
+        if kind == "modal":
+            mt = read_modal(path, table=tb)
+            if mt.ribs is not None:
+                table_ribs.update(int(r) for r in mt.ribs)
+            for i in range(len(mt.length_m)):
+                specimens.append(SpecimenObs(
+                    f"{tb.source}:{tb.lines[i]}", float(mt.length_m[i]), float(mt.mass_kg[i]),
+                    float(mt.frequency_Hz[i]) * TWO_PI, float(mt.damping_ratio[i])))
+        elif kind == "decay":
+            if L is None or m is None:
+                raise InputError("a decay file needs the specimen's --length-m and --mass-kg "
+                                 "(or a --manifest entry with length_m and mass_kg)", path=tb.source)
+            if L <= 0 or m <= 0:
+                raise InputError(f"--length-m {L:g} and --mass-kg {m:g} must be positive", path=tb.source)
+            d = read_decay(path, length_m=L, mass_kg=m, table=tb)
+            fit = fit_decay(d.time_s, d.signal, source=tb.source)
+            if not fit.success:
+                raise ConvergenceError(f"decay fit of '{tb.source}': {fit.message}")
+            warnings += fit.warnings
+            specimens.append(SpecimenObs(tb.source, L, m, fit.omega0, fit.delta, fit.omega0_std,
+                                         fit.delta_std, fit.cov_omega0_delta, fit))
+        else:
+            raise InputError(f"is neither a decay time series (time_s + displacement_m | velocity_m_s "
+                             f"| acceleration_m_s2) nor a modal table (length_m,mass_kg,frequency_Hz,"
+                             f"damping_ratio); columns: {', '.join(tb.columns)}", path=tb.source)
+    if ribs is None:
+        if len(table_ribs) > 1:
+            raise InputError(f"modal tables disagree on the number of ribs ({sorted(table_ribs)}); "
+                             "give --ribs", column="ribs")
+        ribs = table_ribs.pop() if table_ribs else cfg["belt"]["ribs"]
+    elif table_ribs and table_ribs != {ribs}:
+        raise InputError(f"--ribs {ribs} disagrees with the modal table's ribs {sorted(table_ribs)}",
+                         column="ribs")
+    if ribs < 1:
+        raise InputError(f"--ribs must be a positive integer, got {ribs}", column="--ribs")
+    result = _fit(specimens, ribs, eff, input_files=provenance, config_text=cfg.text)
+    if diagnose:
+        from beltid.identify.diagnose import candidates_for, rank_effects
+
+        result.extra["diagnosis"] = rank_effects(
+            lambda e: _fit(specimens, ribs, e), result, eff,
+            candidates_for("belt-weight"), result.n_points)
+    result.warnings = warnings + result.warnings
+    result.input_files = provenance
+    result.config_text = cfg.text
+    return result
+
+
+set_ = set  # the builtin, under another name: ``set`` is a parameter name of the API functions
+
+
+def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagnose=False,
+           config=None, set=(), effects=()):
+    """EI (N m^2/rib) and the enabled effects' parameters by least squares to span natural
+    frequencies (docs/model.md §4.2): ``model`` ``string`` | ``span`` (equation (11)) | ``drive``
+    (two-pulley ANCF model; ``method`` ``linear`` modes or ``time`` free response, ``elements``,
+    ``jobs`` parallel processes). ``freqs``: a frequencies table
+    (``tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]``), path or DataFrame."""
+    from beltid.effects import resolve_effects
+    from beltid.identify.diagnose import candidates_for, rank_effects
+    from beltid.identify.span_ei import fit_ei as _fit
+    from beltid.identify.span_ei import fit_ei_time_route
+    from beltid.io import read_frequencies
+
+    cfg = load_config(config, set)
+    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    table = read_frequencies(freqs)
+    if method == "time" and model != "drive":
+        raise InputError("--method time applies to --model drive only", column="--method")
+    solver = time_solver = None
+    if model == "drive":
+        from beltid.models.drive import DriveFrequencySolver
+
+        solver = DriveFrequencySolver(cfg, elements=elements, jobs=jobs)
+        if method == "time":
+            from beltid.models.drive_time import FreeResponseSolver
+
+            time_solver = FreeResponseSolver(cfg, elements=elements, jobs=jobs)
+
+    def run_fit(e):
+        if time_solver is not None:
+            return fit_ei_time_route(table, cfg, e, solver, time_solver)
+        return _fit(table, model, cfg, e, drive_solver=solver)
+
+    try:
+        result = run_fit(eff)
+        if diagnose:
+            cands = candidates_for(model, exclude=("hysteretic-damping",))
+            result.extra["diagnosis"] = rank_effects(run_fit, result, eff, cands, len(table))
+    finally:
+        for sv in (solver, time_solver):
+            if sv is not None:
+                sv.close()
+    result.config_text = cfg.text
+    if not result.input_files and table.provenance:
+        result.input_files = [table.provenance]
+    if model == "drive":
+        result.extra["method"] = method
+    return result
+
+
+def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None, fmax=None,
+                numbering="rank", sensors=(), t_start=None, p_false_alarm=0.01):
+    """Span natural frequencies (Hz, with 1-sigma) from free-response time series
+    (``time_s,disp_<sensor>_m...``; paths, DataFrames or :class:`beltid.io.types.TimeSeries`), one
+    tension each (``tension_N``, once for all or once per record, or a ``manifest``).
+    ``result.extra["frequencies"]`` holds the rows; ``result.artifacts["records"]`` the
+    extractions (spectra for plots)."""
+    from beltid.io import read_manifest, read_timeseries
+    from beltid.io.types import TimeSeries
+    from beltid.signal import extract_frequencies, frequencies_result
+
+    records = _seq(records)
+    if fmin is not None and fmin < 0:
+        raise InputError(f"--fmin must not be negative, got {fmin:g}", column="--fmin")
+    if fmin is not None and fmax is not None and fmax <= fmin:
+        raise InputError(f"--fmax {fmax:g} must be above --fmin {fmin:g}", column="--fmax")
+    entries = []  # (record, tension)
+    if manifest:
+        _, specs = read_manifest(manifest)
+        entries += [(s.file, s.tension_N) for s in specs]
+    if records:
+        Fs = per_file(tension_N, len(records), "--tension-N")
+        entries += [(r, r.tension_N if F is None and isinstance(r, TimeSeries) else F)
+                    for r, F in zip(records, Fs)]
+    elif _seq(tension_N) and not manifest:
+        raise InputError("--tension-N given but no response files", column="FILES")
+    if not entries:
+        raise InputError("no input: give span free-response CSV files or --manifest", column="FILES")
+    if sum(1 for e in entries if isinstance(e[0], str) and e[0] == "-") > 1:
+        raise InputError("standard input '-' can be read only once", column="FILES")
+    for path, F in entries:
+        name = getattr(path, "source", path)
+        if F is None:
+            raise InputError("needs the span force: give --tension-N or a --manifest entry with tension_N",
+                             path=name)
+        if not F > 0:
+            raise InputError(f"tension {F:g} N must be positive", path=name, column="--tension-N")
+
+    out, provenance, warnings = [], [], []
+    for rec, F in entries:
+        ts = rec if isinstance(rec, TimeSeries) else read_timeseries(rec, tension_N=F)
+        provenance.append(ts.provenance)
+        channels = ts.sensors()
+        if sensors:
+            missing = [s for s in sensors if s not in channels]
+            if missing:
+                raise InputError(f"no column disp_{missing[0]}_m (sensors present: "
+                                 f"{', '.join(channels) or 'none'})", path=ts.source,
+                                 column=f"disp_{missing[0]}_m")
+            channels = {s: channels[s] for s in sensors}
+        ex = extract_frequencies(ts.time_s, channels, n_modes=n_modes, fmin=fmin, fmax=fmax,
+                                 numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm,
+                                 t_start=t_start)
+        warnings += [f"{ts.source}: {w}" for w in ex.warnings]
+        out.append((F, ts.source, ex))
+    settings = {"modes": n_modes, "fmin_Hz": fmin, "fmax_Hz": fmax, "numbering": numbering,
+                "sensors": list(sensors), "false_alarm": p_false_alarm, "t_start_s": t_start}
+    result = frequencies_result(out, input_files=provenance, warnings=warnings, settings=settings)
+    result.artifacts["records"] = out
+    return result
+
+
+def simulate(solution, *, model="drive", config=None, set=(), **options):
+    """Run one solution of the ANCF simulator (``static``, ``modes``, ``free``, ``frf``) on
+    ``model`` (``span``, ``drive``, ``belt-weight``) built from the config; ``options`` as in
+    :mod:`beltid.models.solutions` / :mod:`beltid.models.free` (e.g. ``tension_N``,
+    ``elements``, ``n_modes``, ``fmin``, ``fmax``, ``lines``, ``method``)."""
+    from beltid.models.simulate import simulate as _simulate
+
+    cfg = load_config(config, set)
+    result = _simulate(solution, cfg, model, **options)
+    result.config_text = cfg.text
+    return result
+
+
+def _frfs(frf, *, kind=None, tension_N=None):
+    """FRFs from a path (frf table or UFF 58), a DataFrame, an :class:`~beltid.io.types.FRF`, a
+    list of them, or a tuple ``(frequency_Hz, H)`` of arrays (receptance, m/N)."""
+    import numpy as np
+
+    from beltid.io import read_frf
+    from beltid.io.types import FRF
+
+    if isinstance(frf, FRF):
+        frfs = [frf]
+    elif isinstance(frf, list) and frf and all(isinstance(x, FRF) for x in frf):
+        frfs = list(frf)
+    elif isinstance(frf, tuple) and len(frf) == 2:
+        f, H = (np.asarray(x) for x in frf)
+        if f.ndim != 1 or f.shape != H.shape:
+            raise InputError("(frequency_Hz, H) must be two 1-D arrays of the same length",
+                             column="frf")
+        frfs = [FRF(f.astype(float), H.astype(complex), "receptance", tension_N, None, None,
+                    "<arrays>")]
+    elif isinstance(frf, str) and frf.lower().endswith((".uff", ".unv")) and kind is not None:
+        from beltid.io.uff import read_uff
+
+        frfs = read_uff(frf, kind=kind)
+    else:
+        frfs = read_frf(frf)
+    if tension_N is not None:
+        for fr in frfs:
+            if fr.tension_N is None:
+                fr.tension_N = tension_N
+    return frfs
+
+
+def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coherence=None,
+               tension_N=None, kind=None):
+    """Natural frequency, loss factor, damping ratio and modal constant of each mode of each FRF
+    by circle fit (docs/model.md §4.3, equation (12)). ``bands``: [(f_lo, f_hi)] in Hz or
+    ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). The fits are in
+    ``result.artifacts["fits"]``, the FRFs in ``result.artifacts["frfs"]``."""
+    import warnings as _warnings
+
+    from beltid.signal.circle_fit import circle_fit as _fit
+    from beltid.signal.circle_fit import circle_fit_result, parse_band
+
+    band_list = None
+    if bands:
+        band_list = [parse_band(b) if isinstance(b, str) else (float(b[0]), float(b[1]))
+                     for b in bands]
+    with _warnings.catch_warnings(record=True) as caught:
+        _warnings.simplefilter("always")
+        frfs = _frfs(frf, kind=kind, tension_N=tension_N)
+    read_warnings = [str(w.message) for w in caught]
+    fits = _fit(frfs, band_list, n_modes, damping=damping, min_coherence=min_coherence)
+    provenance = []
+    for fr in frfs:
+        p = dict(getattr(fr, "provenance", {}) or {})
+        p.pop("dataset", None)
+        if p and p not in provenance:
+            provenance.append(p)
+    settings = {"damping": damping, "bands_Hz": [list(b) for b in band_list or []],
+                "modes": n_modes, "min_coherence": min_coherence}
+    result = circle_fit_result(fits, input_files=provenance, warnings=read_warnings,
+                               settings=settings)
+    result.artifacts.update(fits=fits, frfs=frfs)
+    return result
+
+
+def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None, overlap=0.5,
+        window="hann", f_max_Hz=None):
+    """Receptance FRFs (m/N) with coherence from a force/response record
+    (``time_s,force_N,disp_<sensor>_m...``; path, DataFrame or TimeSeries) by Welch-averaged H1
+    (or H2), docs/model.md §4.3. Returns a result of command ``frf`` whose series
+    ``frf_<sensor>`` hold frequency_Hz, H and coherence, with the :class:`~beltid.io.types.FRF`
+    objects in ``result.artifacts["frfs"]`` and the Welch settings in ``result.extra["welch"]``."""
+    from beltid.io import read_timeseries
+    from beltid.io.types import TimeSeries
+    from beltid.result import FitResult
+    from beltid.signal.h1 import frf_from_timeseries, welch_settings
+
+    ts = record if isinstance(record, TimeSeries) else read_timeseries(
+        record, required=("time_s", "force_N"), tension_N=tension_N, need_sensors=False)
+    if tension_N is not None and ts.tension_N is None:
+        ts.tension_N = tension_N
+    try:
+        frfs = frf_from_timeseries(ts, sensors=list(sensors) if sensors else None,
+                                   estimator=estimator, segment_s=segment_s, overlap=overlap,
+                                   window=window, f_max_Hz=f_max_Hz)
+    except ValueError as exc:  # e.g. an unknown window name from scipy
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"cannot estimate the FRF: {exc}", path=ts.source) from exc
+    st = welch_settings(len(ts.time_s), ts.fs_Hz, segment_s=segment_s, overlap=overlap,
+                        window=window, source=ts.source)
+    r = FitResult(command="frf", model="measurement",
+                  message=f"{estimator.upper()} of {len(frfs)} sensor(s), {st.n_segments} segments, "
+                          f"line spacing {st.df_Hz:.4g} Hz")
+    r.extra["welch"] = {**st.to_dict(), "estimator": estimator}
+    r.input_files = [ts.provenance] if ts.provenance else []
+    for fr in frfs:
+        ser = {"frequency_Hz": fr.frequency_Hz, "H": fr.H,
+               "_units": {"frequency_Hz": "Hz", "H": "m/N"}}
+        if fr.coherence is not None:
+            ser["coherence"] = fr.coherence
+        r.series[f"frf_{fr.sensor or 'response'}"] = ser
+    r.artifacts["frfs"] = frfs
+    return r
