@@ -2,10 +2,11 @@
 
 Per specimen, equation (10) turns the natural frequency omega0 and damping ratio delta (from a
 decay fit or a modal table) into EA = omega0^2 m L and cA = 2 delta m L omega0 (whole belt).
-Jointly, one EA and one cA (and the parameters of enabled effects, e.g. ``clamp-compliance.dL_m``)
-are fitted by weighted least squares to every specimen's frequency and damping ratio:
+Jointly, one EA and one cA (and the parameters of enabled effects, which change the vibrating
+length L_i -> L_e,i, e.g. L_i + dL at compliant clamps) are fitted by weighted least squares to
+every specimen's frequency and damping ratio:
 
-    f_i = sqrt(EA / (m_i (L_i + dL))) / (2 pi),   delta_i = cA / (2 sqrt(EA m_i (L_i + dL)))
+    f_i = sqrt(EA / (m_i L_e,i)) / (2 pi),   delta_i = cA / (2 sqrt(EA m_i L_e,i))
 
 Weights are the specimens' own 1-sigma uncertainties where known (decay fits); otherwise each
 residual group (frequency, damping) gets one sigma estimated from its own residuals (with the
@@ -22,7 +23,9 @@ import numpy as np
 from scipy import optimize
 
 from beltid import units
+from beltid.effects import EFFECTS, EffectSet, effect_parameters
 from beltid.signal.decay import DecayFit
+from beltid.identify.lsq import aicc
 from beltid.result import FitResult, Parameter, Table
 from beltid.models import belt_weight as bw
 
@@ -66,8 +69,8 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
                      *, input_files=(), config_text="") -> FitResult:
     """Joint least-squares EA, cA (per rib and whole belt, with 1-sigma) over all specimens.
 
-    ``effects`` maps enabled effect names to fixed parameter values ({} = fitted); only
-    ``clamp-compliance`` applies to this model. Returns a :class:`FitResult` whose main table is
+    ``effects`` maps enabled effect names to given parameter values ({} = fitted); the effects
+    of the belt-weight model act through their ``effective_length`` hook (beltid/effects). Returns a :class:`FitResult` whose main table is
     the frequency residual (Hz), with a second table for the damping ratio.
     """
     effects = dict(effects or {})
@@ -81,35 +84,39 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
     groups = [_per_specimen(s, ribs) for s in specimens]
     warnings = []
 
-    cc = effects.get("clamp-compliance")
-    fit_dL = cc is not None and "dL_m" not in cc
-    dL_fixed = float(cc["dL_m"]) if cc is not None and "dL_m" in cc else 0.0
+    # the enabled effects' parameters (beltid/effects): all act on the vibrating length
+    ctx = {"model": "belt-weight", "lengths_m": L.tolist()}
+    eff_specs, eff_fixed = effect_parameters(effects, ctx, "longitudinal")
+    eff_names = [q.name for q in eff_specs]
+    es_names = list(effects)
 
     # start values: per-specimen averages of equation (10)
     EA0 = float(np.mean([g["parameters"]["EA"].whole_belt for g in groups]))
     cA0 = float(np.mean([g["parameters"]["cA"].whole_belt for g in groups]))
-    x0 = [EA0, cA0] + ([0.0] if fit_dL else [])
-    names = ["EA", "cA"] + (["clamp-compliance.dL_m"] if fit_dL else [])
-    p_f = 1 + int(fit_dL)  # parameters the frequencies determine
+    x0 = [EA0, cA0] + [q.start for q in eff_specs]
+    names = ["EA", "cA"] + eff_names
+    p_f = 1 + len(eff_specs)  # parameters the frequencies determine
     dof_f, dof_z = n - p_f, n - 1
-    if fit_dL and n < 3:
-        warnings.append("clamp-compliance with fewer than 3 specimens: EA and dL are not both "
-                        "determined with any redundancy")
+    if eff_specs and n < 2 + len(eff_specs):
+        warnings.append(f"{', '.join(eff_names)} with {n} specimen(s): EA and the effect's "
+                        "parameters are not all determined with any redundancy")
 
-    def unpack(x):
-        return x[0], x[1], (x[2] if fit_dL else dL_fixed)
+    def length_of(x):
+        vals = {**eff_fixed, **dict(zip(eff_names, x[2:]))}
+        return EffectSet(es_names, vals, ctx).effective_length(L)
 
     def predict(x):
-        EA, cA, dL = unpack(x)
-        return bw.natural_frequency(EA, m, L, dL) / TWO_PI, bw.damping_ratio(EA, cA, m, L, dL)
+        EA, cA = x[0], x[1]
+        Le = length_of(x)
+        return bw.natural_frequency(EA, m, Le) / TWO_PI, bw.damping_ratio(EA, cA, m, Le)
 
     known_f, known_z = np.all(np.isfinite(f_std) & (f_std > 0)), np.all(np.isfinite(z_std) & (z_std > 0))
     sf = f_std if known_f else np.full(n, max(1e-3 * f_meas.mean(), 1e-12))
     sz = z_std if known_z else np.full(n, max(1e-2 * z_meas.mean(), 1e-9))
 
-    lower = [0.0, 0.0] + ([-0.9 * L.min()] if fit_dL else [])
-    upper = [np.inf, np.inf] + ([10 * L.max()] if fit_dL else [])
-    x_scale = [EA0, max(cA0, 1e-9)] + ([0.01] if fit_dL else [])
+    lower = [0.0, 0.0] + [q.lower for q in eff_specs]
+    upper = [np.inf, np.inf] + [q.upper for q in eff_specs]
+    x_scale = [EA0, max(cA0, 1e-9)] + [q.typical for q in eff_specs]
 
     def solve(x_start, wf, wz):
         def fun(x):
@@ -148,11 +155,13 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
         warnings.append("too few specimens to estimate the scatter of the data and no measurement "
                         "uncertainties were given: the joint parameters have no uncertainty")
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    EA, cA, dL = unpack(res.x)
+    EA, cA = res.x[0], res.x[1]
     params = {"EA": Parameter.make("EA", EA, std[0], ribs, whole_belt=True),
               "cA": Parameter.make("cA", cA, std[1], ribs, whole_belt=True)}
-    if fit_dL:
-        params["clamp-compliance.dL_m"] = Parameter.make("clamp-compliance.dL_m", dL, std[2])
+    for j, q in enumerate(eff_specs):
+        params[q.name] = Parameter.make(q.name, res.x[2 + j], std[2 + j], unit=q.unit)
+    for k, v in eff_fixed.items():
+        params[k] = Parameter.make(k, v, 0.0, unit=units.unit_of(k))
     fm, zm = predict(res.x)
     keys = {"specimen": np.array([s.name for s in specimens], dtype=object),
             "length_m": L, "mass_kg": m}
@@ -173,19 +182,28 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
         diagnostics["EA_trend_with_length"] = {
             "slope_N_per_rib_per_m": float(slope[0]), "slope_std": s_std,
             "relative_change_per_0.1m": float(slope[0] * 0.1 / ea.mean())}
-        if not fit_dL and cc is None and spread["EA"]["relative_range"] > 0.02:
+        length_effects = [nm for nm, e in EFFECTS.items()
+                          if "belt-weight" in e.models and "length" in e.patterns]
+        if not effects and length_effects and spread["EA"]["relative_range"] > 0.02:
             warnings.append(
                 f"EA per specimen ranges over {spread['EA']['relative_range'] * 100:.1f} % and "
                 f"changes by {slope[0] * 0.1 / ea.mean() * 100:+.1f} % per 0.1 m of specimen length: "
-                "a clamp effect is likely; try --effect clamp-compliance")
+                "an effect at the clamps is likely; try "
+                + " or ".join(f"--effect {nm}" for nm in length_effects))
     ok = bool(res.success)
     fit_info = _information(tables, len(x0))
+    fit_info["n_free"] = len(x0)
+    noise = {"sigma": None, "source": None}
+    if known_f and known_z:
+        noise = {"sigma": {"frequency": (f_std).tolist(), "damping_ratio": z_std.tolist()},
+                 "source": "decay-fit uncertainties of each specimen"}
     return FitResult(
         command="fit-longitudinal", model="belt-weight", effects=list(effects), parameters=params,
         tables=tables, groups=groups, success=ok,
         message=("joint fit of EA and cA over %d specimen%s" % (n, "s" if n != 1 else "")) if ok
         else f"joint least squares did not converge: {res.message}",
-        warnings=warnings, extra={"diagnostics": diagnostics, "ribs": ribs, "fit": fit_info},
+        warnings=warnings, extra={"diagnostics": diagnostics, "ribs": ribs, "fit": fit_info,
+                                  "effects_given": effects, "noise": noise},
         input_files=list(input_files), config_text=config_text,
         series=_series(specimens),
     )
@@ -210,8 +228,7 @@ def _information(tables, n_params) -> dict:
     k = n_params + len(tables)
     m2lnL = sum(len(t.measured) * np.log(max(float(t.residual @ t.residual), 1e-300) / len(t.measured))
                 for t in tables.values())
-    aic = m2lnL + 2 * k
     if n - k - 1 > 0:
-        return {"aicc": float(aic + 2 * k * (k + 1) / (n - k - 1)), "criterion": "AICc", "n": n, "k": k}
-    return {"aicc": float(aic), "criterion": "AIC (too few points for the AICc correction)",
+        return {"aicc": aicc(m2lnL, n, k), "criterion": "AICc", "n": n, "k": k}
+    return {"aicc": float(m2lnL + 2 * k), "criterion": "AIC (too few points for the AICc correction)",
             "n": n, "k": k}

@@ -15,6 +15,16 @@ import numpy as np
 from scipy import optimize
 
 
+def aicc(neg2_log_likelihood: float, n: int, k: int) -> float:
+    """The corrected Akaike information criterion AICc = -2 ln L + 2 k + 2 k (k + 1)/(n - k - 1)
+    of a fit with ``k`` estimated parameters (the error variances included) to ``n`` points; +inf
+    when n - k - 1 <= 0 (too few points to rank the model). The one place the criterion is
+    computed: every fit and the diagnosis compare models with it (docs/model.md §5)."""
+    if n - k - 1 <= 0:
+        return float("inf")
+    return float(neg2_log_likelihood + 2 * k + 2 * k * (k + 1) / (n - k - 1))
+
+
 @dataclass
 class LsqResult:
     names: list
@@ -38,10 +48,7 @@ class LsqResult:
     def aic(self, n=None) -> float:
         """Akaike information criterion for Gaussian errors of unknown variance (AICc-corrected)."""
         n = len(self.residual) if n is None else n
-        k = len(self.x) + 1
-        rss = max(self.rss, 1e-300)
-        aic = n * np.log(rss / n) + 2 * k
-        return float(aic + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf))
+        return aicc(n * np.log(max(self.rss, 1e-300) / n), n, len(self.x) + 1)
 
     def bic(self, n=None) -> float:
         n = len(self.residual) if n is None else n
