@@ -33,7 +33,7 @@ DEFAULT_CONFIG = {
         "mode_pairs": "weighted",        # upper-span frequency of a top/bottom mode pair
         "slider_mass_kg": 10.0,          # tensioner slider carrying the force 2F (drive)
         "penetration_ratio": 1.0e-4,     # penalty contact: target penetration / pulley radius
-        "gravity": False,                # gravity on belt and masses (belt-weight: static stretch)
+        "gravity": False,                # gravity on belt and masses of span/drive (belt-weight: always on)
         "rho_inf": 0.8,                  # generalised-alpha spectral radius at infinity
     },
     "effects": {},

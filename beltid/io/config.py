@@ -68,18 +68,84 @@ def load_config(path=None, overrides=()) -> Config:
 
 
 def parse_value(text: str):
-    """A ``--set`` value as a TOML literal (number, bool, string, inline table), else a string."""
+    """A ``--set`` value as a TOML literal (number, bool, string, array, inline table).
+
+    Raises ``ValueError`` (with TOML's reason) when ``text`` is not a TOML value; a bare word
+    such as ``free`` is not one (:func:`apply_overrides` accepts it for string-valued keys)."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _want(old) -> str:
+    """What a ``--set`` value must be, from the key's current value ``old``."""
+    if isinstance(old, bool):
+        return "true or false"
+    if isinstance(old, int):
+        return "a number (an integer)"
+    if isinstance(old, float):
+        return "a number"
+    if isinstance(old, str):
+        return "a string"
+    if isinstance(old, dict):
+        return "an inline table of numbers, e.g. {mid=0.2575}"
+    return "a TOML value"
+
+
+def _checked_value(item: str, sec: str, key: str, text: str, old):
+    """The parsed value of one ``--set`` item, of the type its key takes (InputError otherwise).
+
+    Types come from the key's current value: numbers, integers, true/false, strings (a bare word
+    is taken as a string), tables of numbers (sensor positions). ``[effects]`` entries are inline
+    tables of numbers, ``{}`` for an effect with every parameter fitted (the effect registry
+    checks the names of effects and parameters)."""
+    opt = f"--set '{item}'"
+    try:
+        val = parse_value(text)
+    except ValueError as exc:
+        if isinstance(old, str) and text and all(c.isalnum() or c in "-_." for c in text):
+            return text                     # a bare word for a string-valued key
+        want = ("an inline table such as {dF_N=0.0} (or {} to fit every parameter)"
+                if sec == "effects" else _want(old))
+        raise InputError(f"{opt}: {sec}.{key} must be {want}; {text!r} is not a TOML value "
+                         f"({exc})") from None
+    if sec == "effects":
+        if not isinstance(val, dict):
+            raise InputError(f"{opt}: effects.{key} must be an inline table of parameter values, "
+                             f"e.g. {{dF_N=0.0}} (or {{}} to fit every parameter), got {text!r}")
+        for p, v in val.items():
+            if not _is_number(v):
+                raise InputError(f"{opt}: effects.{key}.{p} must be a finite number, got {v!r}")
+        return val
+    if isinstance(old, bool):
+        ok = isinstance(val, bool)
+    elif isinstance(old, int):
+        ok = isinstance(val, int) and not isinstance(val, bool)
+    elif isinstance(old, float):
+        ok = _is_number(val)
+    elif isinstance(old, str):
+        ok = isinstance(val, str)
+    elif isinstance(old, dict):
+        ok = isinstance(val, dict) and all(_is_number(v) for v in val.values())
+    else:
+        ok = True
+    if not ok:
+        raise InputError(f"{opt}: {sec}.{key} must be {_want(old)}, got {text!r}")
+    return val
 
 
 def apply_overrides(cfg: Config, overrides):
-    """Apply ``section.key=value`` overrides in order; a bad or unknown name is an InputError."""
+    """Apply ``section.key=value`` overrides in order; a bad or unknown name, a value that is not
+    TOML or has the wrong type for its key is an InputError naming the option and the key."""
     for item in overrides:
         name, eq, value = item.partition("=")
         sec, dot, key = name.strip().partition(".")
+        sec, key = sec.strip(), key.strip()
         if not eq or not dot or not key:
             raise InputError(f"--set '{item}': expected section.key=value "
                              "(e.g. belt.EI_Nm2_per_rib=5.2e-3)")
@@ -88,12 +154,7 @@ def apply_overrides(cfg: Config, overrides):
         if sec != "effects" and key not in cfg[sec]:
             raise InputError(f"--set '{item}': unknown key '{key}' in [{sec}] (known: "
                              f"{', '.join(cfg[sec])})")
-        val = parse_value(value.strip())
-        old = cfg[sec].get(key)
-        if isinstance(old, (int, float)) and not isinstance(old, bool):
-            if not isinstance(val, (int, float)) or isinstance(val, bool):
-                raise InputError(f"--set '{item}': {sec}.{key} must be a number, got '{value}'")
-        cfg[sec][key] = val
+        cfg[sec][key] = _checked_value(item, sec, key, value.strip(), cfg[sec].get(key))
     if overrides:
         cfg.text += "\n# --set overrides\n" + "\n".join(f"# {o}" for o in overrides) + "\n"
 

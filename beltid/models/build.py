@@ -9,7 +9,9 @@ Models (whole-belt SI; per-rib values converted by :func:`beltid.units.to_whole_
   ``[simulator]`` section (pulleys, friction law, pulley inertia, slider mass, penalty rule,
   graded mesh), in static equilibrium at span force F with centre distance ``rig.center_distance_m``.
 * ``belt-weight``: a belt specimen of length ``length_m`` with a weight ``mass_kg`` (the rig of
-  docs/model.md §4.1); "tension" does not apply.
+  docs/model.md §4.1), always under gravity (the weight is its load; ``simulator.gravity`` is for
+  the other models); "tension" does not apply. The static stretch under the weight raises the
+  longitudinal tangent stiffness of the (St Venant-Kirchhoff) belt to EA (3 lambda^2 - 1)/2.
 
 Conventions: positions along the upper span ("--force-at", "--pluck-at") are measured from the
 left pulley's tangent point; sensor positions (``rig.sensor_positions_m`` for FRFs,
@@ -148,7 +150,7 @@ def _check_tension(model, tension_N, warnings):
     if model == "belt-weight":
         if tension_N is not None:
             warnings.append("--tension-N does not apply to the belt-weight specimen (its force "
-                            "comes from gravity, see simulator.gravity); ignored")
+                            "is the weight under gravity); ignored")
         return None
     return float(DEFAULT_TENSION_N if tension_N is None else tension_N)
 
@@ -229,7 +231,9 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
     n_el = _check_elements(elements, cfg)
     F_req = _check_tension(model, tension_N, warnings)
     mat = material(cfg)
-    gravity = flag(cfg, "simulator.gravity")
+    # the belt-weight specimen's load is its weight: it always hangs under gravity (otherwise its
+    # axial force would be ~0, docs/model.md §4.1); simulator.gravity applies to span and drive
+    gravity = True if model == "belt-weight" else flag(cfg, "simulator.gravity")
     eff = _resolve_effects(cfg, model, effects, warnings)
     settings = {"elements": n_el, "material_whole_belt": dict(mat), "gravity": gravity}
 

@@ -60,14 +60,58 @@ def test_modes_json_schema_and_kinds():
     np.testing.assert_allclose([m["frequency_Hz"] for m in dd["modes"]], f, rtol=1e-3)
 
 
+G = 9.81                   # m/s^2, the simulator's gravity
+
+
+def _svk_prestretch(force_N):
+    """Stretch lambda of a St Venant-Kirchhoff belt (Green strain) under an axial force F:
+    EA (lambda^3 - lambda)/2 = F, by bisection."""
+    lo, hi = 1.0, 1.1
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if EA_WHOLE * (mid**3 - mid) / 2 < force_N else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def test_belt_weight_longitudinal_mode_vs_one_dof():
+    """The specimen hangs under gravity (the weight is its load, whatever simulator.gravity says).
+    Reference: the 1-DOF model (10) about the static stretch lambda of the St Venant-Kirchhoff belt
+    under the mean force (m + rho L/2) g: k = EA (3 lambda^2 - 1)/(2 L), c = cA lambda^2 / L,
+    m_eff = m + rho L / 3; lambda = 1 gives equation (10) itself (one_dof_from_EA)."""
     d = json.loads(ok(run("modes", "--model", "belt-weight", "--elements", "8", "--length-m", "0.2",
                           "--modes", "3", "--format", "json")).stdout)
     m1 = d["modes"][0]
     assert m1["kind"] == "longitudinal"
-    f, z = one_dof_from_EA(EA_WHOLE, CA_WHOLE, 0.2, 66.4, RHO)   # m_eff = m + rho L / 3
-    assert m1["frequency_Hz"] == pytest.approx(f, rel=1e-6)
-    assert m1["damping_ratio"] == pytest.approx(z, rel=1e-4)
+    L, m = 0.2, 66.4
+    lam = _svk_prestretch((m + RHO * L / 2) * G)
+    f0, z0 = one_dof_from_EA(EA_WHOLE, CA_WHOLE, L, m, RHO)       # unstretched, equation (10)
+    k_ratio = (3 * lam**2 - 1) / 2
+    assert m1["frequency_Hz"] == pytest.approx(f0 * np.sqrt(k_ratio), rel=1e-6)
+    assert m1["damping_ratio"] == pytest.approx(z0 * lam**2 / np.sqrt(k_ratio), rel=1e-4)
+    assert m1["frequency_Hz"] / f0 - 1 == pytest.approx(0.0064, abs=2e-4)   # the stiffening
+
+
+def test_belt_weight_static_carries_the_weight():
+    """Axial force at mid-length (m + rho L/2) g and the weight's static drop (lambda - 1) L, with
+    the config's gravity = false (the belt-weight specimen always hangs under gravity)."""
+    d = json.loads(ok(run("static", "--model", "belt-weight", "--elements", "8", "--format",
+                          "json")).stdout)
+    L, m = 0.3, 66.4
+    st = d["static"]
+    assert st["tension_upper_N"] == pytest.approx((m + RHO * L / 2) * G, rel=1e-6)
+    lam = _svk_prestretch((m + RHO * L / 2) * G)
+    assert st["weight_static_displacement_m"] == pytest.approx((lam - 1) * L, rel=1e-3)
+    modes = json.loads(ok(run("modes", "--model", "belt-weight", "--elements", "8", "--modes", "1",
+                              "--format", "json")).stdout)
+    assert modes["span_tension_N"] == pytest.approx((m + RHO * L / 2) * G, rel=1e-6)
+
+
+def test_static_json_is_json_only():
+    r = ok(run("static", "--model", "span", "--elements", "4", "--format", "json"))
+    d = json.loads(r.stdout)                       # the whole of stdout is one JSON object
+    assert d["solution"] == "static" and d["model"]["name"] == "span"
+    assert d["static"]["tension_upper_N"] == pytest.approx(198.0, rel=1e-9)
+    assert d["static"]["tension_lower_N"] is None and d["units"]["center_distance_m"] == "m"
 
 
 @pytest.mark.parametrize("tension", [198.0, 693.0])
