@@ -21,7 +21,7 @@ from beltid.cli.options import check_plot_path, common_options, finish, guarded
               help="Refit with each candidate effect added and rank them (docs/model.md §5).")
 @click.option("--ribs", type=int, default=None, help="Number of ribs (default: from the manifest, "
               "the modal table or the config).")
-@common_options
+@common_options(models=("belt-weight",))
 @guarded
 def command(files, manifest, length_m, mass_kg, diagnose, ribs, config_path, overrides, effects, fmt,
             store_path, plot_path):

@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import sys
 import warnings as _warnings
+from pathlib import Path
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded
+from beltid.cli.options import check_plot_path, finish, guarded
 from beltid.errors import InputError
 
 _UFF_EXT = (".uff", ".unv")
@@ -58,15 +59,45 @@ def _as_receptance(frf):
                dict(frf.provenance))
 
 
+def frf_result(frfs, *, source, settings, warnings=(), input_files=()):
+    """The run of ``beltid frf`` as a :class:`~beltid.result.FitResult` for the result store:
+    one ``series`` entry per FRF (frequency_Hz, H in m/N, coherence), the Welch settings and a
+    summary per FRF in ``extra``. No parameters and no residual table: nothing is fitted."""
+    import numpy as np
+
+    from beltid.result import FitResult
+
+    series, summary = {}, []
+    for k, fr in enumerate(frfs):
+        f, H = np.asarray(fr.frequency_Hz, float), np.asarray(fr.H, complex)
+        ser = {"frequency_Hz": f, "H": H, "_units": {"frequency_Hz": "Hz", "H": "m/N"}}
+        if fr.coherence is not None:
+            ser["coherence"] = np.asarray(fr.coherence, float)
+            ser["_units"]["coherence"] = "1"
+        series[f"frf_{k}_{fr.sensor or 'response'}"] = ser
+        i = int(np.argmax(np.abs(H))) if H.size else 0
+        summary.append({"tension_N": fr.tension_N, "sensor": fr.sensor, "kind": fr.kind,
+                        "unit": "m/N", "lines": int(f.size),
+                        "peak_Hz": float(f[i]) if f.size else None,
+                        "coherence_median": (None if fr.coherence is None
+                                             else float(np.median(fr.coherence)))})
+    model = settings.get("estimator", "uff") if settings else "uff"
+    return FitResult(command="frf", model=model, series=series, warnings=list(warnings),
+                     message=f"{len(frfs)} FRF(s) from {source}",
+                     extra={"source": str(source), "settings": dict(settings or {}),
+                            "frfs": summary},
+                     input_files=list(input_files))
+
+
 @click.command("frf")
 @click.argument("source", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--tension-N", "tension_N", type=float, default=None,
               help="Span tension in N, written to the tension_N column.")
 @click.option("--sensor", "sensors", multiple=True, metavar="NAME",
               help="Only these sensors (disp_<NAME>_m columns); repeatable. Default: all.")
-@click.option("--sensor-from-columns", is_flag=True,
-              help="Always write the sensor column, named from the disp_<sensor>_m columns "
-                   "(it is written anyway when there are several sensors).")
+@click.option("--sensor-from-columns", is_flag=True, hidden=True,
+              help="Accepted for compatibility: the sensor column is always written when the "
+                   "FRFs have sensor names.")
 @click.option("--segment-s", type=float, default=None,
               help="Welch segment length in s; the line spacing is 1/segment. "
                    "Default: 10 segments over the record.")
@@ -76,19 +107,27 @@ def _as_receptance(frf):
               help="Window (any scipy.signal.get_window name, e.g. hann, hamming, boxcar).")
 @click.option("--estimator", type=click.Choice(["h1", "h2"]), default="h1", show_default=True,
               help="h1 = S_fx/S_ff (noise on the response), h2 = S_xx/S_xf (noise on the force).")
-@click.option("--f-max-Hz", "f_max_Hz", type=float, default=None,
+@click.option("--fmax", "f_max_Hz", type=float, default=None,
               help="Drop lines above this frequency (Hz).")
+@click.option("--f-max-Hz", "f_max_Hz_alias", type=float, default=None, hidden=True,
+              help="Old name of --fmax.")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Write the FRF table to this file instead of standard output "
                    "(.uff/.unv: UFF dataset 58).")
 @click.option("--format", "fmt", type=click.Choice(["csv", "json", "table"]), default="csv",
               show_default=True,
-              help="csv: the frf table; json: the FRFs as arrays; table: a summary.")
+              help="Output on standard output. The default is csv (unlike the fitting commands, "
+                   "whose default is table), because the FRF table is this command's data "
+                   "product, the input of `beltid circle-fit -`; json: the FRFs as arrays; "
+                   "table: a one-line summary per FRF.")
+@click.option("--store", "store_path", type=click.Path(dir_okay=False), default=None,
+              help="Append this run (the FRFs, coherence and Welch settings) to an HDF5 result "
+                   "store.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write magnitude/phase/coherence (PNG, PDF or SVG by extension).")
 @guarded
 def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap, window,
-            estimator, f_max_Hz, output, fmt, plot_path):
+            estimator, f_max_Hz, f_max_Hz_alias, output, fmt, store_path, plot_path):
     """FRF table (frequency_Hz,re,im[,tension_N,sensor,coherence]; receptance in m/N) from a
     force/response time series (time_s,force_N,disp_<sensor>_m...; velocity vel_<s>_m_s and
     acceleration acc_<s>_m_s2 channels are converted), by Welch-averaged H1 = S_fx/S_ff (or H2),
@@ -96,7 +135,20 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
     """
     import numpy as np
 
+    from beltid.store import utc_now
+
+    started = utc_now()
     check_plot_path(plot_path)
+    if f_max_Hz_alias is not None:
+        if f_max_Hz is not None and f_max_Hz != f_max_Hz_alias:
+            raise InputError(f"--fmax {f_max_Hz:g} and its old name --f-max-Hz {f_max_Hz_alias:g} "
+                             "disagree: give one", column="--fmax")
+        f_max_Hz = f_max_Hz_alias
+    if output:
+        folder = Path(output).parent
+        if not folder.is_dir():
+            raise InputError("folder of the output file does not exist", path=output,
+                             column="--output")
     is_uff = str(source).lower().endswith(_UFF_EXT)
     info = {}
     with _warnings.catch_warnings(record=True) as caught:
@@ -136,40 +188,24 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
                        f"segments of {st.segment_s:.4g} s ({window} window, "
                        f"{100 * st.overlap:.0f} % overlap), line spacing {st.df_Hz:.4g} Hz, "
                        f"{st.n_effective:.1f} effective averages", err=True)
-    for w in caught:
-        click.echo(f"beltid: warning: {w.message}", err=True)
     frfs = [_as_receptance(fr) for fr in frfs]
-    if plot_path:
-        from beltid.report.plot_frf import plot_frf
-
-        try:
-            plot_frf(frfs, plot_path, title=str(source))
-        except ValueError as exc:
-            raise InputError(f"cannot write the plot: {exc}", path=plot_path) from exc
-        click.echo(f"beltid: wrote figure {plot_path}", err=True)
+    provenance = []
+    for fr in frfs:
+        p = dict(getattr(fr, "provenance", {}) or {})
+        p.pop("dataset", None)
+        if p and p not in provenance:
+            provenance.append(p)
+    result = frf_result(frfs, source=source, settings=info,
+                        warnings=[str(w.message) for w in caught], input_files=provenance)
 
     with_t = any(fr.tension_N is not None for fr in frfs)
-    with_s = sensor_from_columns or len({fr.sensor for fr in frfs}) > 1
+    with_s = any(fr.sensor for fr in frfs)
     with_c = any(fr.coherence is not None for fr in frfs)
-    if output and str(output).lower().endswith(_UFF_EXT):
-        from beltid.io.uff import write_uff
-
-        write_uff(output, frfs)
-        click.echo(f"beltid: wrote {len(frfs)} FRF(s) to {output}", err=True)
-        table = None
-    else:
-        table = frf_table_csv(frfs, with_tension=with_t, with_sensor=with_s, with_coherence=with_c)
-        if output:
-            try:
-                with open(output, "w", encoding="utf-8", newline="") as fh:
-                    fh.write(table)
-            except OSError as exc:
-                raise InputError(f"cannot be written ({exc.strerror})", path=output) from exc
-            click.echo(f"beltid: wrote the FRF table to {output}", err=True)
-
+    to_uff = bool(output) and str(output).lower().endswith(_UFF_EXT)
+    table = None if to_uff else frf_table_csv(frfs, with_tension=with_t, with_sensor=with_s,
+                                              with_coherence=with_c)
     if fmt == "csv":
-        if not output:
-            click.echo(table, nl=False)
+        stdout = "" if output else table
     elif fmt == "json":
         doc = {"command": "frf", "source": str(source), "settings": info, "frfs": [
             {"tension_N": fr.tension_N, "sensor": fr.sensor, "kind": fr.kind, "unit": "m/N",
@@ -177,7 +213,7 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
              "re": np.asarray(fr.H).real.tolist(), "im": np.asarray(fr.H).imag.tolist(),
              "coherence": None if fr.coherence is None else np.asarray(fr.coherence).tolist()}
             for fr in frfs]}
-        click.echo(json.dumps(doc, indent=1))
+        stdout = json.dumps(doc, indent=1) + "\n"
     else:
         out = [f"frf: {len(frfs)} FRF(s) from {source}"]
         if info:
@@ -194,5 +230,26 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
                        f"{str(fr.sensor or '-'):<10} {len(fr.frequency_Hz):>6} "
                        f"{fr.frequency_Hz.min():>9.4g} {fr.frequency_Hz.max():>9.4g} "
                        f"{fr.frequency_Hz[i]:>9.5g} {mag[i]:>11.4g} {coh:>10}")
-        click.echo("\n".join(out))
+        stdout = "\n".join(out) + "\n"
+
+    def plotter(_res, path):
+        from beltid.report.plot_frf import plot_frf
+
+        plot_frf(frfs, path, title=str(source))
+
+    finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plotter,
+           argv=["beltid"] + sys.argv[1:], input_files=provenance, started_utc=started,
+           stdout_data=stdout)
+    if to_uff:
+        from beltid.io.uff import write_uff
+
+        write_uff(output, frfs)
+        click.echo(f"beltid: wrote {len(frfs)} FRF(s) to {output}", err=True)
+    elif output:
+        try:
+            with open(output, "w", encoding="utf-8", newline="") as fh:
+                fh.write(table)
+        except OSError as exc:
+            raise InputError(f"cannot be written ({exc.strerror})", path=output) from exc
+        click.echo(f"beltid: wrote the FRF table to {output}", err=True)
     sys.stdout.flush()

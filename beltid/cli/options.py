@@ -40,15 +40,77 @@ def output_options(f):
     return f
 
 
-def effect_option(f):
-    return click.option("--effect", "effects", multiple=True, metavar="NAME",
-                        help="Add a model effect (repeatable): added-mass, end-restraint, "
-                             "clamp-compliance, tension-offset, hysteretic-damping, bending-stiffness.")(f)
+def command_models(command, models=None) -> tuple:
+    """The models a command fits or simulates: ``models`` if given, else the choices of its
+    ``--model`` option (empty if it has none)."""
+    if models is not None:
+        return tuple(models)
+    for p in getattr(command, "params", ()):
+        if p.name == "model" and isinstance(p.type, click.Choice):
+            return tuple(p.type.choices)
+    return ()
 
 
-def common_options(f):
-    """All shared options: --config, --set, --store, --format, --plot, --effect."""
-    return config_options(output_options(effect_option(f)))
+def applicable_effects(models) -> dict:
+    """name -> the models of ``models`` it applies to, for every effect of the registry
+    (beltid/effects/registry.py) that applies to at least one of them, in registry order."""
+    from beltid.effects.registry import EFFECTS
+
+    out = {}
+    for name, eff in EFFECTS.items():
+        ms = [m for m in models if m in eff.models]
+        if ms:
+            out[name] = ms
+    return out
+
+
+class EffectOption(click.Option):
+    """``--effect NAME`` whose help and validation list only the registry's effects that apply to
+    the command's models (its ``--model`` choices, or the ``models`` given)."""
+
+    def __init__(self, *args, models=None, **kwargs):
+        self.models = None if models is None else tuple(models)
+        super().__init__(*args, **kwargs)
+
+    def effects_for(self, ctx) -> dict:
+        return applicable_effects(command_models(ctx.command, self.models))
+
+    def get_help_record(self, ctx):
+        eff = self.effects_for(ctx)
+        all_models = command_models(ctx.command, self.models)
+        names = [n if len(all_models) < 2 else f"{n} ({', '.join(ms)})" for n, ms in eff.items()]
+        self.help = ("Add a model effect (repeatable): " + "; ".join(names) + "."
+                     if names else "No effect applies to this command's models.")
+        return super().get_help_record(ctx)
+
+    def process_value(self, ctx, value):
+        value = super().process_value(ctx, value)
+        eff = self.effects_for(ctx)
+        for name in value or ():
+            if name not in eff:
+                known = ", ".join(eff) or "none"
+                models = ", ".join(command_models(ctx.command, self.models))
+                raise click.BadParameter(
+                    f"'{name}' is not an effect of the models of this command ({models}); "
+                    f"effects that apply: {known}", ctx=ctx, param=self)
+        return value
+
+
+def effect_option(f=None, *, models=None):
+    """--effect NAME (repeatable), limited to the effects that apply to ``models`` (default: the
+    command's ``--model`` choices). Use as ``@effect_option`` or ``@effect_option(models=(...))``."""
+    if f is None:
+        return lambda g: effect_option(g, models=models)
+    return click.option("--effect", "effects", multiple=True, metavar="NAME", cls=EffectOption,
+                        models=models)(f)
+
+
+def common_options(f=None, *, models=None):
+    """All shared options: --config, --set, --store, --format, --plot, --effect (``models``: see
+    :func:`effect_option`). Use as ``@common_options`` or ``@common_options(models=(...))``."""
+    if f is None:
+        return lambda g: common_options(g, models=models)
+    return config_options(output_options(effect_option(f, models=models)))
 
 
 def fail(exc: BaseException) -> "NoReturn":  # noqa: F821

@@ -124,6 +124,7 @@ def test_pipe_frf_to_circle_fit_with_clirunner(tmp_path):
     assert b.exit_code == 0, b.output
     df = pd.read_csv(io.StringIO(b.stdout))
     assert list(df["mode"]) == [1, 2] and set(df.tension_N) == {297}
+    assert set(df.sensor) == {"drive"}  # one sensor: frf keeps its name
     np.testing.assert_allclose(df.frequency_Hz, s["fn"], rtol=2e-3)
     # leakage bias of mode 1 (10 lines per half-power band): +1.5 %, plus the random error
     np.testing.assert_allclose(df.damping_ratio, s["xi"], rtol=0.04)

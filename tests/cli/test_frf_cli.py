@@ -58,10 +58,15 @@ def test_one_sensor_output_file_json_table_plot(ts_csv, tmp_path):
             "-o", out, "--plot", tmp_path / "frf.png")
     assert r.exit_code == 0, r.output
     assert r.stdout == ""  # csv went to the file
-    assert out.read_text().splitlines()[0] == "frequency_Hz,re,im,coherence"
+    # one sensor: its name is kept (circle-fit reports it instead of '-')
+    assert out.read_text().splitlines()[0] == "frequency_Hz,re,im,sensor,coherence"
+    assert set(frame(out.read_text()).sensor) == {"tip"}
     assert (tmp_path / "frf.png").stat().st_size > 10_000
     r = run("frf", ts_csv, "--sensor", "tip", "--segment-s", 10, "--sensor-from-columns")
     assert r.stdout.splitlines()[0] == "frequency_Hz,re,im,sensor,coherence"
+    cf = run("circle-fit", "-", "--band", "29:33.5", "--format", "csv", input=out.read_text())
+    assert cf.exit_code == 0, cf.output
+    assert set(frame(cf.stdout).sensor) == {"tip"}
     j = json.loads(run("frf", ts_csv, "--segment-s", 20, "--format", "json").stdout)
     assert j["settings"]["df_Hz"] == pytest.approx(0.05) and len(j["frfs"]) == 2
     assert j["frfs"][0]["unit"] == "m/N" and len(j["frfs"][0]["re"]) == 5120
@@ -93,7 +98,8 @@ def test_uff_conversion_both_ways(tmp_path):
     r = run("frf", tmp_path / "in.uff")
     assert r.exit_code == 0, r.output
     df = frame(r.stdout)
-    assert list(df.columns) == ["frequency_Hz", "re", "im", "tension_N"]
+    assert list(df.columns) == ["frequency_Hz", "re", "im", "tension_N", "sensor"]
+    assert set(df.sensor) == {"quarter"}  # the one sensor's name is kept
     np.testing.assert_allclose(df.re + 1j * df.im, H, rtol=1e-9)  # mobility -> receptance
     r = run("frf", tmp_path / "in.uff", "-o", tmp_path / "out.unv")
     assert r.exit_code == 0 and (tmp_path / "out.unv").stat().st_size > 0
@@ -114,3 +120,46 @@ def test_bad_input_exit_2_names_the_file(ts_csv, tmp_path, args, where):
     r = run("frf", *args)
     assert r.exit_code == 2, r.output
     assert where in r.stderr and r.stdout == ""
+
+
+def test_fmax_and_its_hidden_old_name(ts_csv):
+    r = run("frf", ts_csv, "--segment-s", 10, "--fmax", 100)
+    assert r.exit_code == 0, r.output
+    f = frame(r.stdout).frequency_Hz
+    assert f.max() <= 100 and f.max() > 99
+    old = run("frf", ts_csv, "--segment-s", 10, "--f-max-Hz", 100)
+    assert old.exit_code == 0 and old.stdout == r.stdout
+    h = run("frf", "--help").stdout
+    assert "--fmax" in h and "--f-max-Hz" not in h and "--sensor-from-columns" not in h
+    assert "default is csv" in " ".join(h.split())
+    bad = run("frf", ts_csv, "--fmax", 100, "--f-max-Hz", 90)
+    assert bad.exit_code == 2 and "--fmax" in bad.stderr and bad.stdout == ""
+
+
+def test_store_keeps_the_frf_run(ts_csv, tmp_path):
+    from beltid.store.hdf5 import list_runs
+
+    store = tmp_path / "runs.h5"
+    r = run("frf", ts_csv, "--tension-N", 396, "--segment-s", 10, "--store", store)
+    assert r.exit_code == 0, r.output
+    assert "stored run" in r.stderr
+    runs = list_runs(store)
+    assert len(runs) == 1 and runs[0]["command"] == "frf"
+    import h5py
+
+    with h5py.File(store, "r") as f:
+        g = f["runs"][runs[0]["run_id"]]
+        ser = g["series"]
+        assert sorted(ser) == ["frf_0_drive", "frf_1_tip"]
+        df = frame(r.stdout)
+        d = df[df.sensor == "drive"]
+        np.testing.assert_array_equal(ser["frf_0_drive"]["frequency_Hz"][()], d.frequency_Hz)
+        np.testing.assert_allclose(ser["frf_0_drive"]["H_re"][()], d.re, rtol=1e-15)
+        np.testing.assert_allclose(ser["frf_0_drive"]["H_im"][()], d.im, rtol=1e-15)
+        doc = json.loads(g.attrs["result_json"])
+        assert doc["settings"]["estimator"] == "h1" and doc["frfs"][0]["tension_N"] == 396
+    # bad input: nothing stored
+    bad = run("frf", ts_csv, "--window", "nosuchwindow", "--store", store)
+    assert bad.exit_code == 2 and len(list_runs(store)) == 1
+    nofolder = run("frf", ts_csv, "-o", tmp_path / "no" / "frf.csv", "--store", store)
+    assert nofolder.exit_code == 2 and "frf.csv" in nofolder.stderr and len(list_runs(store)) == 1

@@ -1,0 +1,57 @@
+"""``--effect``: each command's help and validation list exactly the registry's effects that apply
+to the command's models (beltid/effects/registry.py declares the models of an effect)."""
+
+import re
+
+import pytest
+from click.testing import CliRunner
+
+from beltid.cli.main import cli
+from beltid.effects.registry import EFFECTS
+
+# command -> the models it fits or simulates (the --model choices, or the one model it has)
+COMMANDS = {
+    ("fit-ei",): ("string", "span", "drive"),
+    ("fit-longitudinal",): ("belt-weight",),
+    ("simulate", "modes"): ("drive", "span", "belt-weight"),
+    ("simulate", "frf"): ("drive", "span", "belt-weight"),
+}
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def effect_help(words):
+    h = run(*words, "--help").stdout
+    block = h[h.index("--effect NAME"):]
+    block = block[:re.search(r"\n  -", block[2:]).start() + 2]
+    return " ".join(block.split()).replace("- ", "-")
+
+
+def expected(models):
+    return {n for n, e in EFFECTS.items() if set(e.models) & set(models)}
+
+
+@pytest.mark.parametrize("words, models", list(COMMANDS.items()))
+def test_help_lists_only_the_effects_of_the_commands_models(words, models):
+    text = effect_help(words)
+    listed = {n for n in EFFECTS if re.search(rf"\b{re.escape(n)}\b", text)}
+    assert listed == expected(models)
+    assert listed != set(EFFECTS)  # every one of these commands has an effect that does not apply
+
+
+@pytest.mark.parametrize("words, models", list(COMMANDS.items()))
+def test_an_effect_of_other_models_is_rejected_exit_2(words, models, tmp_path):
+    foreign = sorted(set(EFFECTS) - expected(models))[0]
+    r = run(*words, "--effect", foreign, tmp_path / "never-read.csv") if words[0] != "simulate" \
+        else run(*words, "--effect", foreign)
+    assert r.exit_code == 2
+    assert foreign in r.stderr and "--effect" in r.stderr and r.stdout == ""
+
+
+def test_frequencies_and_circle_fit_take_no_effect_or_config():
+    """They fit no model: no --effect; nothing in them depends on the config: no --config."""
+    for cmd in ("frequencies", "circle-fit", "frf"):
+        h = run(cmd, "--help").stdout
+        assert "--effect" not in h and "--config" not in h and "--set" not in h
