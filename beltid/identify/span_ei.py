@@ -3,7 +3,7 @@
 EI (N m^2/rib) and the parameters of the enabled effects are fitted by weighted least squares to
 every (tension, mode[, sensor]) point of a frequencies table, with the model's frequencies from
 
-- ``string``: f_i = i/(2 L_sp) sqrt(F/rho) (no EI unless the ``bending-stiffness`` effect is on),
+- ``string``: f_i = i/(2 L_sp) sqrt(F/rho) (no EI unless an enabled effect adds the parameter ``EI``),
 - ``span``:   equation (11), or the tensioned-beam FE when end springs or point masses are on,
 - ``drive``:  the upper-span frequencies of the two-pulley ANCF belt drive
   (:mod:`beltid.models.drive`), which includes the belt's wrap on the pulleys.
@@ -18,10 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from beltid import units
-from beltid.effects import EFFECTS
-from beltid.effects.added_mass import point_masses
-from beltid.effects.tension_offset import effective_tension
-from beltid.errors import InputError
+from beltid.effects import EffectSet, effect_parameters
+from beltid.errors import ConvergenceError, InputError
 from beltid.identify import lsq
 from beltid.result import FitResult, Parameter, Table
 from beltid.models import span as span_model
@@ -38,73 +36,88 @@ class ParamSpec:
     upper: float
     unit: str
     per_rib: bool = False
+    typical: float | None = None
 
 
-def rig_geometry(cfg) -> dict:
+def rig_geometry(cfg, warnings=None) -> dict:
     """Span geometry from a config: span length (m) = the pulleys' centre distance (equal pulleys,
-    so the free span runs between the tangent points), rho (kg/m, whole belt), ribs."""
-    return {"span_m": float(cfg["rig"]["center_distance_m"]),
+    so the free span runs between the tangent points), rho (kg/m, whole belt), ribs, and the
+    excitation point (m from the left tangent point) by the one rule that ``beltid simulate``
+    uses too (:func:`beltid.models.build.default_force_point`; its warnings go to ``warnings``)."""
+    from beltid.models.build import default_force_point
+
+    L = float(cfg["rig"]["center_distance_m"])
+    w = [] if warnings is None else warnings
+    return {"span_m": L,
             "rho": float(cfg["belt"]["mass_per_length_kg_m"]),
             "ribs": int(cfg["belt"]["ribs"]),
-            "excitation_m": float(cfg["rig"]["excitation_position_m"])}
+            "excitation_m": float(default_force_point(cfg, L, w, model="span"))}
 
 
-def parameter_specs(model: str, effects: dict, cfg) -> tuple[list[ParamSpec], dict]:
-    """Free parameters (with start values and bounds) and fixed values for a frequency fit."""
+def effect_context(cfg, model, warnings=None) -> dict:
+    """The rig as the effects' hooks see it (beltid/effects/registry.py)."""
+    g = rig_geometry(cfg, warnings)
+    return {"model": model, "span_m": g["span_m"], "rho_kg_m": g["rho"], "ribs": g["ribs"],
+            "excitation_m": g["excitation_m"],
+            "transducer_mass_kg": float(cfg["rig"].get("transducer_mass_kg", 0.0) or 0.0),
+            "EI_per_rib": float(cfg["belt"]["EI_Nm2_per_rib"])}
+
+
+def parameter_specs(model: str, effects: dict, cfg, ctx=None) -> tuple[list[ParamSpec], dict]:
+    """Free parameters (with start values and bounds) and fixed values for a frequency fit: EI
+    (span, drive) and what the enabled effects add (:func:`beltid.effects.effect_parameters`)."""
     if model not in MODELS:
         raise InputError(f"unknown model '{model}' for fit-ei (known: {', '.join(MODELS)})",
                          column="--model")
+    ctx = effect_context(cfg, model) if ctx is None else ctx
     EI0 = float(cfg["belt"]["EI_Nm2_per_rib"])
     specs, fixed = [], {}
     if model in ("span", "drive"):
-        specs.append(ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True))
-    for name, given in effects.items():
-        if name in ("hysteretic-damping", "clamp-compliance"):
-            raise InputError(f"effect '{name}' does not change span natural frequencies; use it "
-                             "with a damping or longitudinal fit", column="--effect")
-        eff = EFFECTS[name]
-        # of an exclusive group (dF_N | scale) one member is fitted: the first one not fixed,
-        # and only if no other member of the group is fixed (dF_N = 0 fixed -> scale fitted)
-        open_ex = [q for q in eff.exclusive if q not in given]
-        fit_ex = open_ex[0] if open_ex else None
-        for p in eff.params:
-            full = "EI" if name == "bending-stiffness" else f"{name}.{p.name}"
-            if p.name in given:
-                fixed[full] = float(given[p.name])
-            elif name == "added-mass" and p.name == "position_m":
-                fixed[full] = float(cfg["rig"]["excitation_position_m"])  # docs/model.md §5 default
-            elif p.name in eff.exclusive and p.name != fit_ex:
-                continue
-            else:
-                start = EI0 if full == "EI" else p.start
-                specs.append(ParamSpec(full, start, p.lower, p.upper, p.unit, full == "EI"))
+        specs.append(ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0))
+    free, fixed = effect_parameters(effects, ctx, "frequency")
+    for q in free:
+        specs.append(ParamSpec(q.name, q.start, q.lower, q.upper, q.unit, units.is_per_rib(q.name),
+                               q.typical))
     return specs, fixed
 
 
-def make_predictor(model: str, cfg, fixed: dict, drive_solver=None):
+def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), ctx=None):
     """A function (values: dict, tension_N, mode) -> frequencies in Hz for ``model``.
 
-    ``values`` holds per-rib EI and effect parameters by their JSON names (fixed ones merged in).
+    ``values`` holds per-rib EI and effect parameters by their JSON names (fixed ones merged in);
+    the enabled ``effects`` act through their hooks (effective tension, point masses, end
+    springs, effective length; beltid/effects/registry.py).
     """
-    g = rig_geometry(cfg)
+    g = rig_geometry(cfg) if ctx is None else {"span_m": ctx["span_m"], "rho": ctx["rho_kg_m"],
+                                               "ribs": ctx["ribs"]}
+    ctx = effect_context(cfg, model) if ctx is None else ctx
+    names = list(effects)
 
     def predict(values, F, mode):
         v = {**fixed, **values}
-        Feff = effective_tension(F, v.get("tension-offset.dF_N", 0.0), v.get("tension-offset.scale", 1.0))
+        es = EffectSet(names, v, ctx)
+        Feff = es.effective_tension(F)
         if np.any(Feff <= 0):
             return np.full(np.shape(F), np.nan)
         EI = units.to_whole_belt(v["EI"], g["ribs"]) if "EI" in v else None
-        k = v.get("end-restraint.k_theta_Nm_per_rad", 0.0)
-        masses = point_masses(v, g["excitation_m"])
+        k = es.end_springs()
+        masses = es.point_masses()
+        Lsp = es.effective_length(g["span_m"], Feff) if es.changes_length() else g["span_m"]
+        if np.any(~(np.asarray(Lsp) > 0)):
+            return np.full(np.shape(F), np.nan)
         if model == "string" and EI is None:
-            return string_model.frequencies(Feff, mode, g["span_m"], g["rho"])
+            return string_model.frequencies(Feff, mode, Lsp, g["rho"])
         if model in ("string", "span"):
             if k or masses:
-                return span_model.frequencies_fe(Feff, mode, g["span_m"], g["rho"], EI, k_theta=k,
+                return span_model.frequencies_fe(Feff, mode, Lsp, g["rho"], EI, k_theta=k,
                                                  masses=masses)
-            return span_model.frequencies_eq11(Feff, mode, g["span_m"], g["rho"], EI)
+            return span_model.frequencies_eq11(Feff, mode, Lsp, g["rho"], EI)
         if drive_solver is None:
             raise InputError("the drive model needs the ANCF simulator", column="--model")
+        if es.changes_length() or k:
+            raise InputError("an enabled effect changes the span length or adds end springs, "
+                             "which the drive model has physically (the belt wrap on the pulleys); "
+                             "use it with --model span", column="--effect")
         return drive_solver(Feff, mode, EI, masses)
 
     return predict
@@ -114,11 +127,13 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
            command="fit-ei") -> FitResult:
     """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`."""
     effects = dict(effects or {})
-    specs, fixed = parameter_specs(model, effects, cfg)
-    predict = make_predictor(model, cfg, fixed, drive_solver)
+    ctx_warnings = []
+    ctx = effect_context(cfg, model, ctx_warnings)
+    specs, fixed = parameter_specs(model, effects, cfg, ctx)
+    predict = make_predictor(model, cfg, fixed, drive_solver, effects, ctx)
     F, mode, f = table.tension_N, table.mode, table.frequency_Hz
     names = [s.name for s in specs]
-    ribs = rig_geometry(cfg)["ribs"]
+    ribs = ctx["ribs"]
 
     def pred_x(x):
         return predict(dict(zip(names, x)), F, mode)
@@ -127,7 +142,8 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
                       sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
                       upper=[s.upper for s in specs],
-                      x_scale=[abs(s.start) if s.start else 1.0 for s in specs])
+                      x_scale=[s.typical if s.typical else (abs(s.start) if s.start else 1.0)
+                               for s in specs])
         model_f, ok, msg = res.model, res.success, res.message
         if not np.all(np.isfinite(model_f)):
             ok, msg = False, "model frequencies became undefined (non-positive effective tension)"
@@ -158,13 +174,35 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     warnings = []
     if specs and extra_fit["at_bound"]:
         warnings.append("parameter(s) ended on a bound: " + ", ".join(extra_fit["at_bound"]))
+    warnings += effect_warnings(effects, {**fixed, **{k: p.value for k, p in params.items()}},
+                                ctx, ctx_warnings)
+    extra_fit["n_free"] = len(specs)
     return FitResult(command=command, model=model, effects=list(effects), parameters=params,
                      tables={"frequency": t}, success=ok,
                      message=msg if not ok else f"least squares over {len(f)} (tension, mode) points",
                      warnings=warnings,
-                     extra={"fit": extra_fit, "fixed": dict(fixed),
+                     extra={"fit": extra_fit, "fixed": dict(fixed), "effects_given": effects,
+                            "noise": noise_info(table),
                             "residual_structure": residual_structure(t)},
                      input_files=[table.provenance] if table.provenance else [])
+
+
+def noise_info(table) -> dict:
+    """The measurement uncertainty the table carries, for the diagnosis (beltid/identify/diagnose.py)."""
+    u = table.uncertainty_Hz
+    if u is not None and np.all(np.isfinite(u)) and np.all(np.asarray(u) > 0):
+        return {"sigma": np.asarray(u, dtype=float).tolist(), "source": "uncertainty_Hz column"}
+    return {"sigma": None, "source": None}
+
+
+def effect_warnings(effects, values, ctx, ctx_warnings) -> list:
+    """Warnings of the enabled effects' ``check`` hooks, and those of the excitation-point rule
+    when an effect places something there."""
+    es = EffectSet(list(effects), values, ctx)
+    out = es.warnings()
+    if any(e.point_masses is not None for e in es.effects):
+        out = list(ctx_warnings) + out
+    return out
 
 
 def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solver,
@@ -185,11 +223,12 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     lin = fit_ei(table, "drive", cfg, effects, drive_solver=linear_solver)
     if not lin.success:
         return lin
-    specs, fixed = parameter_specs("drive", effects, cfg)
+    ctx = effect_context(cfg, "drive")
+    specs, fixed = parameter_specs("drive", effects, cfg, ctx)
     names = [s.name for s in specs]
     F, mode, f = table.tension_N, table.mode, table.frequency_Hz
-    p_lin = make_predictor("drive", cfg, fixed, linear_solver)
-    p_time = make_predictor("drive", cfg, fixed, time_solver)
+    p_lin = make_predictor("drive", cfg, fixed, linear_solver, effects, ctx)
+    p_time = make_predictor("drive", cfg, fixed, time_solver, effects, ctx)
     x = np.array([lin.parameters[nm].value for nm in names])
     lo, hi = np.array([s.lower for s in specs]), np.array([s.upper for s in specs])
     J = np.empty((len(f), len(x)))
@@ -203,10 +242,10 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     ok, msg = False, "Gauss-Newton on the time route did not converge"
     for it in range(max_iter):
         f_t = p_time(dict(zip(names, x)), F, mode)
-        if not np.all(np.isfinite(f_t)):
-            ok, msg = False, ("the free response did not show every (tension, mode) of the table "
-                              "(a sensor at a node, or a record too short)")
-            break
+        if not np.all(np.isfinite(f_t)):  # no std yet at it == 0: not a result, exit 3
+            raise ConvergenceError("fit-ei --method time: the free response did not show every "
+                                   "(tension, mode) of the table (a sensor at a node, or a record "
+                                   f"too short) at iteration {it + 1}")
         r = f - f_t
         dx = np.linalg.lstsq(J, r, rcond=None)[0]
         history.append({"iteration": it, **dict(zip(names, x.tolist())),
@@ -224,7 +263,7 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
         r = f - f_t
         s2 = float(r @ r) / max(len(f) - len(x), 1)
         std = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)) * s2)
-    ribs = rig_geometry(cfg)["ribs"]
+    ribs = ctx["ribs"]
     params = {}
     for s, v, sd in zip(specs, x, std):
         params[s.name] = (Parameter.make(s.name, v, sd, ribs=ribs) if s.per_rib
@@ -242,8 +281,10 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     return FitResult(
         command="fit-ei", model="drive", effects=list(effects), parameters=params,
         tables={"frequency": t}, success=ok, message=msg,
-        extra={"method": "time", "fit": {"aicc": float(aicc), "iterations": history},
-               "fixed": dict(fixed), "residual_structure": residual_structure(t),
+        extra={"method": "time", "fit": {"aicc": float(aicc), "iterations": history,
+                                         "n_free": len(names)},
+               "fixed": dict(fixed), "effects_given": effects, "noise": noise_info(table),
+               "residual_structure": residual_structure(t),
                "routes": {
                    "linear": {nm: lin.parameters[nm].to_dict() for nm in names}
                    | {"rms_residual_Hz": lin.rms_residual},

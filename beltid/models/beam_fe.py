@@ -8,8 +8,8 @@ because the span fits call it hundreds of times per fit, and because end springs
 enter it exactly. Tests check it against equation (11) and against the ANCF span.
 
 Boundary conditions: w = 0 at both ends (pins); the end rotations are free, or restrained by
-rotational springs k_theta (``end-restraint``). A point mass m at x_p (``added-mass``) adds
-m N(x_p)^T N(x_p) to the mass matrix.
+rotational springs k_theta. A point mass m at x_p adds m N(x_p)^T N(x_p) to the mass matrix.
+(Which effects supply the springs and masses is the effects' business: beltid/effects.)
 """
 
 from __future__ import annotations

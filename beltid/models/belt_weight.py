@@ -5,7 +5,8 @@ c = cA/L (EA in N, cA in N s, whole belt), hence
 
     omega0 = sqrt(EA / (m L)),   delta = c / (2 sqrt(k m)) = cA / (2 sqrt(EA m L))         (10)
 
-With the ``clamp-compliance`` effect L is replaced by L + dL. The full ANCF version of this rig
+L is the vibrating length: the fit passes the effective length that its enabled effects make of
+the free length (beltid/effects, hook ``effective_length``). The full ANCF version of this rig
 (belt segment with the weight attached) lives in :mod:`beltid.ancf`.
 """
 
@@ -13,17 +14,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from beltid.effects.clamp_compliance import effective_length
+
+def _length(length_m):
+    L = np.asarray(length_m, dtype=float)
+    return np.where(L > 0, L, np.nan)  # a non-positive length is unphysical
 
 
-def natural_frequency(EA_N, mass_kg, length_m, dL_m=0.0):
+def natural_frequency(EA_N, mass_kg, length_m):
     """Undamped natural frequency omega0 in rad/s of equation (10), whole-belt EA in N."""
-    return np.sqrt(EA_N / (mass_kg * effective_length(length_m, dL_m)))
+    return np.sqrt(EA_N / (mass_kg * _length(length_m)))
 
 
-def damping_ratio(EA_N, cA_Ns, mass_kg, length_m, dL_m=0.0):
+def damping_ratio(EA_N, cA_Ns, mass_kg, length_m):
     """Viscous damping ratio delta of equation (10), whole-belt EA (N) and cA (N s)."""
-    return cA_Ns / (2.0 * np.sqrt(EA_N * mass_kg * effective_length(length_m, dL_m)))
+    return cA_Ns / (2.0 * np.sqrt(EA_N * mass_kg * _length(length_m)))
 
 
 def ea_ca_from_modal(omega0, delta, mass_kg, length_m, omega0_std=0.0, delta_std=0.0, cov=0.0):

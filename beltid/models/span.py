@@ -4,9 +4,10 @@ Frequencies by equation (11),
 
     f_i = sqrt( EI/rho * (pi i^2 / (2 L_sp^2))^2 + F/rho * (i / (2 L_sp))^2 )            (11)
 
-(EI whole belt in N m^2, F in N, rho in kg/m, f in Hz), or, when an effect that (11) cannot
-express is enabled (``end-restraint``, ``added-mass``), by the linear tensioned-beam FE of
-:mod:`beltid.models.beam_fe` (the ANCF span linearised about its straight equilibrium).
+(EI whole belt in N m^2, F in N, rho in kg/m, f in Hz), or, with end springs or point masses
+that (11) cannot express, by the linear tensioned-beam FE of :mod:`beltid.models.beam_fe` (the
+ANCF span linearised about its straight equilibrium). The span length may differ per point (an
+effective length that depends on tension).
 """
 
 from __future__ import annotations
@@ -25,12 +26,16 @@ def frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2):
 
 
 _BEAMS: dict = {}
+_MAX_BEAMS = 64
 
 
 def beam(span_m, n_elements=24) -> SpanBeam:
-    """Cached assembled FE span (assembly is done once per geometry)."""
+    """Cached assembled FE span (assembly is done once per geometry; the cache keeps the last
+    ``_MAX_BEAMS`` geometries, since an effective length can change at every evaluation)."""
     key = (float(span_m), int(n_elements))
     if key not in _BEAMS:
+        if len(_BEAMS) >= _MAX_BEAMS:
+            _BEAMS.pop(next(iter(_BEAMS)))
         _BEAMS[key] = SpanBeam(span_m, n_elements)
     return _BEAMS[key]
 
@@ -38,14 +43,15 @@ def beam(span_m, n_elements=24) -> SpanBeam:
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
                    n_elements=24):
     """Natural frequencies in Hz at each (tension, mode) point from the FE span; modes are
-    numbered 1, 2, 3 ... in frequency order."""
+    numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one per point."""
     F = np.asarray(tension_N, dtype=float)
     mode = np.asarray(mode, dtype=int)
+    Ls = np.broadcast_to(np.asarray(span_m, dtype=float), F.shape)
     out = np.empty(F.shape)
-    b = beam(span_m, n_elements)
     nmax = int(mode.max())
-    for Fk in np.unique(F):  # one eigen-solve per tension; modes picked from it
-        sel = F == Fk
-        f = b.frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+    pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
+    for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
+        sel = (F == Fk) & (Ls == Lk)
+        f = beam(Lk, n_elements).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
         out[sel] = f[mode[sel] - 1]
     return out

@@ -2,7 +2,7 @@
 
     f_i = i / (2 L_sp) * sqrt(F / rho)        (F in N, rho in kg/m whole belt, f in Hz)
 
-the simplest span baseline. With the ``bending-stiffness`` effect it becomes equation (11)."""
+the simplest span baseline. With a bending stiffness EI it becomes equation (11) (span.py)."""
 
 import numpy as np
 
