@@ -201,7 +201,8 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
                 arc_elements: int | None = None, span_grading: float = 10.0, arc_grading: float = 3.0,
                 gravity: bool = False,
                 solve: bool = True, contact_scheme: str = "continuous",
-                contact_points: int = 9, initial_state=None, liftoff_mesh: bool = True) -> MechanicalSystem:
+                contact_points: int = 9, initial_state=None, liftoff_mesh: bool = True,
+                mesh_EI: float | None = None) -> MechanicalSystem:
     """Closed belt round two pulleys, pre-tensioned by a slider force 2F; returns the system at its
     static equilibrium (``solve=True``; ``system.info["static_state"]``) ready to linearise.
 
@@ -221,6 +222,8 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
     ``initial_state``: the ``static_state`` of a drive built with the same mesh options (e.g. at a
     nearby EI): its equilibrium and belt length start the static solve (continuation; 2-3x fewer
     Newton iterations). The result does not depend on it beyond the solver tolerance.
+    ``mesh_EI``: the EI (N m^2) that places the lift-off mesh (default: ``EI``); set it to hold the
+    mesh while EI varies (fixed-geometry derivatives, :mod:`beltid.models.drive_sensitivity`).
     """
     F = _positive("tension", tension)
     R = _positive("pulley_radius", pulley_radius)
@@ -239,7 +242,8 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
               slider=slider, point_masses=point_masses, parameters=parameters, gravity=gravity,
               n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
               span_grading=span_grading, arc_grading=arc_grading, C_target=C, contact_scheme=contact_scheme,
-              contact_points=contact_points, liftoff_mesh=liftoff_mesh)
+              contact_points=contact_points, liftoff_mesh=liftoff_mesh,
+              mesh_EI=EI if mesh_EI is None else _positive("mesh_EI", mesh_EI))
     L_geom = (2 * C + 2 * np.pi * R) / lam
     if belt_length is None:
         L_ref, match = L_geom, True
@@ -303,7 +307,26 @@ def _solve_drive(sysm, q_start, L_ref, match, kw, F, C, lam, L_geom, warm=False)
     state.info["belt_length_m"] = float(L_ref)
     state.info["mesh_X"] = sysm.mesh.X.copy()
     sysm.info["static_state"] = state
+    sysm.info["assembly"] = {"belt_length_m": float(L_ref), "match": bool(match), "kw": dict(kw)}
     return sysm
+
+
+def drive_variant(system, *, belt_length=None, **changes) -> MechanicalSystem:
+    """The drive ``system`` (from :func:`build_drive`) assembled again, *not* solved, with some
+    build parameters changed (``EI``, ``mesh_EI``, ``point_masses``, ...) and/or another unstretched
+    ``belt_length`` (m; default the one of ``system``). Same topology and DOF numbering, so that
+    forces and tangents of the variant can be evaluated at ``system``'s equilibrium: the
+    fixed-configuration parameter derivatives of the sensitivities
+    (:mod:`beltid.models.drive_sensitivity`)."""
+    rec = system.info.get("assembly")
+    if rec is None:
+        raise InputError("drive_variant needs a drive built and solved by build_drive")
+    kw = dict(rec["kw"])
+    unknown = set(changes) - set(kw)
+    if unknown:
+        raise InputError(f"drive_variant: unknown build parameter(s) {sorted(unknown)}")
+    kw.update(changes)
+    return _assemble(rec["belt_length_m"] if belt_length is None else float(belt_length), **kw)
 
 
 def _transfer(q_old, X_old, sysm):
@@ -341,14 +364,14 @@ def _rescale_state(sysm, q_prev, dC):
 def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k_P, c_P, k_T, v_reg,
               pulleys, pulley_mass, pulley_inertia, slider_mass, slider, point_masses, parameters,
               gravity, n_elements, graded, mesh_shift, arc_elements, span_grading, arc_grading, C_target,
-              contact_scheme, contact_points, liftoff_mesh):
+              contact_scheme, contact_points, liftoff_mesh, mesh_EI):
     C_geom = 0.5 * (lam * L_ref - 2 * np.pi * R)
     if C_geom <= 2 * R:
         raise InputError(f"belt of length {L_ref} m is too short for pulleys of radius {R} m")
     rho_e, EI_e = _element_data(parameters, rho, EI, lam)
     liftoff = None
     if liftoff_mesh:
-        x_e, _, ell_k = liftoff_scales(EI_e, F, k_P, R)
+        x_e, _, ell_k = liftoff_scales(_element_data(parameters, rho, mesh_EI, lam)[1], F, k_P, R)
         liftoff = (x_e, ell_k, dict(_LIFTOFF))
     s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading,
                                      arc_grading, liftoff)

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from .system import triplets_to_csr
 
 
 @dataclass
@@ -63,11 +64,11 @@ def linearise(system, state=None, *, eta: float = 0.0, rayleigh: str = "bending"
         q_full = np.asarray(state, float)
     tK, tC = system.jacobian_triplets(q_full, np.zeros(system.n_full), t)
     n = system.n_dof
-    K = tK.to_csr(system.free_index, n).toarray()
-    C = tC.to_csr(system.free_index, n).toarray()
+    K = triplets_to_csr(tK, system.free_index, n, dense=True)
+    C = triplets_to_csr(tC, system.free_index, n, dense=True)
     M = system.mass_matrix().toarray()
     if rayleigh == "tangent":
-        CR = system._tCR.to_csr(system.free_index, n).toarray()
+        CR = triplets_to_csr(system._tCR, system.free_index, n, dense=True)
         C = C - CR + system.props.alpha * M + system.props.beta * K
     return LinearModel(system, q_full, M, K, C, float(eta))
 

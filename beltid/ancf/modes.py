@@ -200,31 +200,7 @@ def upper_span_frequencies(obj, n: int = 3, *, method: str = "weighted", n_searc
     lin = _lin(obj, **kw)
     sysm = lin.system
     m = modes(lin, min(n_search, lin.n_dof))
-    span = sysm.info.get("upper_span")
-    if span is None:
-        raise InputError("the system has no upper span (builder metadata 'upper_span')")
-    X = np.linspace(span["X0"], span["X1"], 41)
-    xi = (X - X[0]) / (X[-1] - X[0])
-    rp = sysm.slopes(lin.q_full, X)
-    nrm = np.stack([-rp[:, 1], rp[:, 0]], 1) / np.linalg.norm(rp, axis=1)[:, None]
-    Phi = np.zeros((sysm.n_full, m.shapes.shape[1]))
-    Phi[sysm.free] = np.real(m.shapes)
-    U = np.stack([nrm[k] @ (sysm.point_operator(x) @ Phi) for k, x in enumerate(X)])   # (41, n_modes)
-    # sine coefficients by the discrete orthogonality of sin(k pi i/40) on the 41 points; a_rk is the
-    # fraction of the span displacement's squared norm carried by order k (k = 1..20)
-    B = np.sin(np.pi * np.outer(xi, np.arange(1, 21)))
-    coef = B.T @ U / (0.5 * (X.size - 1))                                          # (20, n_modes)
-    frac = 0.5 * (X.size - 1) * coef**2 / np.maximum((U**2).sum(axis=0), 1e-300)
-    s_up = np.clip(m.shares[:, 0], 0, None)
-    # soft membership (continuous in the mode shapes, hence in the parameters): mode r counts for
-    # order k with its share s_r if its order-k fraction a_rk is a leading one (ramp 0.35 -> 0.45)
-    # and its order-k energy E_rk = s_r a_rk is at least half the largest of that order (ramp
-    # 0.4 -> 0.5). The old rule (argmax order, hard share threshold) let a pulley-coupled mode with
-    # 46 % order 3 and 45 % order 5 switch in and out of order 3 (+10 % jump in f_3).
-    frac_k = frac[:n].T                                                            # (n_modes, n)
-    E = np.where(s_up[:, None] >= min_weight, s_up[:, None] * frac_k, 0.0)
-    top = E.max(axis=0)
-    W = s_up[:, None] * _ramp(frac_k, 0.35, 0.45) * _ramp(E / np.where(top > 0, top, 1.0), 0.4, 0.5)
+    W = order_weights(sysm, lin.q_full, np.real(m.shapes), m.shares, n, min_weight)
     f = np.full(n, np.nan)
     for k in range(n):
         sel = W[:, k] > 0
@@ -235,3 +211,38 @@ def upper_span_frequencies(obj, n: int = 3, *, method: str = "weighted", n_searc
         else:
             f[k] = m.frequency_Hz[np.argmax(W[:, k])]
     return (f, m, W) if full_output else f
+
+
+def order_weights(sysm, q_full, shapes, shares, n, min_weight=0.05):
+    """Weights W (n_modes, n) of the undamped modes (real free-DOF ``shapes`` (n_dof, n_modes),
+    kinetic-energy ``shares`` (n_modes, 5)) for the upper-span orders 1..n: the soft membership
+    rule of :func:`upper_span_frequencies`. A smooth function of the shapes and of the
+    linearisation point ``q_full`` (its directional derivative gives the weights' change in the
+    sensitivities, :mod:`beltid.models.drive_sensitivity`)."""
+    span = sysm.info.get("upper_span")
+    if span is None:
+        raise InputError("the system has no upper span (builder metadata 'upper_span')")
+    X = np.linspace(span["X0"], span["X1"], 41)
+    xi = (X - X[0]) / (X[-1] - X[0])
+    rp = sysm.slopes(q_full, X)
+    nrm = np.stack([-rp[:, 1], rp[:, 0]], 1) / np.linalg.norm(rp, axis=1)[:, None]
+    Phi = np.zeros((sysm.n_full, shapes.shape[1]))
+    Phi[sysm.free] = shapes
+    P = (sysm.points_operator(X) @ Phi).reshape(X.size, 2, -1)
+    U = np.einsum("pk,pkm->pm", nrm, P)                                            # (41, n_modes)
+    # sine coefficients by the discrete orthogonality of sin(k pi i/40) on the 41 points; a_rk is the
+    # fraction of the span displacement's squared norm carried by order k (k = 1..20)
+    B = np.sin(np.pi * np.outer(xi, np.arange(1, 21)))
+    coef = B.T @ U / (0.5 * (X.size - 1))                                          # (20, n_modes)
+    frac = 0.5 * (X.size - 1) * coef**2 / np.maximum((U**2).sum(axis=0), 1e-300)
+    s_up = np.clip(shares[:, 0], 0, None)
+    # soft membership (continuous in the mode shapes, hence in the parameters): mode r counts for
+    # order k with its share s_r if its order-k fraction a_rk is a leading one (ramp 0.35 -> 0.45)
+    # and its order-k energy E_rk = s_r a_rk is at least half the largest of that order (ramp
+    # 0.4 -> 0.5). The old rule (argmax order, hard share threshold) let a pulley-coupled mode with
+    # 46 % order 3 and 45 % order 5 switch in and out of order 3 (+10 % jump in f_3).
+    frac_k = frac[:n].T                                                            # (n_modes, n)
+    E = np.where(s_up[:, None] >= min_weight, s_up[:, None] * frac_k, 0.0)
+    top = E.max(axis=0)
+    W = s_up[:, None] * _ramp(frac_k, 0.35, 0.45) * _ramp(E / np.where(top > 0, top, 1.0), 0.4, 0.5)
+    return W

@@ -32,6 +32,20 @@ from .element import ElementSet, S_matrix, shape_functions
 from .mesh import NODE_DOF, BeltMesh
 
 
+def triplets_to_csr(tri: Triplets, free_index: np.ndarray, n_free: int, dense: bool = False):
+    """Sum the triplets ``tri`` (full numbering) into an (n_free, n_free) matrix over the free DOFs:
+    CSR (:meth:`Triplets.to_csr`), or with ``dense`` a dense array summed by one ``np.bincount``
+    on the linear index (no CSR detour for the dense eigenproblems)."""
+    if not dense:
+        return tri.to_csr(free_index, n_free)
+    r, c, v = tri.arrays()
+    fr, fc = free_index[r], free_index[c]
+    keep = (fr >= 0) & (fc >= 0)
+    lin = fr[keep] * n_free + fc[keep]
+    A = np.bincount(lin, weights=v[keep], minlength=n_free * n_free).reshape(n_free, n_free)
+    return A
+
+
 @dataclass
 class BeltProperties:
     """Whole-belt SI parameters: EA (N), cA (N s), EI (N m^2), rho (kg/m of reference length),
@@ -284,6 +298,20 @@ class MechanicalSystem:
         j, xi = self.mesh.locate(X)
         N, _, _ = shape_functions(xi[0], self.elements.L[j[0]])
         return self.conn[j[0]], S_matrix(N)
+
+    def points_operator(self, X) -> sp.csr_matrix:
+        """(2 len(X), n_full) matrix: rows 2k, 2k + 1 give the position (x, y) of material point X[k]
+        from full coordinates (all points at once; :meth:`point_operator` for one)."""
+        X = np.atleast_1d(np.asarray(X, float))
+        j, xi = self.mesh.locate(X)
+        N, _, _ = shape_functions(xi, self.elements.L[j])           # (p, 4)
+        conn = self.conn[j]                                          # (p, 8): node dofs x,y,x',y' x2
+        # S = [N1 I, N2 I, N3 I, N4 I]: row x uses conn[:, 0::2], row y conn[:, 1::2]
+        p = X.size
+        rows = np.concatenate([np.repeat(2 * np.arange(p), 4), np.repeat(2 * np.arange(p) + 1, 4)])
+        cols = np.concatenate([conn[:, 0::2].ravel(), conn[:, 1::2].ravel()])
+        vals = np.concatenate([N.ravel(), N.ravel()])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(2 * p, self.n_full))
 
     def point_operator(self, X) -> sp.csr_matrix:
         """(2, n_full) matrix giving the position (x, y) of material point X from full coordinates."""

@@ -1,0 +1,265 @@
+"""Parameter sensitivities of the drive's modes by eigenvalue derivatives (issue 12).
+
+Frequencies (undamped modes, mass-normalised shapes phi_r, eigenvalues lambda_r = omega_r^2)::
+
+    d lambda_r / dp = phi_r^T (dK/dp - lambda_r dM/dp) phi_r,      df_r = f_r d lambda_r / (2 lambda_r)
+
+where dK/dp is the *total* derivative of the tangent stiffness at the equilibrium:
+
+    dK/dp = dK/dp|_q + D_q K [dq/dp],       dq/dp from  K_s dq - f_L dL = df/dp|_q,  c^T dq = 0
+
+* ``dK/dp|_q``, ``dM/dp|_q``, ``df/dp|_q``: the drive assembled again with p changed
+  (:func:`beltid.ancf.drive.drive_variant`) and evaluated at the *same* coordinates q (central
+  differences of assembled forces and tangents, no solve: smooth to round-off). For p = EI this is
+  K_M/EI, plus the change of the lift-off mesh, which the drive moves with EI (measured at 96
+  elements, 198 N: without it d ln f_2/d ln EI would be 22 % high, at 693 N 40 %: the mesh motion
+  is a discretisation effect, but the fitted model is the moving-mesh one, so its derivative must
+  include it).
+* The statics: the equilibrium moves with p (static variant of the drive, tangent K_s), and the
+  belt length L is adjusted so that the centre distance stays C (c^T q = C, c picks the slider;
+  ``f_L`` = df/dL|_q). This is the largest term for EI (the bending transitions change shape):
+  K_M/EI alone gives d ln f_2 / d ln EI = 0.0158 where the total is 0.0042 (96 elements, 198 N,
+  EI = 0.01 N m^2); the belt-length term is ~6 % of the total.
+* ``D_q K [dq]``: the directional derivative of the dynamic tangent along dq (central
+  difference of assembled tangents, stick anchors moved with the equilibrium).
+
+Upper-span orders (:func:`beltid.ancf.upper_span_frequencies`): f_k = sum_r W_rk f_r / sum_r W_rk
+over the members of a top/bottom pair. Its derivative is differentiated as a whole::
+
+    df_k = [sum_r W_rk df_r + sum_r dW_rk (f_r - f_k)] / sum_r W_rk
+
+with dW the directional derivative of the weight rule along (dphi, dq): dphi_r by Nelson's method
+(one linear solve per member). The dW term is ~1 % of d f_1 at 198 N with free pulleys (the
+order-1 pair is split by 2 % there); for a nearly degenerate pair dW is large but f_r - f_k ~ 0.
+``method="dominant"``: df_k of the dominant member.
+
+Damping ratios of complex modes (:func:`damping_sensitivities`): for (lambda^2 M + lambda C + K) x
+= 0 with left vector y, d lambda = -y^T (lambda^2 dM + lambda dC + dK) x / y^T (2 lambda M + C) x;
+Rayleigh bending damping (docs/model.md (7)) has dC/d alpha = M_B, dC/d beta = K_M and no other
+change (the statics and K, M do not depend on alpha, beta), so d xi/d alpha and d xi/d beta are
+exact to round-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from threadpoolctl import threadpool_limits
+
+from beltid.errors import InputError
+
+#: relative step of the central differences of assembled (not solved) quantities
+REL_STEP = 1e-4
+
+
+def _dense(a):
+    return a.toarray() if sp.issparse(a) else np.asarray(a)
+
+
+def _static_forces(system, q_full):
+    from beltid.ancf.static import static_variant
+
+    s = static_variant(system)
+    return s.forces_full(q_full, np.zeros(system.n_full), 0.0)[s.free]
+
+
+def _dynamic_tangent(system, q_full):
+    """Dense K = -df/dq over the dynamic free DOFs at q_full, stick anchors put at q_full."""
+    from beltid.ancf.system import triplets_to_csr
+
+    system.set_stick_anchors(q_full)
+    tK, _ = system.jacobian_triplets(q_full, np.zeros(system.n_full), 0.0)
+    return triplets_to_csr(tK, system.free_index, system.n_dof, dense=True)
+
+
+def parameter_derivatives(system, changes_plus, changes_minus, step):
+    """Total derivatives (dq_full, dL, dK, dM) of the equilibrium and the dynamic tangent/mass
+    matrices of a solved drive along one parameter: the variants ``changes_plus`` /
+    ``changes_minus`` (build parameters of :func:`beltid.ancf.drive.drive_variant`) are the
+    parameter at p + step and p - step. See the module docstring."""
+    from beltid.ancf.drive import drive_variant
+    from beltid.ancf.static import static_variant
+
+    state = system.info["static_state"]
+    rec = system.info["assembly"]
+    q0 = np.asarray(state.q_full, float)
+    ss = static_variant(system)
+    fs = ss.free
+    sp_, sm_ = drive_variant(system, **changes_plus), drive_variant(system, **changes_minus)
+    f_p = (_static_forces(sp_, q0) - _static_forces(sm_, q0)) / (2 * step)
+    Ks = ss.force_jacobians_full_base(q0[fs], q0, 0.0)
+    dL = 0.0
+    L0 = rec["belt_length_m"]
+    if rec["match"]:
+        hL = 1e-6 * L0
+        lp, lm = drive_variant(system, belt_length=L0 + hL), drive_variant(system, belt_length=L0 - hL)
+        f_L = (_static_forces(lp, q0) - _static_forces(lm, q0)) / (2 * hL)
+        p1, p2 = system.pulleys[0], system.pulleys[1]
+        c = np.zeros(fs.size)
+        ix = ss.free_index[p2.dofs[0]]
+        if ix < 0:
+            raise InputError("drive sensitivities with a matched centre distance need a free slider")
+        c[ix] = 1.0
+        if ss.free_index[p1.dofs[0]] >= 0:
+            c[ss.free_index[p1.dofs[0]]] = -1.0
+        A = sp.bmat([[Ks, sp.csr_matrix(-f_L[:, None])], [sp.csr_matrix(c[None, :]), None]], format="csc")
+        sol = spla.splu(A).solve(np.concatenate([f_p, [0.0]]))
+        dq_s, dL = sol[:-1], float(sol[-1])
+    else:
+        dq_s = spla.splu(Ks.tocsc()).solve(f_p)
+    dq = np.zeros(system.n_full)
+    dq[fs] = dq_s
+    dK = (_dynamic_tangent(sp_, q0) - _dynamic_tangent(sm_, q0)) / (2 * step)
+    dM = (sp_.mass_matrix().toarray() - sm_.mass_matrix().toarray()) / (2 * step)
+    if dL:
+        dK += dL * (_dynamic_tangent(lp, q0) - _dynamic_tangent(lm, q0)) / (2 * hL)
+        dM += dL * (lp.mass_matrix().toarray() - lm.mass_matrix().toarray()) / (2 * hL)
+    # directional derivative of the tangent along the equilibrium's motion
+    dK += (_dynamic_tangent(system, q0 + step * dq) - _dynamic_tangent(system, q0 - step * dq)) / (2 * step)
+    system.set_stick_anchors(q0)
+    return dq, dL, 0.5 * (dK + dK.T), 0.5 * (dM + dM.T)
+
+
+def eigenvalue_derivatives(M, shapes, eigenvalues, dK, dM):
+    """d lambda_r = phi_r^T (dK - lambda_r dM) phi_r / phi_r^T M phi_r for each column of ``shapes``."""
+    V = np.real(shapes)
+    mm = np.einsum("ij,ij->j", V, M @ V)
+    return (np.einsum("ij,ij->j", V, dK @ V) - eigenvalues * np.einsum("ij,ij->j", V, dM @ V)) / mm
+
+
+def eigenvector_derivative(K, M, phi, lam, dK, dM, dlam):
+    """Nelson's method: d phi of a mass-normalised (phi^T M phi = 1) eigenvector of the symmetric
+    pencil (K, M), from (K - lam M) v = -(dK - lam dM - dlam M) phi with the largest component
+    of v held at 0, then d phi = v + c phi, c = -phi^T M v - phi^T dM phi / 2."""
+    rhs = -(dK @ phi - lam * (dM @ phi) - dlam * (M @ phi))
+    k = int(np.argmax(np.abs(phi)))
+    keep = np.arange(phi.size) != k
+    A = (K - lam * M)[np.ix_(keep, keep)]
+    v = np.zeros_like(phi)
+    v[keep] = sla.solve(A, rhs[keep], assume_a="sym")
+    c = -phi @ (M @ v) - 0.5 * phi @ (dM @ phi)
+    return v + c * phi
+
+
+def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, changes=None,
+                           step=None, full_output=False):
+    """Upper-span frequencies f_k (Hz) of a solved drive and their total derivatives df_k/dp.
+
+    ``changes(sign)`` -> build-parameter dict of the variant at p + sign*step (default: p = EI in
+    N m^2, whole belt, the lift-off mesh moving with it as in :func:`build_drive`). Returns
+    (f, df) (n,) each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL."""
+    from beltid.ancf import linearise
+    from beltid.ancf.modes import classify, modes, order_weights
+
+    if method not in ("weighted", "dominant"):
+        raise InputError(f"unknown method {method!r}; use 'weighted' or 'dominant'")
+    kw = system.info["assembly"]["kw"]
+    if changes is None:
+        EI = float(kw["EI"])
+        if not EI > 0:
+            raise InputError("EI sensitivities need EI > 0")
+        step = REL_STEP * EI
+        moving = kw.get("liftoff_mesh", True) and kw.get("mesh_EI", EI) == EI
+
+        def changes(sign):
+            d = {"EI": EI + sign * step}
+            if moving:
+                d["mesh_EI"] = EI + sign * step
+            return d
+    lin = linearise(system)
+    with threadpool_limits(1):
+        m = modes(lin, min(n_search, lin.n_dof))
+        V = np.real(m.shapes)
+        lam = np.asarray(m.eigenvalues, float)
+        W = order_weights(system, lin.q_full, V, m.shares, n)
+        dq, dL, dK, dM = parameter_derivatives(system, changes(+1), changes(-1), step)
+        dlam = eigenvalue_derivatives(lin.M, V, lam, dK, dM)
+        f = m.frequency_Hz
+        with np.errstate(divide="ignore", invalid="ignore"):
+            df = np.where(lam > 0, f * dlam / (2 * lam), 0.0)
+        members = np.flatnonzero(W.max(axis=1) > 0)
+        if members.size == 0 or np.any(W.sum(axis=0) <= 0):
+            raise InputError("no upper-span transverse mode of some order among the modes searched")
+        fk = (W * f[:, None]).sum(axis=0) / W.sum(axis=0)
+        if method == "weighted":
+            # weights' change: directional derivative of the weight rule along (dphi, dq)
+            Ks = 0.5 * (lin.K + lin.K.T)
+            mm = np.einsum("ij,ij->j", V, lin.M @ V)
+            dV = np.zeros_like(V)
+            for r in members:
+                s = 1.0 / np.sqrt(mm[r])
+                dV[:, r] = eigenvector_derivative(Ks, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r]) / s
+            t = 1e-7 / max(1e-300, np.max(np.linalg.norm(dV[:, members], axis=0)
+                                          / np.linalg.norm(V[:, members], axis=0)))
+            Wpm = []
+            for sgn in (1.0, -1.0):
+                qs = lin.q_full + sgn * t * dq
+                Vs = V + sgn * t * dV
+                shares, _ = classify(system, qs, Vs)
+                Wpm.append(order_weights(system, qs, Vs, shares, n))
+            dW = (Wpm[0] - Wpm[1]) / (2 * t)
+            dfk = ((W * df[:, None]).sum(axis=0) + (dW * (f[:, None] - fk[None, :])).sum(axis=0)) \
+                / W.sum(axis=0)
+        else:
+            j = np.argmax(W, axis=0)
+            fk, dfk = f[j], df[j]
+    if full_output:
+        return fk, dfk, {"modes": m, "weights": W, "dlambda": dlam, "df_modes": df, "dq": dq,
+                         "dL": dL}
+    return fk, dfk
+
+
+# ---- damping ---------------------------------------------------------------------------------
+
+def complex_eigenvalue_derivatives(M, C, K, lam, X, Y, dM=None, dC=None, dK=None):
+    """d lambda of complex modes (lambda, right displacement shapes X (n, k), left shapes Y (n, k))
+    of (lambda^2 M + lambda C + K) x = 0: -y^T (lambda^2 dM + lambda dC + dK) x / y^T (2 lambda M
+    + C) x (missing matrices: no change). For symmetric M, C, K the left shapes are the right ones
+    (``Y = X``)."""
+    M, C = _dense(M), _dense(C)
+    num = np.zeros(lam.shape, complex)
+    for coef, D in ((lam**2, dM), (lam, dC), (1.0, dK)):
+        if D is not None:
+            num += coef * np.einsum("ij,ij->j", Y, _dense(D) @ X)
+    den = 2 * lam * np.einsum("ij,ij->j", Y, M @ X) + np.einsum("ij,ij->j", Y, C @ X)
+    return -num / den
+
+
+def damping_ratio_derivative(lam, dlam):
+    """d xi for xi = -Re(lambda)/|lambda|: -(Re dlam |lam| - Re lam d|lam|)/|lam|^2, d|lam| =
+    Re(conj(lam) dlam)/|lam|."""
+    a = np.abs(lam)
+    da = np.real(np.conj(lam) * dlam) / a
+    return -(np.real(dlam) * a - np.real(lam) * da) / a**2
+
+
+def damping_sensitivities(mats, alpha, beta, lam, X, eta=0.0, Y=None):
+    """d xi/d alpha and d xi/d beta (and d f/d alpha, d f/d beta in Hz) of complex modes of a
+    linearised model with Rayleigh bending damping, for fit-rayleigh.
+
+    ``mats``: :class:`beltid.models.modal_damping.DampingMatrices` (M, K, M_B, K_M, C_0; the
+    damping is C_0 + alpha M_B + beta K_M, the stiffness K (1 + i eta)); ``lam``, ``X``: the
+    complex modes of that model (e.g. from ``complex_modes_near``/``complex_modes_dense``:
+    eigenvalues (k,), displacement shapes (n_dof, k)); ``Y``: left shapes (default X: symmetric
+    K, e.g. penalty-stick at rest). Returns a dict of arrays (k,): ``xi``, ``dxi_dalpha`` (s),
+    ``dxi_dbeta`` (1/s), ``df_dalpha_Hz`` (Hz s), ``df_dbeta_Hz`` (Hz/s). Exact: K, M and the
+    statics do not depend on alpha, beta."""
+    lam = np.asarray(lam, complex)
+    X = np.asarray(X, complex)
+    Y = X if Y is None else np.asarray(Y, complex)
+    C = _dense(mats.damping(alpha, beta))
+    K = _dense(mats.stiffness(eta))
+    M = _dense(mats.M)
+    out = {"xi": -lam.real / np.abs(lam)}
+    for name, dC in (("alpha", mats.MB), ("beta", mats.KM)):
+        dl = complex_eigenvalue_derivatives(M, C, K, lam, X, Y, dC=dC)
+        out[f"dxi_d{name}"] = damping_ratio_derivative(lam, dl)
+        out[f"df_d{name}_Hz"] = np.real(np.conj(lam) * dl) / np.abs(lam) / (2 * np.pi)
+    return out
+
+
+__all__ = ["parameter_derivatives", "eigenvalue_derivatives", "eigenvector_derivative",
+           "upper_span_sensitivity", "complex_eigenvalue_derivatives", "damping_ratio_derivative",
+           "damping_sensitivities", "REL_STEP"]
