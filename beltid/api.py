@@ -20,7 +20,11 @@ Heavy modules are imported inside the functions, so that ``import beltid`` stays
 
 from __future__ import annotations
 
+import logging
+
 from beltid.errors import ConvergenceError, InputError
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
            "load_config"]
@@ -145,6 +149,8 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
                          column="ribs")
     if ribs < 1:
         raise InputError(f"--ribs must be a positive integer, got {ribs}", column="--ribs")
+    _log.info("fit-longitudinal: %d specimen(s), %d rib(s), effects %s", len(specimens), ribs,
+              ", ".join(eff) or "none")
     result = _fit(specimens, ribs, eff, input_files=provenance, config_text=cfg.text)
     if diagnose:
         from beltid.identify.diagnose import candidates_for, rank_effects
@@ -194,6 +200,9 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
             return fit_ei_time_route(table, cfg, e, solver, time_solver)
         return _fit(table, model, cfg, e, drive_solver=solver)
 
+    _log.info("fit-ei: %d point(s) from %s, model %s%s, effects %s", len(table), table.source,
+              model, f" ({method}, {jobs} job(s))" if model == "drive" else "",
+              ", ".join(eff) or "none")
     try:
         result = run_fit(eff)
         if diagnose:
@@ -281,6 +290,7 @@ def simulate(solution, *, model="drive", config=None, set=(), **options):
     from beltid.models.simulate import simulate as _simulate
 
     cfg = load_config(config, set)
+    _log.info("simulate %s: model %s, options %s", solution, model, options)
     result = _simulate(solution, cfg, model, **options)
     result.config_text = cfg.text
     return result

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
-import importlib
+from beltid.cli import interrupts as _interrupts
+
+if _interrupts.running_as_program():  # first: from here on a Ctrl-C exits 130, no traceback
+    _interrupts.install()
+
+import importlib  # noqa: E402
 import logging
+import sys
 
 import click
 
@@ -18,6 +24,7 @@ _COMMANDS = [
     "frequencies",
     "frf", "circle_fit",
     "simulate",
+    "batch",
 ]
 
 
@@ -27,9 +34,13 @@ _COMMANDS = [
 def cli(verbose):
     """Identify belt material parameters (EA, cA, EI, damping) from laboratory measurements.
 
-    Exit status: 0 success, 2 bad input, 3 fit/solver not converged, 1 internal error.
+    Exit status: 0 success, 2 bad input, 3 fit/solver not converged, 1 internal error,
+    130 interrupted (Ctrl-C).
     """
-    logging.basicConfig(level=logging.WARNING - 10 * verbose, format="beltid: %(message)s")
+    # -v: INFO, -vv: DEBUG of beltid's modules (named), on standard error; data stays on stdout
+    logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * verbose), stream=sys.stderr,
+                        format="beltid: %(message)s" if not verbose else
+                        "beltid: %(levelname)s %(name)s: %(message)s")
 
 
 for _name in _COMMANDS:

@@ -73,6 +73,8 @@ class RawTable:
 
 def read_bytes(path) -> tuple[bytes, str]:
     """Bytes of ``path`` (``'-'`` = standard input) and the display name of the source."""
+    if isinstance(path, pd.DataFrame):  # the Python API: a table in memory, CSV columns as named
+        return path.to_csv(index=False).encode(), "<DataFrame>"
     if str(path) == "-":
         data = sys.stdin.buffer.read() if hasattr(sys.stdin, "buffer") else sys.stdin.read().encode()
         return data, "-"

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from beltid.errors import InputError
@@ -116,7 +118,7 @@ def read_damping(path, table=None) -> DampingTable:
 def read_frf(path) -> list[FRF]:
     """FRF table ``frequency_Hz,re,im[,tension_N][,sensor]`` (one FRF per (tension, sensor)),
     or a UFF dataset-58 file (``.uff``/``.unv``). Frequencies strictly monotonic within each FRF."""
-    if str(path).lower().endswith((".uff", ".unv")):
+    if isinstance(path, (str, os.PathLike)) and str(path).lower().endswith((".uff", ".unv")):
         from beltid.io.uff import read_uff  # pyuff only when a UFF file is given
 
         return read_uff(path)

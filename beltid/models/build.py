@@ -22,6 +22,8 @@ left pulley's tangent point; sensor positions (``rig.sensor_positions_m`` for FR
 
 from __future__ import annotations
 
+import logging
+
 import math
 import time
 from dataclasses import dataclass, field
@@ -34,6 +36,8 @@ from beltid.defaults import (DEFAULT_FORCE_FRACTION, DEFAULT_SPECIMEN_LENGTH_M, 
 from beltid.errors import InputError
 from beltid.io.config import drive_rig_options, flag, material, number
 from beltid.result import FitResult
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -297,6 +301,8 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
         state = solve_static(system)
         settings.update(length_m=float(L), mass_kg=float(m), lateral="guided")
     build_s = time.perf_counter() - t0
+    _log.info("built %s model: %d elements, %d DOFs, span force %s N, static solve %.3g s", model,
+              n_el, system.n_dof, "-" if F is None else f"{F:g}", build_s)
     return SimModel(model, system, state, F, F_req, n_el, span_L, x_force, eta, eff, settings,
                     build_s, warnings)
 

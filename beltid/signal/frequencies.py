@@ -43,6 +43,8 @@ bound of white noise and the reported 1-sigma matches it (coverage ~68 %), from 
 
 from __future__ import annotations
 
+import logging
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,6 +56,8 @@ from beltid.signal.spectrum import (DYNAMIC_RANGE, MAIN_LOBE_BINS, TWO_PI, Spect
                                     _check_not_constant, _check_time, _one_blas_thread,
                                     amplitude_spectrum, detection_threshold, find_spectral_peaks,
                                     noise_colour, noise_floor)
+
+_log = logging.getLogger(__name__)
 
 # ---------------------------------------------------------------------------------------------------
 # extraction of span natural frequencies
@@ -597,6 +601,8 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     cat = {k: (np.concatenate(v) if v else np.empty(0, dtype=object if k == "sensor" else
                                                      int if k == "mode" else float))
            for k, v in rows.items()}
+    _log.info("%s: %d frequencies from %d sensor(s), %d warning(s)", source or "record",
+              len(cat["frequency_Hz"]), len(channels), len(warnings))
     return FrequencyExtraction(**cat, numbering=numbering, warnings=warnings, spectra=spectra, fits=fits)
 
 
