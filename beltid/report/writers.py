@@ -67,18 +67,46 @@ def group_label(g: dict) -> str:
     return str(next((g[k] for k in ("name", "specimen", "label") if k in g), "group"))
 
 
-def _param_lines(params: dict, indent="  ") -> list[str]:
+#: Shown in place of the uncertainty of a parameter that was held fixed, not fitted.
+FIXED = "fixed"
+#: Shown in place of an uncertainty that the data do not determine (e.g. a per-specimen value
+#: solved exactly from a modal table row, which carries no uncertainty).
+UNDETERMINED = "—"
+
+
+def _is_fixed(name, p: Parameter, fixed_names) -> bool:
+    """Held fixed: named in the result's ``extra['fixed']``, or a zero uncertainty (what the fits
+    give a value they did not fit)."""
+    return name in fixed_names or (p.std == 0.0 and np.isfinite(p.value))
+
+
+def _std_text(std, fixed: bool) -> str:
+    if fixed:
+        return FIXED
+    if std is None or not np.isfinite(std):
+        return UNDETERMINED
+    return _fmt(std, 2)
+
+
+def _param_lines(params: dict, indent="  ", fixed_names=()) -> list[str]:
+    """One line per parameter: value ± std unit (relative %) [whole belt]; a fixed parameter says
+    ``fixed`` and an undetermined uncertainty ``—`` instead of ``± 0`` / ``± nan``."""
     lines = []
     width = max((len(n) for n in params), default=4)
     for name, p in params.items():
         if not isinstance(p, Parameter):
             continue
-        rel = abs(p.std / p.value) * 100 if p.value not in (0, 0.0) and np.isfinite(p.std) else float("nan")
-        s = f"{indent}{name:<{width}}  {_fmt(p.value, 5):>11} ± {_fmt(p.std, 2):<9} {p.unit:<10}"
+        fixed = _is_fixed(name, p, fixed_names)
+        known = not fixed and p.std is not None and np.isfinite(p.std)
+        rel = abs(p.std / p.value) * 100 if known and p.value not in (0, 0.0) else float("nan")
+        std = _std_text(p.std, fixed)
+        pm = "±" if known else " "
+        s = f"{indent}{name:<{width}}  {_fmt(p.value, 5):>11} {pm} {std:<9} {p.unit:<10}"
         s += f" ({_fmt(rel, 2)} %)" if np.isfinite(rel) else ""
         if p.per_rib:
-            s += f"   whole belt {_fmt(p.whole_belt, 5)} ± {_fmt(p.whole_belt_std, 2)}"
-        lines.append(s)
+            s += f"   whole belt {_fmt(p.whole_belt, 5)}"
+            s += (f" ± {_fmt(p.whole_belt_std, 2)}" if known else f"   {std}")
+        lines.append(s.rstrip())
     return lines
 
 
@@ -89,9 +117,11 @@ def to_table(result: FitResult, max_rows: int = 40) -> str:
            + ("" if result.success else "   ** NOT CONVERGED **")]
     if result.message:
         out.append(f"  {result.message}")
+    fixed_names = set((result.extra or {}).get("fixed", {}) or {})
+    undetermined = False
     if result.parameters:
         out.append("parameters (1-sigma):")
-        out += _param_lines(result.parameters)
+        out += _param_lines(result.parameters, fixed_names=fixed_names)
     for g in result.groups:
         out.append(f"group {group_label(g)}:")
         extra = {k: v for k, v in g.items() if k not in ("parameters", "name", "specimen", "label")}
@@ -99,6 +129,13 @@ def to_table(result: FitResult, max_rows: int = 40) -> str:
             out.append("  " + ", ".join(f"{k}={_fmt(v) if not isinstance(v, str) else v}"
                                         for k, v in extra.items()))
         out += _param_lines(g.get("parameters", {}), "    ")
+    for params in [result.parameters] + [g.get("parameters", {}) for g in result.groups]:
+        undetermined |= any(isinstance(p, Parameter) and not _is_fixed(n, p, fixed_names)
+                            and (p.std is None or not np.isfinite(p.std))
+                            for n, p in params.items())
+    if undetermined:
+        out.append(f"  ({UNDETERMINED}: uncertainty not determined by the data, e.g. a value "
+                   "solved exactly from one row without uncertainty)")
     for name, t in result.tables.items():
         out.append(f"residuals '{name}' (measured - model, {t.unit}): rms {_fmt(t.rms)} over "
                    f"{len(t.measured)} points")
