@@ -74,6 +74,8 @@ ALIKE_DEG = 20.0
 BAND_FRACTION = 0.35
 #: Fewest points a circle is fitted to (3 unknowns, 2 left to judge the fit by).
 MIN_POINTS = 5
+#: Coherence below which FRF lines are not searched for peaks (FRFs estimated from time series).
+TRUST_COHERENCE = 0.5
 #: Peak detection: prominence (dB) and height over the noise floor (multiples of its std).
 MIN_PROMINENCE_DB = 6.0
 NOISE_SNR = 10.0
@@ -359,7 +361,8 @@ def _peak_noise(H, mag, p, skirt: float = 0.1, width: int | None = None) -> floa
 def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hysteretic",
                     min_prominence_dB: float = MIN_PROMINENCE_DB, snr: float = NOISE_SNR,
                     band_fraction: float = BAND_FRACTION, min_points: int = MIN_POINTS,
-                    f_range_Hz: tuple | None = None) -> list[tuple[float, float]]:
+                    f_range_Hz: tuple | None = None, min_coherence: float | None = None,
+                    all_candidates: bool = False) -> list[tuple[float, float]]:
     """Bands (lo, hi) in Hz around the resonance peaks of ``frf``, in ascending frequency.
 
     A peak of |H| (of the form the fit uses: receptance for hysteretic, mobility for viscous
@@ -367,16 +370,34 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
     prominence is ``snr`` times the local noise floor (:func:`noise_floor` of the lines just
     outside the peak's -20 dB skirt). Modes are numbered by frequency: with ``n_modes`` the lowest ``n_modes`` peaks are
     kept. Each band holds the contiguous points with |H| >= ``band_fraction`` * peak, never past
-    the valley towards a neighbouring peak, widened to ``min_points`` if needed.
+    the valley towards a neighbouring peak, widened to ``min_points`` if needed (keeping at least
+    two lines on each side of the peak where there are any, so that coarse lines still put points
+    on both sides of the resonance).
+
+    Only lines where the measurement can be trusted are searched: with a coherence (FRFs estimated
+    from time series), lines of coherence >= ``min_coherence`` (default :data:`TRUST_COHERENCE`).
+    Outside the excitation band of a band-limited random force H1 is noise of low coherence, and
+    its "peaks" are not modes. ``all_candidates``: return every peak that qualifies, without the
+    ``n_modes`` check (for :func:`circle_fit`, which skips peaks that cannot be fitted).
     """
     f, H = _prepared(frf, damping)
     mag = np.abs(H)
     sel = np.ones(len(f), bool)
     if f_range_Hz is not None:
         sel = (f >= f_range_Hz[0]) & (f <= f_range_Hz[1])
-    idx_all = np.flatnonzero(sel & np.isfinite(mag) & (mag > 0))
+    trusted = np.ones(len(f), bool)
+    coh = _coherence_sorted(frf, f)
+    if coh is not None:
+        thr = TRUST_COHERENCE if min_coherence is None else float(min_coherence)
+        trusted = coh >= thr
+        if not (sel & trusted).any():
+            raise _err(frf, None, f"no line has a coherence of {thr:g} or more in the frequency "
+                       f"range (median {np.median(coh):.2g}): the record does not show the "
+                       "structure's response; check the force and response channels")
+    idx_all = np.flatnonzero(sel & trusted & np.isfinite(mag) & (mag > 0))
     if idx_all.size < min_points:
-        raise _err(frf, None, f"has only {idx_all.size} usable lines in the frequency range")
+        raise _err(frf, None, f"has only {idx_all.size} usable lines in the frequency range"
+                   + (" with a trusted coherence" if coh is not None else ""))
     f_s, m_s, H_s = f[idx_all], mag[idx_all], H[idx_all]
     db = 20 * np.log10(m_s)
     pk, _ = scipy.signal.find_peaks(db, prominence=min_prominence_dB)
@@ -392,7 +413,7 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
                    f"surroundings and {snr:g}x above the noise floor{best}; give the mode bands "
                    "explicitly (--band LO:HI)")
     pk = pk[keep]
-    if n_modes is not None:
+    if n_modes is not None and not all_candidates:
         if pk.size < n_modes:
             found = ", ".join(f"{f_s[p]:.4g} Hz" for p in pk)
             raise _err(frf, None, f"{n_modes} modes asked for but only {pk.size} peak(s) found "
@@ -409,9 +430,14 @@ def find_mode_bands(frf: FRF, n_modes: int | None = None, *, damping: str = "hys
         while hi + 1 <= right_lim and m_s[hi + 1] >= band_fraction * m_s[p]:
             hi += 1
         while hi - lo + 1 < min_points and (lo > left_lim or hi < right_lim):
-            # widen towards the side with more magnitude (closer to the circle)
+            # widen towards the side with fewer than two lines, else towards more magnitude
+            # (closer to the circle)
             left_ok, right_ok = lo > left_lim, hi < right_lim
-            if left_ok and (not right_ok or m_s[lo - 1] >= m_s[hi + 1]):
+            if left_ok and right_ok and (p - lo < 2) != (hi - p < 2):
+                go_left = p - lo < 2
+            else:
+                go_left = left_ok and (not right_ok or m_s[lo - 1] >= m_s[hi + 1])
+            if go_left:
                 lo -= 1
             else:
                 hi += 1
@@ -497,10 +523,16 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         raise _err(frf, mode, f"circle fit failed in {lo:g}:{hi:g} Hz")
 
     # --- angles at the centre, increasing with frequency
-    phi = np.unwrap(np.angle(z - centre))
-    sgn = -1.0 if phi[-1] < phi[0] else 1.0  # passive FRFs sweep clockwise (sgn = -1)
-    psi = sgn * phi
-    dpsi = np.diff(psi)
+    # Steps between neighbouring points in (-pi, pi]. The sweep direction is that of most steps
+    # (passive FRFs sweep clockwise, sgn = -1). On coarse lines the step across the resonance can
+    # exceed half a turn and then looks like a step backwards: a backward step of more than a
+    # quarter turn is taken as the long way round (noise moves points backwards by small angles).
+    raw = np.angle((z[1:] - centre) / (z[:-1] - centre))
+    n_neg, n_pos = int(np.sum(raw < 0)), int(np.sum(raw > 0))
+    sgn = -1.0 if (n_neg > n_pos or (n_neg == n_pos and np.sum(raw) < 0)) else 1.0
+    dpsi = sgn * raw
+    dpsi = np.where(dpsi < -0.5 * np.pi, dpsi + 2 * np.pi, dpsi)
+    psi = sgn * float(np.angle(z[0] - centre)) + np.concatenate([[0.0], np.cumsum(dpsi)])
     if np.mean(dpsi < 0) > 0.1:
         warns.append(f"{where}: the points do not sweep the circle monotonically "
                      f"({int(np.sum(dpsi < 0))} of {len(dpsi)} steps go backwards): noise or a "
@@ -599,15 +631,27 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
                          "resolution)")
         else:
             diag = finite & (A_ > 0) & (B_ > 0)
-            if not diag.any():
+            if not diag.any() and not ok:
                 raise _err(frf, mode, f"no pair of points on both sides of the natural frequency "
                            f"{fr:.5g} Hz gives a damping value in {lo:g}:{hi:g} Hz")
-            warns.append(f"{where}: no pair of points has both angles between {min_angle_deg:g} "
-                         f"and {max_angle_deg:g} deg; the damping uses all pairs and is uncertain "
-                         "(widen the band or use a finer resolution)")
-    vals = surf[diag]
-    eta = float(np.mean(vals))
-    eta_std = float(np.std(vals, ddof=1)) if vals.size > 1 else 0.0
+            if diag.any():
+                warns.append(f"{where}: no pair of points has both angles between "
+                             f"{min_angle_deg:g} and {max_angle_deg:g} deg; the damping uses all "
+                             "pairs and is uncertain (widen the band or use a finer resolution)")
+    if diag.any():
+        vals = surf[diag]
+        eta = float(np.mean(vals))
+        eta_std = float(np.std(vals, ddof=1)) if vals.size > 1 else 0.0
+    else:
+        # no pair of points gives a positive value of (12): the damping of the angle law fitted to
+        # all points of the circle, with its 1-sigma from that fit
+        vals = np.zeros(0)
+        eta = float(eta_ang)
+        sd = _param_std(sol, 2)
+        eta_std = float(sd if damping == "hysteretic" else 2 * sd)
+        warns.append(f"{where}: no pair of points on both sides of the natural frequency "
+                     f"{fr:.5g} Hz gives a damping value of equation (12); the damping is that of "
+                     "the angle law fitted to the points of the circle (resolution-limited)")
     if vals.size == 1:
         warns.append(f"{where}: the damping rests on a single pair of points; its spread is "
                      "unknown (reported as 0)")
@@ -644,17 +688,30 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     df = float(np.median(np.diff(f)))
     bw = eta * fr  # half-power bandwidth (Hz): eta f_r (hysteretic), 2 xi f_r (viscous)
     lines_hp = bw / df if df > 0 else float("inf")
-    if lines_hp < min_lines_half_power:
-        df_need = bw / min_lines_half_power
-        warns.append(f"{where}: only {lines_hp:.1f} frequency lines lie inside the half-power "
-                     f"band ({bw:.3g} Hz wide at {fr:.4g} Hz): the circle is coarsely sampled; "
-                     f"use a line spacing of {df_need:.3g} Hz or finer (segments of at least "
-                     f"{1.0 / df_need:.3g} s)")
     enbw = enbw_bins
     if isinstance(enbw, str):
         enbw = HANN_ENBW_BINS if frf.coherence is not None else None
+    bias = damping_resolution_bias(bw, df, enbw) if enbw is not None else 0.0
+    if lines_hp < min_lines_half_power:
+        # resolution-limited: (12) holds for any pair of points, so the lines around the peak
+        # still give the damping, but its error is set by where f_r falls between the lines, by
+        # how well the angle law and the pairs agree and, for FRFs from time series, by the
+        # window's resolution bias. The uncertainty says so.
+        sens = 0.0
+        if vals.size and np.isfinite(fr_std) and fr_std > 0:
+            sens = _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping)
+        parts = [eta_std, abs(eta - eta_ang), sens, bias * eta]
+        eta_std = float(np.sqrt(np.sum(np.square(parts))))
+        df_need = bw / min_lines_half_power
+        warns.append(f"{where}: only {lines_hp:.1f} frequency lines lie inside the half-power "
+                     f"band ({bw:.3g} Hz wide at {fr:.4g} Hz): the circle is coarsely sampled and "
+                     f"the fit is resolution-limited (damping from {max(vals.size, 1)} pair(s) of "
+                     f"points around the peak, uncertainty +-{100 * eta_std / eta:.0f} % including "
+                     "the natural frequency's place between the lines"
+                     + (" and the window's resolution bias" if bias else "")
+                     + f"); use a line spacing of {df_need:.3g} Hz or finer (segments of at least "
+                     f"{1.0 / df_need:.3g} s)")
     if enbw is not None:
-        bias = damping_resolution_bias(bw, df, enbw)
         if bias > MAX_RESOLUTION_BIAS:
             t_need = enbw * math.sqrt(2.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
             warns.append(f"{where}: window leakage probably biases the damping high by about "
@@ -676,6 +733,33 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         f_points=f, H_points=z, theta_deg=np.degrees(theta), f_above=fa, f_below=fb,
         theta_above_deg=ta_d, theta_below_deg=tb_d, eta_surface=surf, diagonal=diag,
         resonance_point=complex(z_r), lines_half_power=float(lines_hp), warnings=warns)
+
+
+def _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping) -> float:
+    """Half the change of the diagonal mean of (12) when the natural frequency moves by +-fr_std
+    (the natural-frequency point moving along the circle with it, by the angle law's slope)."""
+    out = []
+    for s in (-1.0, 1.0):
+        fr2 = fr + s * fr_std
+        if damping == "hysteretic":
+            slope = 4.0 / (eta * fr)             # d psi / d f at f_r for the angle law
+        else:
+            slope = 2.0 / (eta * fr)
+        th = psi - (psi_r + s * fr_std * slope)
+        ab, be = f > fr, f < fr
+        fa, fb = f[ab], f[be]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = np.tan(th[ab] / 2.0)[:, None], np.tan(-th[be] / 2.0)[None, :]
+            if damping == "hysteretic":
+                sf = (fa[:, None] ** 2 - fb[None, :] ** 2) / (fr2**2 * (ta + tb))
+            else:
+                sf = 2.0 * (fa[:, None] ** 2 - fb[None, :] ** 2) / (
+                    2.0 * fr2 * (fa[:, None] * ta + fb[None, :] * tb))
+        v = sf[diag] if sf.shape == diag.shape else np.zeros(0)
+        v = v[np.isfinite(v)]
+        if v.size:
+            out.append(float(np.mean(v)))
+    return 0.5 * abs(out[1] - out[0]) if len(out) == 2 else 0.0
 
 
 def _param_std(sol, i) -> float:
@@ -711,8 +795,18 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
     ``frfs`` an FRF or a list of them. ``bands``: None (peaks found automatically, ``n_modes`` of
     them if given, numbered 1, 2, ... by frequency), a list of (lo, hi) in Hz for modes 1, 2, ...,
     or a dict mode -> (lo, hi). Further keywords go to :func:`circle_fit_mode`. Results are
-    ordered by FRF, then mode. The first bad FRF or mode raises InputError.
+    ordered by FRF, then mode, in a :class:`CircleFits` list whose ``warnings`` name the peaks
+    that were skipped.
+
+    Bands given by the user are fitted or fail: the first bad one raises InputError. Peaks found
+    automatically (only where the coherence can be trusted, :func:`find_mode_bands`) that cannot
+    be fitted are skipped with a warning naming the FRF and the peak's frequency, and the next
+    peak takes their mode number; fewer peaks than ``n_modes`` is an InputError, fewer *fitted*
+    ones a warning, and no fit at all over every FRF a :class:`~beltid.errors.ConvergenceError`
+    (exit status 3).
     """
+    from beltid.errors import ConvergenceError
+
     if isinstance(frfs, FRF):
         frfs = [frfs]
     frfs = list(frfs)
@@ -726,15 +820,50 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
         band_items = [(i + 1, tuple(b)) for i, b in enumerate(bands)]
     else:
         band_items = None
-    out = []
+    out = CircleFits()
+    skipped = 0
     for frf in frfs:
-        items = band_items
-        if items is None:
-            found = find_mode_bands(frf, n_modes, damping=damping, min_points=min_points)
-            items = [(i + 1, b) for i, b in enumerate(found)]
-        for m, b in items:
-            out.append(circle_fit_mode(frf, b, mode=m, **kw))
+        if band_items is not None:
+            for m, b in band_items:
+                out.append(circle_fit_mode(frf, b, mode=m, **kw))
+            continue
+        found = find_mode_bands(frf, n_modes, damping=damping, min_points=min_points,
+                                min_coherence=kw.get("min_coherence"), all_candidates=True)
+        label = _frf_label(frf.tension_N, frf.sensor, frf.source)
+        if n_modes is not None and len(found) < n_modes:
+            # the message of find_mode_bands without all_candidates
+            find_mode_bands(frf, n_modes, damping=damping, min_points=min_points,
+                            min_coherence=kw.get("min_coherence"))
+        m = 0
+        for b in found:
+            if n_modes is not None and m >= n_modes:
+                break
+            try:
+                ft = circle_fit_mode(frf, b, mode=m + 1, **kw)
+            except InputError as exc:
+                skipped += 1
+                reason = str(exc).split(": ", 1)[-1]
+                out.warnings.append(f"{label}: skipped the peak at {0.5 * (b[0] + b[1]):.4g} Hz "
+                                    f"(band {b[0]:g}:{b[1]:g} Hz), which cannot be fitted: {reason}"
+                                    "; give its band with --band LO:HI to fit it or see why")
+                continue
+            m += 1
+            out.append(ft)
+        if n_modes is not None and m < n_modes:
+            out.warnings.append(f"{label}: {m} of the {n_modes} modes asked for could be fitted")
+    if not out:
+        raise ConvergenceError(f"no peak of the {len(frfs)} FRF(s) could be fitted ({skipped} "
+                               "skipped): " + " | ".join(out.warnings))
     return out
+
+
+class CircleFits(list):
+    """A list of :class:`CircleFit` with the ``warnings`` of :func:`circle_fit` itself (peaks
+    skipped), which :func:`circle_fit_result` passes on."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.warnings: list = []
 
 
 def _series_name(fit: CircleFit, i: int) -> str:
@@ -766,6 +895,7 @@ def circle_fit_result(fits, *, input_files=None, warnings=None, settings: dict |
     ``groups`` one per fit with parameters frequency, damping_ratio, loss_factor and
     modal_constant_abs; ``extra['circle_fits']`` the records; ``series`` the plotting arrays.
     """
+    own = list(getattr(fits, "warnings", []))
     fits = list(fits)
     T = np.array([np.nan if ft.tension_N is None else float(ft.tension_N) for ft in fits])
     S = np.array(["" if ft.sensor is None else str(ft.sensor) for ft in fits], dtype=object)
@@ -791,7 +921,7 @@ def circle_fit_result(fits, *, input_files=None, warnings=None, settings: dict |
                                                  float("nan"), MODAL_CONSTANT_UNIT),
              }}
         groups.append(g)
-    all_warn = list(warnings or [])
+    all_warn = list(warnings or []) + [w for w in own if w not in (warnings or [])]
     for ft in fits:
         all_warn.extend(w for w in ft.warnings if w not in all_warn)
     extra = {"circle_fits": [ft.to_record() for ft in fits]}
@@ -805,7 +935,7 @@ def circle_fit_result(fits, *, input_files=None, warnings=None, settings: dict |
                      message=f"{n} mode fit{'s' if n != 1 else ''}")
 
 
-__all__ = ["CircleFit", "circle_fit", "circle_fit_mode", "circle_fit_result", "damping_records",
+__all__ = ["CircleFit", "CircleFits", "TRUST_COHERENCE", "circle_fit", "circle_fit_mode", "circle_fit_result", "damping_records",
            "find_mode_bands", "fit_circle", "fit_circle_algebraic", "fit_circle_geometric",
            "convert_frf", "noise_floor", "parse_band", "MIN_ANGLE_DEG", "MAX_ANGLE_DEG",
            "ALIKE_DEG", "BAND_FRACTION", "MIN_POINTS"]
