@@ -1,0 +1,172 @@
+"""Modal damping ratios of the ``drive`` model: the linearised two-pulley ANCF drive with Rayleigh
+bending damping (docs/model.md (7), §3, §4.4), the damping counterpart of
+:class:`beltid.models.drive.DriveFrequencySolver`.
+
+Per tension the drive is built and brought to static equilibrium once (the statics do not depend
+on alpha, beta or eta; without gravity not on the point masses either), linearised with alpha =
+beta = 0, and kept as :class:`~beltid.models.modal_damping.DampingMatrices`: C_0 holds the
+Kelvin-Voigt damping cA and the contact damping, M_B and K_M are the belt elements' mass and
+bending matrices of equation (7). A damping evaluation then only solves the complex eigenproblem
+of (M, C_0 + alpha M_B + beta K_M, K (1 + i eta)) near the modes wanted (shift-invert Arnoldi on
+the full sparse pencil, one LU per mode order).
+
+Which mode is "mode k": the frequency route's rule (:func:`beltid.ancf.upper_span_frequencies`)
+on the undamped modes, i.e. the weights W_rk of the upper-span transverse modes of order k. Each
+undamped member r is matched to the complex mode of largest mass-weighted MAC; the damping ratio
+of order k is the W-weighted mean over the members (``simulator.mode_pairs = "weighted"``) or that
+of the member of largest weight (``"dominant"``, always used with a point mass on the span, which
+breaks the top/bottom symmetry), exactly as the frequencies are picked.
+
+Tensions are prepared in parallel through the executor seam (``jobs``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from beltid.errors import InputError
+from beltid.executor import Executor
+from beltid.models.drive import drive_options
+from beltid.models.modal_damping import DampingMatrices, complex_modes_near, damping_ratio, mac
+
+#: Undamped modes searched for the upper-span orders (as the frequency route).
+N_SEARCH = 40
+
+
+@dataclass
+class PreparedDrive:
+    """One tension's linearised drive (picklable: no system object)."""
+
+    tension_N: float
+    mats: DampingMatrices
+    frequency_Hz: np.ndarray       # undamped modes searched
+    shapes: np.ndarray             # (n_dof, n_search) undamped shapes
+    weights: np.ndarray            # (n_search, n_orders) W_rk
+    method: str
+    order_frequency_Hz: np.ndarray
+    n_dof: int
+    state: object = None
+
+
+def _prepare(task):
+    """(F, EI, masses [(kg, m)], n_orders, options, pairs, start) -> PreparedDrive. Module-level so
+    that a process pool can pickle it."""
+    import scipy.sparse as sp
+
+    from beltid.ancf import StaticState, build_drive, linearise, upper_span_frequencies
+
+    F, EI, masses, n, opts, pairs, start = task
+    system = build_drive(F, EI=EI, alpha=0.0, beta=0.0, point_masses=[(x, m) for m, x in masses],
+                         initial_state=start, **opts)
+    lin = linearise(system)
+    method = "dominant" if masses else pairs
+    f, md, W = upper_span_frequencies(lin, n, method=method, n_search=N_SEARCH, full_output=True)
+    nd = system.free.size
+    MB = system._M_belt.to_csr(system.free_index, nd)
+    KM = system._tKM.to_csr(system.free_index, nd)
+    mats = DampingMatrices(sp.csr_matrix(lin.M), sp.csr_matrix(lin.K), MB, KM, sp.csr_matrix(lin.C))
+    st = system.info["static_state"]
+    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
+                        {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
+    return PreparedDrive(float(F), mats, np.asarray(md.frequency_Hz), np.real(md.shapes),
+                         np.asarray(W), method, np.asarray(f), int(nd), light)
+
+
+def order_damping(prep: PreparedDrive, alpha, beta, eta=0.0, n_orders=None):
+    """Damping ratios (and natural frequencies, Hz) of the upper-span modes of orders 1..n of one
+    prepared tension (module docstring). Also returns the smallest MAC of a match."""
+    W = prep.weights
+    n = W.shape[1] if n_orders is None else int(n_orders)
+    xi = np.full(n, np.nan)
+    fr = np.full(n, np.nan)
+    worst = 1.0
+    for k in range(n):
+        members = np.flatnonzero(W[:, k] > 0)
+        if members.size == 0:
+            raise InputError(f"no upper-span transverse mode of order {k + 1} at "
+                             f"{prep.tension_N:g} N")
+        sigma = float(np.mean(prep.frequency_Hz[members]))
+        lam, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
+        A = mac(prep.mats.M, prep.shapes[:, members], X)          # (members, found)
+        best = np.argmax(A, axis=1)
+        worst = min(worst, float(np.min(A[np.arange(members.size), best])))
+        z = damping_ratio(lam[best])
+        f = np.abs(lam[best]) / (2 * np.pi)
+        w = W[members, k]
+        if prep.method == "weighted":
+            xi[k] = float(np.sum(w * z) / np.sum(w))
+            fr[k] = float(np.sum(w * f) / np.sum(w))
+        else:
+            j = int(np.argmax(w))
+            xi[k], fr[k] = float(z[j]), float(f[j])
+    return xi, fr, worst
+
+
+class DriveDampingModel:
+    """Callable ``(values, tension_N, mode) -> damping ratios`` of the drive (module docstring).
+
+    ``values`` as for :class:`beltid.models.span_damping.SpanDampingModel`; ``EI`` is whole-belt
+    (N m^2) and fixed, EA and cA come from ``cfg`` (``--set``/the store may change them before).
+    ``transducer`` (kg, m from the left tangent point) is attached unless ``added-mass`` values
+    override it. ``tension-offset`` and a changed mass rebuild the tension (cached).
+    """
+
+    def __init__(self, cfg, *, EI, transducer=(0.0, 0.0), elements=None, jobs=1):
+        self.options = drive_options(cfg, elements)
+        self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
+        self.EI = float(EI)
+        self.transducer = (float(transducer[0]), float(transducer[1]))
+        self.executor = Executor(jobs, desc="drive damping")
+        self.prepared: dict = {}
+        self.states: dict = {}
+        self.n_orders = 3
+        self.n_solves = 0
+        self.worst_mac = 1.0
+
+    def masses(self, v):
+        m = float(v.get("added-mass.mass_kg", self.transducer[0]))
+        x = float(v.get("added-mass.position_m", self.transducer[1]))
+        return ((m, x),) if m else ()
+
+    def prepare(self, tensions, masses, n_orders):
+        """Build and linearise the drive at every tension not prepared yet (in parallel)."""
+        todo = [float(F) for F in dict.fromkeys(np.asarray(tensions, float).tolist())
+                if (float(F), masses, n_orders) not in self.prepared]
+        if not todo:
+            return
+        tasks = [(F, self.EI, masses, n_orders, self.options, self.pairs, self.states.get(F))
+                 for F in todo]
+        for F, prep in zip(todo, self.executor.map(_prepare, tasks)):
+            self.prepared[(F, masses, n_orders)] = prep
+            self.states.setdefault(F, prep.state)
+
+    def __call__(self, values, tension_N, mode):
+        from beltid.effects.hysteretic_damping import loss_factor
+        from beltid.effects.tension_offset import effective_tension
+
+        v = dict(values)
+        F = np.asarray(tension_N, dtype=float)
+        mode = np.asarray(mode, dtype=int)
+        Feff = effective_tension(F, v.get("tension-offset.dF_N", 0.0), v.get("tension-offset.scale", 1.0))
+        if np.any(Feff <= 0):
+            return np.full(F.shape, np.nan)
+        masses = self.masses(v)
+        n = max(self.n_orders, int(mode.max()))
+        self.prepare(np.unique(Feff), masses, n)
+        a, b, eta = float(v["alpha"]), float(v["beta"]), loss_factor(v)
+        out = np.empty(F.shape)
+        for Fk in np.unique(Feff):
+            xi, _, worst = order_damping(self.prepared[(float(Fk), masses, n)], a, b, eta, n)
+            self.worst_mac = min(self.worst_mac, worst)
+            self.n_solves += 1
+            sel = Feff == Fk
+            out[sel] = xi[mode[sel] - 1]
+        return out
+
+    def close(self):
+        self.executor.close()
+
+
+__all__ = ["DriveDampingModel", "PreparedDrive", "order_damping", "N_SEARCH"]

@@ -1,0 +1,116 @@
+"""Complex modes of a linearised model with Rayleigh bending damping (docs/model.md (7), §3, §4.4).
+
+A linearised model is held as the matrices that do not depend on the damping parameters,
+
+    M            mass (belt elements, point masses, rigid bodies)
+    K            tangent stiffness (bending + tension + contact + springs)
+    M_B, K_M     belt-element mass and bending stiffness: the two matrices of equation (7)
+    C_0          every other damping (Kelvin-Voigt cA, contact damping)
+
+so that for Rayleigh parameters alpha (1/s), beta (s) and a hysteretic loss factor eta the damped
+model is (M, C_0 + alpha M_B + beta K_M, K (1 + i eta)), without rebuilding or re-linearising
+anything. Point masses and rigid bodies are not Rayleigh-damped (docs/model.md §1).
+
+Complex modes are the roots of the state-space pencil ``[[0, I], [-K, -C]] z = lambda [[I, 0],
+[0, M]] z`` with Im(lambda) > 0; damping ratio -Re(lambda)/|lambda|, natural frequency
+|lambda|/(2 pi). Small models: dense ``eig`` of the whole pencil. Large ones (the drive):
+shift-invert Arnoldi (ARPACK) about i omega near the modes wanted, with one sparse LU of
+(A - sigma B) each; the roots are exact eigenvalues of the full pencil (converged to ARPACK's
+tolerance), not of a reduced model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from threadpoolctl import threadpool_limits
+
+
+@dataclass
+class DampingMatrices:
+    """The parameter-free matrices of a linearised model (module docstring); dense or sparse."""
+
+    M: object
+    K: object
+    MB: object
+    KM: object
+    C0: object
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
+
+    def damping(self, alpha, beta):
+        return self.C0 + alpha * self.MB + beta * self.KM
+
+    def stiffness(self, eta):
+        return self.K * (1.0 + 1j * eta) if eta else self.K
+
+
+def _dense(a):
+    return a.toarray() if sp.issparse(a) else np.asarray(a)
+
+
+def complex_modes_dense(mats: DampingMatrices, alpha, beta, eta=0.0, n=None):
+    """All (or the ``n`` lowest by |lambda|) complex modes: (lambda, displacement shapes (n_dof, k))."""
+    M = _dense(mats.M)
+    K = _dense(mats.stiffness(eta))
+    C = _dense(mats.damping(alpha, beta))
+    nd = M.shape[0]
+    with threadpool_limits(1):
+        MK = sla.solve(M, K, assume_a="pos")
+        MC = sla.solve(M, C, assume_a="pos")
+        A = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-MK, -MC]])
+        lam, Z = sla.eig(A)
+    keep = lam.imag > 1e-9 * np.abs(lam).max()
+    lam, Z = lam[keep], Z[:nd, keep]
+    o = np.argsort(np.abs(lam))
+    if n is not None:
+        o = o[:n]
+    return lam[o], Z[:, o]
+
+
+def complex_modes_near(mats: DampingMatrices, alpha, beta, eta, sigma_Hz: float, nev: int):
+    """The ``nev`` complex modes nearest to i 2 pi ``sigma_Hz`` (shift-invert Arnoldi on the full
+    sparse pencil): (lambda, displacement shapes (n_dof, nev))."""
+    M = sp.csr_matrix(mats.M)
+    K = sp.csr_matrix(mats.stiffness(eta))
+    C = sp.csr_matrix(mats.damping(alpha, beta))
+    n = M.shape[0]
+    I = sp.identity(n, format="csr")
+    A = sp.bmat([[None, I], [-K, -C]], format="csc")
+    B = sp.bmat([[I, None], [None, M]], format="csr")
+    sigma = 2j * np.pi * float(sigma_Hz)
+    lu = spla.splu((A - sigma * B).astype(complex).tocsc())
+    op = spla.LinearOperator((2 * n, 2 * n), matvec=lambda x: lu.solve(B @ x), dtype=complex)
+    nev = int(min(nev, 2 * n - 2))
+    rng = np.random.default_rng(0)          # a fixed start vector: reproducible to round-off
+    v0 = rng.standard_normal(2 * n) + 1j * rng.standard_normal(2 * n)
+    with threadpool_limits(1):
+        mu, Z = spla.eigs(op, k=nev, which="LM", v0=v0, tol=1e-13,
+                          ncv=min(2 * n, max(2 * nev + 1, 20)))
+    lam = sigma + 1.0 / mu
+    keep = lam.imag > 0
+    return lam[keep], Z[:n, keep]
+
+
+def damping_ratio(lam) -> np.ndarray:
+    lam = np.asarray(lam)
+    return -lam.real / np.abs(lam)
+
+
+def mac(M, phi, X) -> np.ndarray:
+    """Mass-weighted modal assurance of real shapes ``phi`` (n, a) against complex shapes
+    ``X`` (n, b): |phi^T M x|^2 / ((phi^T M phi)(x^H M x)), shape (a, b)."""
+    MX = M @ X
+    num = np.abs(phi.T @ MX) ** 2
+    d1 = np.einsum("ij,ij->j", phi, M @ phi)
+    d2 = np.real(np.einsum("ij,ij->j", X.conj(), MX))
+    return num / np.outer(d1, d2)
+
+
+__all__ = ["DampingMatrices", "complex_modes_dense", "complex_modes_near", "damping_ratio", "mac"]

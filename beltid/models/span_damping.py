@@ -1,0 +1,100 @@
+"""Modal damping ratios of the ``span`` model with Rayleigh bending damping (docs/model.md (7), §4.4).
+
+The span is the tensioned beam FE of :mod:`beltid.models.beam_fe` (the ANCF span linearised about
+its straight equilibrium): K = EI K_b + F K_g (+ end springs), M = rho M_0 (+ point masses). The
+Rayleigh damping of equation (7) acts on the belt elements only,
+
+    C = alpha rho M_0 + beta EI K_b,
+
+i.e. beta multiplies the bending stiffness, not the tension stiffness F K_g, and the point masses
+(the shaker's transducer and mounting plate) are not damped. The hysteretic-damping effect
+replaces K by K (1 + i eta). The damping ratios are those of the complex modes of (M, C, K) (dense
+state-space eigenproblem, :func:`beltid.models.modal_damping.complex_modes_dense`); modes are
+numbered 1, 2, 3 in frequency order, as in the frequency route. Kelvin-Voigt damping cA does not
+enter: about the straight span the transverse motion does not stretch the belt to first order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from beltid.models import span as span_model
+from beltid.models.modal_damping import DampingMatrices, complex_modes_dense, damping_ratio
+
+#: Elements of the FE span (the frequency route's default; damping ratios converged to < 1e-4).
+N_ELEMENTS = 24
+
+
+def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_ELEMENTS):
+    """:class:`DampingMatrices` of the FE span at tension F (N), whole-belt EI (N m^2), rho
+    (kg/m), end springs k_theta (N m/rad) and point masses [(kg, m from the left pin)]."""
+    b = span_model.beam(span_m, n_elements)
+    K, M = b.matrices(EI, F, rho, k_theta, masses)
+    ix = np.ix_(b.free, b.free)
+    KM = EI * b.Kb[ix]
+    MB = rho * b.M0[ix]
+    return DampingMatrices(M, K, MB, KM, np.zeros_like(M))
+
+
+def span_damping(F, n_modes, *, span_m, rho, EI, alpha, beta, eta=0.0, k_theta=0.0, masses=(),
+                 n_elements=N_ELEMENTS):
+    """(damping ratios, natural frequencies in Hz) of the first ``n_modes`` modes of the span."""
+    mats = span_matrices(F, span_m=span_m, rho=rho, EI=EI, k_theta=k_theta, masses=masses,
+                         n_elements=n_elements)
+    lam, _ = complex_modes_dense(mats, alpha, beta, eta, n_modes)
+    return damping_ratio(lam), np.abs(lam) / (2 * np.pi)
+
+
+class SpanDampingModel:
+    """Callable ``(values, tension_N, mode) -> damping ratios`` of the span (module docstring).
+
+    ``values`` holds ``alpha``, ``beta`` and effect parameters by their JSON names
+    (``hysteretic-damping.eta``, ``added-mass.mass_kg``/``position_m``,
+    ``tension-offset.dF_N``/``scale``, ``end-restraint.k_theta_Nm_per_rad``). Without an
+    ``added-mass`` value the transducer ``transducer`` = (mass kg, position m) is attached.
+    Matrices are cached per (tension, mass, spring); the damping parameters only recombine them.
+    """
+
+    def __init__(self, *, span_m, rho, EI, transducer=(0.0, 0.0), n_elements=N_ELEMENTS):
+        self.span_m, self.rho, self.EI = float(span_m), float(rho), float(EI)
+        self.transducer = (float(transducer[0]), float(transducer[1]))
+        self.n_elements = int(n_elements)
+        self._mats: dict = {}
+        self.n_solves = 0
+
+    def masses(self, v):
+        m = float(v.get("added-mass.mass_kg", self.transducer[0]))
+        x = float(v.get("added-mass.position_m", self.transducer[1]))
+        return ((m, x),) if m else ()
+
+    def __call__(self, values, tension_N, mode):
+        from beltid.effects.hysteretic_damping import loss_factor
+        from beltid.effects.tension_offset import effective_tension
+
+        v = dict(values)
+        F = np.asarray(tension_N, dtype=float)
+        mode = np.asarray(mode, dtype=int)
+        Feff = effective_tension(F, v.get("tension-offset.dF_N", 0.0), v.get("tension-offset.scale", 1.0))
+        if np.any(Feff <= 0):
+            return np.full(F.shape, np.nan)
+        k = float(v.get("end-restraint.k_theta_Nm_per_rad", 0.0))
+        masses = self.masses(v)
+        a, b, eta = float(v["alpha"]), float(v["beta"]), loss_factor(v)
+        nmax = int(mode.max())
+        out = np.empty(F.shape)
+        for Fk in np.unique(Feff):
+            key = (float(Fk), masses, k)
+            if key not in self._mats:
+                self._mats[key] = span_matrices(Fk, span_m=self.span_m, rho=self.rho, EI=self.EI,
+                                                k_theta=k, masses=masses, n_elements=self.n_elements)
+            lam, _ = complex_modes_dense(self._mats[key], a, b, eta, nmax)
+            self.n_solves += 1
+            sel = Feff == Fk
+            out[sel] = damping_ratio(lam)[mode[sel] - 1]
+        return out
+
+    def close(self):
+        pass
+
+
+__all__ = ["N_ELEMENTS", "span_matrices", "span_damping", "SpanDampingModel"]
