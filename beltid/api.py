@@ -79,8 +79,11 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
     ``files``: decay time series (``time_s`` + ``displacement_m`` | ``velocity_m_s`` |
     ``acceleration_m_s2``; each needs ``length_m`` and ``mass_kg``) or modal tables
     (``length_m,mass_kg,frequency_Hz,damping_ratio[,ribs]``), as paths or DataFrames.
-    ``manifest``: a TOML manifest of decay files. ``diagnose``: rank the candidate effects
-    (``result.extra["diagnosis"]``)."""
+    ``length_m`` (m), ``mass_kg`` (kg): once for all files or once per file. ``manifest``: a TOML
+    manifest of decay files. ``ribs``: number of ribs (default: manifest, modal table or config).
+    ``config``: a TOML path or a loaded config; ``set``: overrides ``"section.key=value"``;
+    ``effects``: effect names added to the config's ``[effects]``. ``diagnose``: rank the
+    candidate effects (``result.extra["diagnosis"]``)."""
     from beltid.effects import resolve_effects
     from beltid.identify.longitudinal import SpecimenObs
     from beltid.identify.longitudinal import fit_longitudinal as _fit
@@ -173,7 +176,9 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
     frequencies (docs/model.md §4.2): ``model`` ``string`` | ``span`` (equation (11)) | ``drive``
     (two-pulley ANCF model; ``method`` ``linear`` modes or ``time`` free response, ``elements``,
     ``jobs`` parallel processes). ``freqs``: a frequencies table
-    (``tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]``), path or DataFrame."""
+    (``tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]``), path or DataFrame.
+    ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
+    each candidate effect and rank them (``result.extra["diagnosis"]``)."""
     from beltid.effects import resolve_effects
     from beltid.identify.diagnose import candidates_for, rank_effects
     from beltid.identify.span_ei import fit_ei as _fit
@@ -225,6 +230,10 @@ def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None
     """Span natural frequencies (Hz, with 1-sigma) from free-response time series
     (``time_s,disp_<sensor>_m...``; paths, DataFrames or :class:`beltid.io.types.TimeSeries`), one
     tension each (``tension_N``, once for all or once per record, or a ``manifest``).
+    ``records``: the records. ``n_modes``: report modes 1..n (default: all above the noise);
+    ``fmin``/``fmax``: band in Hz; ``numbering``: ``rank`` or ``harmonic``; ``sensors``: only
+    these ``disp_<sensor>_m`` channels; ``t_start``: analyse from this time (s);
+    ``p_false_alarm``: probability that noise alone passes the detection threshold.
     ``result.extra["frequencies"]`` holds the rows; ``result.artifacts["records"]`` the
     extractions (spectra for plots)."""
     from beltid.io import read_manifest, read_timeseries
@@ -286,7 +295,8 @@ def simulate(solution, *, model="drive", config=None, set=(), **options):
     """Run one solution of the ANCF simulator (``static``, ``modes``, ``free``, ``frf``) on
     ``model`` (``span``, ``drive``, ``belt-weight``) built from the config; ``options`` as in
     :mod:`beltid.models.solutions` / :mod:`beltid.models.free` (e.g. ``tension_N``,
-    ``elements``, ``n_modes``, ``fmin``, ``fmax``, ``lines``, ``method``)."""
+    ``elements``, ``n_modes``, ``fmin``, ``fmax``, ``lines``, ``method``); ``config``/``set`` as
+    in :func:`fit_longitudinal`."""
     from beltid.models.simulate import simulate as _simulate
 
     cfg = load_config(config, set)
@@ -332,7 +342,11 @@ def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coher
                tension_N=None, kind=None):
     """Natural frequency, loss factor, damping ratio and modal constant of each mode of each FRF
     by circle fit (docs/model.md §4.3, equation (12)). ``bands``: [(f_lo, f_hi)] in Hz or
-    ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). The fits are in
+    ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). ``frf``: a path (frf
+    table, UFF 58), DataFrame, FRF object(s) or ``(frequency_Hz, H)`` arrays; ``damping``:
+    ``hysteretic`` (receptance circle) or ``viscous`` (mobility circle); ``min_coherence``: leave
+    out lines of lower coherence; ``tension_N``: for FRFs that carry none; ``kind``: UFF FRF kind
+    when the file does not say. The fits are in
     ``result.artifacts["fits"]``, the FRFs in ``result.artifacts["frfs"]``."""
     import warnings as _warnings
 
@@ -368,7 +382,10 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
     (``time_s,force_N,disp_<sensor>_m...``; path, DataFrame or TimeSeries) by Welch-averaged H1
     (or H2), docs/model.md §4.3. Returns a result of command ``frf`` whose series
     ``frf_<sensor>`` hold frequency_Hz, H and coherence, with the :class:`~beltid.io.types.FRF`
-    objects in ``result.artifacts["frfs"]`` and the Welch settings in ``result.extra["welch"]``."""
+    objects in ``result.artifacts["frfs"]`` and the Welch settings in ``result.extra["welch"]``.
+    ``tension_N``: span force (N) written to the FRFs; ``sensors``: only these; ``estimator``:
+    ``h1`` or ``h2``; ``segment_s``: Welch segment (s, default 10 segments); ``overlap``: fraction
+    in [0, 1); ``window``: a scipy window name; ``f_max_Hz``: drop lines above it."""
     from beltid.io import read_timeseries
     from beltid.io.types import TimeSeries
     from beltid.result import FitResult

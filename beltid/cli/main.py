@@ -40,7 +40,7 @@ def cli(verbose):
     # -v: INFO, -vv: DEBUG of beltid's modules (named), on standard error; data stays on stdout
     logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * verbose), stream=sys.stderr,
                         format="beltid: %(message)s" if not verbose else
-                        "beltid: %(levelname)s %(name)s: %(message)s")
+                        "beltid: %(levelname)s %(name)s: %(message)s", force=True)
 
 
 for _name in _COMMANDS:
