@@ -11,6 +11,8 @@ import sys
 
 import click
 
+from beltid import defaults
+
 from beltid.cli.options import check_plot_path, common_options, finish, guarded
 
 _MODELS = ("drive", "span", "belt-weight")
@@ -128,7 +130,7 @@ def modes(n_modes, damped, model, tension_N, elements, length_m, mass_kg, config
 @command.command("free")
 @click.option("--modes", "n_modes", type=int, default=None,
               help="Upper-span modes to compare (default 3; belt-weight: 1 longitudinal).")
-@click.option("--amplitude-m", "amplitude_m", type=float, default=1e-4, show_default=True,
+@click.option("--amplitude-m", "amplitude_m", type=float, default=defaults.DEFAULT_AMPLITUDE_M, show_default=True,
               help="Pluck amplitude in m (belt-weight: pull of the weight along the belt). Small, "
                    "so that the span's stretching (~EA (pi a/L)^2/(16 F) on f1) stays negligible.")
 @click.option("--pluck-at", "pluck_at_m", type=float, default=None,
@@ -156,14 +158,14 @@ def free(n_modes, amplitude_m, pluck_at_m, step_check, integrator, dt, t_end, mo
               help="Force point in m from the left tangent point (default "
                    "rig.excitation_position_m; at a tangent point, where a pinned span does not "
                    "move, L_sp/20 is used instead with a warning).")
-@click.option("--fmin", type=float, default=5.0, show_default=True, help="Lowest line (Hz).")
-@click.option("--fmax", type=float, default=300.0, show_default=True, help="Highest line (Hz).")
-@click.option("--lines", type=int, default=500, show_default=True,
+@click.option("--fmin", type=float, default=defaults.DEFAULT_FMIN_HZ, show_default=True, help="Lowest line (Hz).")
+@click.option("--fmax", type=float, default=defaults.DEFAULT_FMAX_HZ, show_default=True, help="Highest line (Hz).")
+@click.option("--lines", type=int, default=defaults.DEFAULT_LINES, show_default=True,
               help="Frequency lines (time method: sets the line spacing (fmax-fmin)/(lines-1)).")
 @click.option("--method", type=click.Choice(["linear", "time"]), default="linear", show_default=True,
               help="linear: linearised model (exact, fast); time: random force, time "
                    "integration, H1 = S_fx/S_ff (Welch, Hann, 50 % overlap).")
-@click.option("--force-rms-N", "force_rms_N", type=float, default=0.1, show_default=True,
+@click.option("--force-rms-N", "force_rms_N", type=float, default=defaults.DEFAULT_FORCE_RMS_N, show_default=True,
               help="time method: RMS of the random force (N), band-limited to 1.25 fmax.")
 @click.option("--seed", type=int, default=0, show_default=True, help="time method: random seed.")
 @time_options
