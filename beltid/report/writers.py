@@ -143,7 +143,8 @@ def to_table(result: FitResult, max_rows: int = 40) -> str:
         hdr = keys + ["measured", "model", "residual"]
         rows = []
         for i in range(min(len(t.measured), max_rows)):
-            rows.append([str(t.keys[k][i]) if not isinstance(t.keys[k][i], (float, np.floating))
+            rows.append([(str(t.keys[k][i]) or "-")   # an empty key (no sensor name) prints '-'
+                         if not isinstance(t.keys[k][i], (float, np.floating))
                          else _fmt(t.keys[k][i]) for k in keys]
                         + [_fmt(t.measured[i], 5), _fmt(t.model[i], 5), _fmt(t.residual[i], 3)])
         widths = [max(len(h), *(len(r[j]) for r in rows)) if rows else len(h)

@@ -144,6 +144,7 @@ def _fill_run(g: h5py.Group, r: FitResult, argv, started, config_text, input_fil
     main = r.main_table
     g.attrs["rms_unit"] = main.unit if main is not None else ""
     g.attrs["result_json"] = json.dumps(r.to_dict(), default=json_default)
+    g.attrs["tables"] = json.dumps(list(r.tables))      # table order (the first is the main one)
     pg = g.create_group("parameters")
     for name, p in r.parameters.items():
         ds = pg.create_dataset(name, data=float(p.value))
@@ -162,6 +163,9 @@ def _fill_run(g: h5py.Group, r: FitResult, argv, started, config_text, input_fil
         _write_columns(rt, {**t.keys, t.quantity: t.residual}, unit_map)
         rt.attrs["rms"] = t.rms
         rt.attrs["unit"] = t.unit
+        # HDF5 lists datasets alphabetically: keep which column is the quantity and the key order
+        rt.attrs["quantity"] = t.quantity
+        rt.attrs["keys"] = json.dumps(list(t.keys))
     for name, cols in extra.items():
         if name not in mg:
             _write_columns(mg.create_group(name), cols)
@@ -238,7 +242,7 @@ def read_run(path, run_id: str) -> dict:
             rid = matches[0]
         g = runs[rid]
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
-        for k in ("argv", "effects", "input_files", "warnings", "result_json"):
+        for k in ("argv", "effects", "input_files", "warnings", "result_json", "tables"):
             if k in attrs:
                 attrs[k] = json.loads(attrs[k])
 
@@ -255,6 +259,9 @@ def read_run(path, run_id: str) -> dict:
             "measured": {k: cols(v) for k, v in g["measured"].items()},
             "model": {k: cols(v) for k, v in g["model"].items()},
             "residuals": {k: {**cols(v), "_rms": float(v.attrs.get("rms", np.nan)),
-                              "_unit": str(v.attrs.get("unit", ""))} for k, v in g["residuals"].items()},
+                              "_unit": str(v.attrs.get("unit", "")),
+                              "_quantity": str(v.attrs.get("quantity", "")),
+                              "_keys": json.loads(v.attrs.get("keys", "null"))}
+                          for k, v in g["residuals"].items()},
             "series": {k: cols(v) for k, v in g["series"].items()},
         }
