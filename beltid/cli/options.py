@@ -6,6 +6,7 @@ Data goes to standard output; logs, warnings and progress go to standard error.
 
 from __future__ import annotations
 
+import contextvars
 import functools
 import logging
 import sys
@@ -17,6 +18,11 @@ from beltid.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_NOT_CONVERGED, BeltidE
 from beltid.report.writers import render
 
 log = logging.getLogger("beltid")
+
+#: Set by ``beltid batch`` while it runs a fitting command in a worker: a callable
+#: ``sink(result, plotter)`` that :func:`finish` hands the result to instead of plotting, storing
+#: and printing it (the coordinating process does those; see beltid/cli/batch.py).
+RESULT_SINK: contextvars.ContextVar = contextvars.ContextVar("beltid_result_sink", default=None)
 
 
 def config_options(f):
@@ -152,6 +158,9 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
     """
     from beltid.store import write_run
 
+    sink = RESULT_SINK.get()
+    if sink is not None:
+        return sink(result, plotter)
     for w in result.warnings:
         click.echo(f"beltid: warning: {w}", err=True)
     if not result.success:
