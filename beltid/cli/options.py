@@ -134,19 +134,78 @@ def fail(exc: BaseException) -> "NoReturn":  # noqa: F821
 
 
 def guarded(f):
-    """Decorator: turn beltid errors raised by a command body into their exit statuses."""
+    """Decorator: turn beltid errors raised by a command body into their exit statuses.
+
+    Before the body runs, a ``--store`` (``store_path``) is checked: writable by this user and
+    intact (exit 2, nothing touched, before a long fit). A numeric overflow is bad input (exit 2);
+    Ctrl-C anywhere is exit 130 with a message that says whether the run was stored
+    (:mod:`beltid.cli.interrupts`).
+    """
+    from beltid.cli import interrupts
 
     @functools.wraps(f)
     def wrapper(*args, **kwargs):
+        state = interrupts.STATE
+        outer = not state.in_command
+        if outer:
+            state.reset()
+        store = kwargs.get("store_path")
+        if store:
+            state.store_paths.append(str(store))
+        state.in_command = True
         try:
-            return f(*args, **kwargs)
-        except BeltidError as exc:
-            fail(exc)
-        except KeyboardInterrupt:
-            click.echo("beltid: interrupted; nothing was stored for this run.", err=True)
-            sys.exit(130)
+            try:
+                if store:
+                    from beltid.store import check_store
+
+                    check_store(store)
+                rv = f(*args, **kwargs)
+            except KeyboardInterrupt:
+                interrupts.exit_interrupted()
+            except BeltidError as exc:
+                if state.interrupted:
+                    interrupts.exit_interrupted()
+                fail(exc)
+            except (OverflowError, FloatingPointError) as exc:
+                if state.interrupted:
+                    interrupts.exit_interrupted()
+                fail(InputError(f"a value is outside the range the computation can represent "
+                                f"({type(exc).__name__}: {exc}); check the input for values "
+                                "that are not physically meaningful (e.g. 1e300)"))
+            except Exception:
+                if state.interrupted:  # e.g. a worker pool broken by the same Ctrl-C
+                    interrupts.exit_interrupted()
+                raise
+            if state.interrupted and outer:  # an interrupt swallowed on its way up
+                interrupts.exit_interrupted()
+            return rv
+        except KeyboardInterrupt:  # a second Ctrl-C while the first was being handled
+            interrupts.exit_interrupted()
+        finally:
+            if outer:
+                state.in_command = False
 
     return wrapper
+
+
+def _check_determined(result):
+    """A result that exits 0 has finite parameters and uncertainties: fewer data points than
+    parameters is bad input (exit 2), an undetermined parameter otherwise is a fit that did not
+    converge (exit 3)."""
+    import math
+
+    bad = [k for k, p in result.parameters.items()
+           if not (math.isfinite(p.value) and math.isfinite(p.std))]
+    if not bad:
+        return
+    n, k = result.n_points, len(result.parameters)
+    src = next((x.get("path") for x in result.input_files if isinstance(x, dict)), None)
+    if n <= k:
+        fail(InputError(f"{n} data point(s) for {k} fitted parameter(s) ({', '.join(result.parameters)}): "
+                        "a least-squares fit needs more points than parameters to determine them "
+                        "and their uncertainty", path=src))
+    fail(ConvergenceError(f"parameter(s) {', '.join(bad)} not determined by the data (value or "
+                          "uncertainty not finite)"))
 
 
 def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None, argv=None,
@@ -166,6 +225,7 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
     if not result.success:
         click.echo(render(result, fmt), nl=False)
         fail(ConvergenceError(result.message or "the fit did not converge"))
+    _check_determined(result)
     if plot_path:
         if plotter is None:
             raise InputError("this command has no plot", column="--plot")
@@ -176,25 +236,28 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
         click.echo(f"beltid: wrote figure {plot_path}", err=True)
     run_id = None
     if store_path:
-        run_id = write_run(store_path, result, argv=argv if argv is not None else sys.argv,
-                           started_utc=started_utc, config_text=config_text,
-                           input_files=input_files if input_files is not None else result.input_files)
+        from beltid.cli import interrupts
+        from beltid.errors import StoreError
+        from beltid.store import save_side_store
+
+        kw = dict(argv=argv if argv is not None else sys.argv, started_utc=started_utc,
+                  config_text=config_text,
+                  input_files=input_files if input_files is not None else result.input_files)
+        try:
+            run_id = write_run(store_path, result, on_commit=interrupts.committed, **kw)
+        except StoreError as exc:
+            # the answer of a long fit is not lost: print it, keep it in a file of its own
+            click.echo(stdout_data if stdout_data is not None else render(result, fmt), nl=False)
+            side = save_side_store(store_path, result, **kw)
+            where = (f"it was saved as the one-run store {side} (beltid show {side})" if side
+                     else "it could not be saved in another file either")
+            fail(StoreError(f"{exc}. The result printed above was NOT stored in {store_path}; "
+                            f"{where}. Rerun the command to store it in {store_path} once that "
+                            "is fixed."))
         result.run_id = run_id
         click.echo(f"beltid: stored run {run_id} in {store_path}", err=True)
     click.echo(stdout_data if stdout_data is not None else render(result, fmt), nl=False)
     return run_id
-
-
-def per_file(values, n, name):
-    """An option given once (for all n files) or once per file -> a list of n values (None if absent)."""
-    if not values:
-        return [None] * n
-    if len(values) == 1:
-        return list(values) * n
-    if len(values) != n:
-        raise InputError(f"{name} given {len(values)} times for {n} files: give it once (for all) "
-                         "or once per file", column=name)
-    return list(values)
 
 
 def check_plot_path(plot_path):

@@ -10,10 +10,17 @@ HDF5's own single-writer-multiple-reader mode does not protect against a killed 
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import os
 import shutil
+import signal
+import stat
 import tempfile
+import threading
+import time
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -21,30 +28,197 @@ import h5py
 import numpy as np
 from filelock import FileLock, Timeout
 
-from beltid import __version__
+from beltid._version import __version__
 from beltid.errors import StoreError
 from beltid.result import FitResult, json_default
 
 SCHEMA = "beltid-store"
 SCHEMA_VERSION = 1
+#: Seconds a writer waits for the store's lock (``BELTID_STORE_LOCK_TIMEOUT_S`` overrides it).
 LOCK_TIMEOUT_S = 120.0
+
+#: Test hooks (documented in tests/store/test_safety.py): when set to a file path, the writer creates
+#: that file when it reaches the point named, then waits (holding the lock) until the file is
+#: removed. A test waits for the file to appear and then kills or interrupts the writer, so the
+#: signal provably lands at that point, without timing guesses.
+PAUSE_BEFORE_COMMIT_ENV = "BELTID_TEST_PAUSE_BEFORE_COMMIT"
+PAUSE_AFTER_COMMIT_ENV = "BELTID_TEST_PAUSE_AFTER_COMMIT"
+
+#: What h5py raises on a damaged file: OSError (bad signatures, truncation), KeyError ("message not
+#: aligned"), RuntimeError and ValueError from the low-level decoders.
+_H5_ERRORS = (OSError, KeyError, RuntimeError, ValueError, TypeError)
 
 
 def utc_now() -> str:
     return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
+def lock_timeout_s() -> float:
+    env = os.environ.get("BELTID_STORE_LOCK_TIMEOUT_S")
+    if env:
+        try:
+            v = float(env)
+        except ValueError:
+            raise StoreError(f"BELTID_STORE_LOCK_TIMEOUT_S='{env}' is not a number of seconds") from None
+        if v >= 0:
+            return v
+    return LOCK_TIMEOUT_S
+
+
 def _lock(path: Path) -> FileLock:
-    return FileLock(str(path) + ".lock", timeout=LOCK_TIMEOUT_S)
+    return FileLock(str(path) + ".lock", timeout=lock_timeout_s())
+
+
+def _cause(exc: BaseException) -> str:
+    """One line of an exception's message."""
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else "") or type(exc).__name__
+
+
+def _damaged(path, exc) -> StoreError:
+    return StoreError(f"store '{path}' is damaged, cannot be read ({_cause(exc)}); nothing was changed")
 
 
 def _check_schema(f: h5py.File, path):
-    if f.attrs.get("schema") != SCHEMA:
+    try:
+        schema = f.attrs.get("schema")
+        v = int(f.attrs.get("schema_version", 0))
+    except _H5_ERRORS as exc:
+        raise _damaged(path, exc) from exc
+    if isinstance(schema, bytes):
+        schema = schema.decode(errors="replace")
+    if schema != SCHEMA:
         raise StoreError(f"'{path}' is not a beltid result store (no schema='{SCHEMA}' attribute)")
-    v = int(f.attrs.get("schema_version", 0))
     if v > SCHEMA_VERSION:
         raise StoreError(f"'{path}' has schema_version {v}, newer than this beltid "
                          f"({SCHEMA_VERSION}); upgrade beltid")
+
+
+def _check_intact(f: h5py.File, path):
+    """Read every attribute and dataset of the store: a store with garbage in its metadata fails
+    here (before anything is appended to a copy of it), not halfway through a later read."""
+    def visit(name, obj):
+        for k in obj.attrs:
+            obj.attrs[k]
+        if isinstance(obj, h5py.Dataset):
+            obj[()]
+
+    try:
+        f.visititems(visit)
+    except _H5_ERRORS as exc:
+        raise _damaged(path, exc) from exc
+
+
+# --- permissions: the kernel lets root write anything, so the mode bits are checked as well -------
+
+def _write_bit(st) -> bool:
+    """Whether the mode bits of ``st`` that apply to this process (owner, group or other) allow
+    writing. Checked besides os.access because root passes os.access whatever the mode: a store
+    its owner made read-only (chmod 0444) stays untouched for root too."""
+    uid = os.geteuid()
+    if st.st_uid == uid:
+        return bool(st.st_mode & stat.S_IWUSR)
+    if st.st_gid == os.getegid() or st.st_gid in os.getgroups():
+        return bool(st.st_mode & stat.S_IWGRP)
+    return bool(st.st_mode & stat.S_IWOTH)
+
+
+def check_writable(path) -> None:
+    """Raise StoreError (nothing touched) unless a run can be appended to the store at ``path``:
+    not a directory; its folder exists or can be made and is writable (the lock file and the
+    copy-on-write temporary live beside the store); an existing store is writable by this user
+    (access and mode bits) and owned by this user (a copy-on-write append replaces the file,
+    which would change a colleague's file into one owned by the writer; root keeps the owner)."""
+    path = Path(path)
+    if path.is_dir():
+        raise StoreError(f"store '{path}' is a directory")
+    folder = path.parent if str(path.parent) else Path(".")
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    try:
+        fst = os.stat(existing)
+    except OSError as exc:
+        raise StoreError(f"store '{path}': folder '{existing}' cannot be read ({exc.strerror})") from exc
+    if not existing.is_dir():
+        raise StoreError(f"store '{path}': '{existing}' is not a folder")
+    if not (os.access(existing, os.W_OK | os.X_OK) and _write_bit(fst)):
+        raise StoreError(f"store '{path}': folder '{existing}' is not writable (mode "
+                         f"{stat.S_IMODE(fst.st_mode):04o}); a store needs its lock file and a "
+                         "temporary copy beside it")
+    if path.exists():
+        st = os.stat(path)
+        if not (os.access(path, os.W_OK) and _write_bit(st)):
+            raise StoreError(f"store '{path}' is write-protected (mode {stat.S_IMODE(st.st_mode):04o}); "
+                             "nothing was changed (chmod u+w it to append runs)")
+        if st.st_uid != os.geteuid() and os.geteuid() != 0:
+            raise StoreError(f"store '{path}' belongs to another user (uid {st.st_uid}); appending "
+                             "would replace it by a file of yours: ask its owner, or copy it and "
+                             "store into the copy")
+
+
+def check_store(path) -> None:
+    """Before a run: the store at ``path`` can be written and, if it exists, is an intact beltid
+    store. Raises StoreError naming the cause; touches nothing."""
+    check_writable(path)
+    path = Path(path)
+    if path.exists():
+        try:
+            f = h5py.File(path, "r")
+        except _H5_ERRORS as exc:
+            raise StoreError(f"'{path}' is not a readable HDF5 file ({_cause(exc)}); "
+                             "nothing was changed") from exc
+        with f:
+            _check_schema(f, path)
+            _check_intact(f, path)
+
+
+def _default_mode() -> int:
+    um = os.umask(0)
+    os.umask(um)
+    return 0o666 & ~um
+
+
+def _keep_mode(tmp: str, path: Path, st) -> None:
+    """Give the new copy the old store's mode, group (and, for root, owner); a new store gets
+    the mode a plain file would (0666 less the umask), not mkstemp's 0600."""
+    if st is None:
+        os.chmod(tmp, _default_mode())
+        return
+    try:
+        if os.geteuid() == 0:
+            os.chown(tmp, st.st_uid, st.st_gid)
+        elif os.stat(tmp).st_gid != st.st_gid:
+            os.chown(tmp, -1, st.st_gid)
+    except OSError as exc:
+        raise StoreError(f"store '{path}': cannot keep its group (gid {st.st_gid}) on the new copy "
+                         f"({exc.strerror}); nothing was changed") from exc
+    os.chmod(tmp, stat.S_IMODE(st.st_mode))
+
+
+def _pause(env_name: str) -> None:
+    """Test hook (see PAUSE_BEFORE_COMMIT_ENV): announce the point and wait to be released."""
+    marker = os.environ.get(env_name)
+    if not marker:
+        return
+    Path(marker).write_text(str(os.getpid()))
+    while os.path.exists(marker):
+        time.sleep(0.01)
+
+
+@contextmanager
+def _signals_deferred():
+    """SIGINT/SIGTERM held back (delivered on exit) in the main thread, so that "the run was
+    committed" and "the caller knows it" happen together."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _new_run_id(existing) -> str:
@@ -75,33 +249,42 @@ def _unit_from_name(name: str) -> str:
 
 
 def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text="",
-              input_files=(), measured_extra=None) -> str:
+              input_files=(), measured_extra=None, on_commit=None) -> str:
     """Append ``result`` as a new run to the store at ``path`` (created if absent); return run_id.
 
     Atomic and locked (see module docstring). ``measured_extra`` maps table name -> columns of
-    input data to keep under ``measured/`` besides the result's own tables.
+    input data to keep under ``measured/`` besides the result's own tables. ``on_commit(path,
+    run_id)`` is called right after the new store is in place, with SIGINT/SIGTERM held back
+    across the swap and the call, so a caller interrupted at any moment knows whether the run
+    was stored. Every failure is a StoreError (nothing changed): write-protected store or folder,
+    another user's store, damaged store, lock held longer than the timeout, disk full.
     """
     path = Path(path)
-    if path.exists() and path.is_dir():
-        raise StoreError(f"store '{path}' is a directory")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StoreError(f"store '{path}': cannot make its folder ({exc.strerror})") from exc
+    timeout = lock_timeout_s()
     try:
         with _lock(path):
             # temporary copies left by a writer that was killed: garbage, never a store
             for stale in path.parent.glob(f".{path.name}.*.tmp"):
                 stale.unlink(missing_ok=True)
+            st = os.stat(path) if path.exists() else None
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             os.close(fd)
             try:
-                if path.exists():
+                if st is not None:
                     shutil.copyfile(path, tmp)
                     mode = "r+"
                 else:
                     mode = "w"
                 try:
                     f = h5py.File(tmp, mode)
-                except OSError as exc:
-                    raise StoreError(f"'{path}' is not a readable HDF5 file: {exc}") from exc
+                except _H5_ERRORS as exc:
+                    raise StoreError(f"'{path}' is not a readable HDF5 file ({_cause(exc)}); "
+                                     "nothing was changed") from exc
                 with f:
                     if mode == "w":
                         f.attrs["schema"] = SCHEMA
@@ -109,22 +292,57 @@ def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text
                         f.attrs["created_utc"] = utc_now()
                     else:
                         _check_schema(f, path)
-                    runs = f.require_group("runs")
-                    run_id = _new_run_id(list(runs.keys()))
-                    _fill_run(runs.create_group(run_id), result, argv, started_utc, config_text,
-                              input_files, measured_extra or {})
-                    f.flush()
+                        _check_intact(f, path)
+                    try:
+                        runs = f.require_group("runs")
+                        run_id = _new_run_id(list(runs.keys()))
+                        _fill_run(runs.create_group(run_id), result, argv, started_utc, config_text,
+                                  input_files, measured_extra or {})
+                        f.flush()
+                    except StoreError:
+                        raise
+                    except _H5_ERRORS as exc:
+                        raise StoreError(f"store '{path}': cannot append the run ({_cause(exc)}); "
+                                         "nothing was changed") from exc
+                _keep_mode(tmp, path, st)
                 with open(tmp, "rb+") as fh:
                     os.fsync(fh.fileno())
-                os.replace(tmp, path)
-                tmp = None
+                _pause(PAUSE_BEFORE_COMMIT_ENV)
+                with _signals_deferred():
+                    os.replace(tmp, path)
+                    tmp = None
+                    if on_commit is not None:
+                        on_commit(str(path), run_id)
+                _pause(PAUSE_AFTER_COMMIT_ENV)
             finally:
                 if tmp is not None and os.path.exists(tmp):
                     os.unlink(tmp)
     except Timeout as exc:
         raise StoreError(f"store '{path}' is locked by another process for more than "
-                         f"{LOCK_TIMEOUT_S:g} s ({path}.lock)") from exc
+                         f"{timeout:g} s ({path}.lock); nothing was changed") from exc
+    except StoreError:
+        raise
+    except OSError as exc:  # lock file, temporary copy, disk full: before the swap, so unchanged
+        raise StoreError(f"store '{path}' cannot be written ({exc.strerror or _cause(exc)}); "
+                         "nothing was changed") from exc
     return run_id
+
+
+def save_side_store(path, result: FitResult, **kwargs) -> Path | None:
+    """Keep a run that could not go into the store at ``path``: write it as a one-run store beside
+    it (``<store>.unstored-<time>-<pid>.h5``), else in the current folder, else in the temporary
+    folder. Returns the file written, or None if none could be."""
+    path = Path(path)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    name = f"{path.stem}.unstored-{stamp}-{os.getpid()}.h5"
+    for folder in (path.parent, Path.cwd(), Path(tempfile.gettempdir())):
+        side = folder / name
+        try:
+            write_run(side, result, **kwargs)
+        except (StoreError, OSError):
+            continue
+        return side
+    return None
 
 
 def _fill_run(g: h5py.Group, r: FitResult, argv, started, config_text, input_files, extra):
@@ -188,16 +406,45 @@ def _open_read(path) -> h5py.File:
     path = Path(path)
     if not path.exists():
         raise StoreError(f"store '{path}' does not exist")
+    if path.is_dir():
+        raise StoreError(f"store '{path}' is a directory")
     try:
         f = h5py.File(path, "r")
-    except OSError as exc:
-        raise StoreError(f"'{path}' is not a readable HDF5 file: {exc}") from exc
-    _check_schema(f, path)
+    except _H5_ERRORS as exc:
+        raise StoreError(f"'{path}' is not a readable HDF5 file ({_cause(exc)})") from exc
+    try:
+        _check_schema(f, path)
+    except BaseException:
+        f.close()
+        raise
     return f
 
 
+def _reading(fn):
+    """Run a reader of the store; what h5py raises on a damaged store becomes one StoreError."""
+    @functools.wraps(fn)
+    def wrapper(path, *args, **kwargs):
+        try:
+            return fn(path, *args, **kwargs)
+        except StoreError:
+            raise
+        except _H5_ERRORS as exc:
+            raise _damaged(path, exc) from exc
+    return wrapper
+
+
+def _sha_list(files_json) -> list:
+    try:
+        return [str(x.get("sha256", "")) if isinstance(x, dict) else str(x)
+                for x in json.loads(files_json or "[]")]
+    except (ValueError, TypeError, AttributeError):
+        return []
+
+
+@_reading
 def list_runs(path) -> list[dict]:
-    """Summaries of every run, oldest first: run_id, command, model, effects, rms, parameters."""
+    """Summaries of every run, oldest first: run_id, command, model, effects, rms, parameters,
+    argv, the sha256 of every input file and of the config (to recognise a rerun)."""
     with _open_read(path) as f:
         runs = f.get("runs")
         if runs is None:
@@ -217,11 +464,15 @@ def list_runs(path) -> list[dict]:
                 "rms_unit": str(g.attrs.get("rms_unit", "")),
                 "success": bool(g.attrs.get("success", True)),
                 "started_utc": str(g.attrs.get("started_utc", "")),
+                "argv": json.loads(g.attrs.get("argv", "[]")),
+                "input_sha256": _sha_list(g.attrs.get("input_files", "[]")),
+                "config_sha256": hashlib.sha256(str(g.attrs.get("config", "")).encode()).hexdigest(),
                 "parameters": params,
             })
         return out
 
 
+@_reading
 def read_run(path, run_id: str) -> dict:
     """Everything stored for one run: attrs, parameters, tables (measured/model/residuals), series.
 
