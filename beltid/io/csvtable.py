@@ -57,6 +57,11 @@ class RawTable:
             raise InputError(f"value '{what}' {kind}", path=self.source, column=column,
                              row=int(self.lines[i]))
         if integer:
+            big = np.abs(values) > 2.0**53
+            if big.any():
+                i = int(np.flatnonzero(big)[0])
+                raise InputError(f"value '{raw.iloc[i]}' is too large for an integer", path=self.source,
+                                 column=column, row=int(self.lines[i]))
             if np.any(values != np.round(values)):
                 i = int(np.flatnonzero(values != np.round(values))[0])
                 raise InputError(f"value '{raw.iloc[i]}' is not an integer", path=self.source,
@@ -136,3 +141,17 @@ def check_increasing(values: np.ndarray, table: RawTable, column: str, rows=None
         lines = table.lines if rows is None else table.lines[rows]
         raise InputError(f"does not strictly increase ({values[i - 1]:g} then {values[i]:g})",
                          path=table.source, column=column, row=int(lines[i]))
+
+
+def check_magnitude(values: np.ndarray, table: RawTable, column: str, limit: float, unit: str = ""):
+    """Raise InputError at the first row where ``|value| > limit``: a value beyond the physically
+    meaningful range of its quantity (1e300 is no frequency; a unit or export error), named with
+    its row before any arithmetic can overflow on it."""
+    bad = ~(np.abs(values) <= limit)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        u = f" {unit}" if unit else ""
+        raise InputError(f"value {values[i]:g} is outside the physically meaningful range "
+                         f"(|value| <= {limit:g}{u})", path=table.source, column=column,
+                         row=int(table.lines[i]))
+

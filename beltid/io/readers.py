@@ -8,7 +8,7 @@ import os
 import numpy as np
 
 from beltid.errors import InputError
-from beltid.io.csvtable import RawTable, check_increasing, read_bytes, read_csv
+from beltid.io.csvtable import RawTable, check_increasing, check_magnitude, read_bytes, read_csv
 from beltid.io.types import (FRF, DampingTable, DecaySeries, FrequencyTable, ModalTable,
                              TimeSeries)
 
@@ -20,6 +20,34 @@ DECAY_SIGNALS = ("displacement_m", "velocity_m_s", "acceleration_m_s2")
 JITTER_TOLERANCE = 0.05
 GAP_TOLERANCE = 0.5
 
+#: Largest magnitude of each quantity that is physically meaningful for a belt test (generous:
+#: a belt mode above 1 MHz, a span force above 10 MN, a 1 km specimen are unit or export errors).
+#: Beyond it a value is bad input (exit 2 naming file, column and row), never a number the fits
+#: overflow on.
+PHYSICAL_MAX = {"frequency_Hz": 1e6, "uncertainty_Hz": 1e6, "tension_N": 1e7, "length_m": 1e3,
+                "mass_kg": 1e6, "time_s": 1e8, "re": 1e6, "im": 1e6}
+#: The same for time-series channels, by the unit suffix of the column name (longest first).
+CHANNEL_MAX = (("_m_s2", 1e9, "m/s^2"), ("_m_s", 1e5, "m/s"), ("_N", 1e8, "N"), ("_m", 1e3, "m"))
+_UNITS = {"frequency_Hz": "Hz", "uncertainty_Hz": "Hz", "tension_N": "N", "length_m": "m",
+          "mass_kg": "kg", "time_s": "s", "re": "m/N", "im": "m/N"}
+
+#: A force record in which one sample carries more than this share of the force's energy (about
+#: its median) is a spike, not an excitation H1/H2 can be averaged from.
+SPIKE_SHARE = 0.5
+
+
+def _in_range(v, tb, col):
+    check_magnitude(v, tb, col, PHYSICAL_MAX[col], _UNITS[col])
+    return v
+
+
+def _channel_in_range(v, tb, col):
+    for suffix, limit, unit in CHANNEL_MAX:
+        if col.endswith(suffix):
+            check_magnitude(v, tb, col, limit, unit)
+            break
+    return v
+
 
 def _table(path, table: RawTable | None) -> RawTable:
     return table if table is not None else read_csv(path)
@@ -30,6 +58,7 @@ def check_time_axis(t: np.ndarray, table: RawTable, column: str = "time_s"):
     if len(t) < 8:
         raise InputError(f"has only {len(t)} samples; a time series needs at least 8",
                          path=table.source, column=column)
+    check_magnitude(t, table, column, PHYSICAL_MAX["time_s"], "s")
     check_increasing(t, table, column)
     dt = np.diff(t)
     med = float(np.median(dt))
@@ -58,7 +87,7 @@ def read_decay(path, *, length_m=None, mass_kg=None, ribs=None, table=None) -> D
         raise InputError("required column is missing: one of " + ", ".join(DECAY_SIGNALS)
                          + f" (columns present: {', '.join(tb.columns)})", path=tb.source,
                          column=DECAY_SIGNALS[0])
-    y = tb.numeric(quantity)
+    y = _channel_in_range(tb.numeric(quantity), tb, quantity)
     check_time_axis(t, tb)
     if np.ptp(y) == 0:
         raise InputError("signal is constant: no decay to fit", path=tb.source, column=quantity)
@@ -71,7 +100,8 @@ def read_modal(path, table=None) -> ModalTable:
     cols = {c: tb.numeric(c) for c in ("length_m", "mass_kg", "frequency_Hz", "damping_ratio")}
     for c in ("length_m", "mass_kg", "frequency_Hz"):
         _positive(cols[c], tb, c)
-    _nonneg(cols["damping_ratio"], tb, "damping_ratio")
+        _in_range(cols[c], tb, c)
+    _damping_ratio(cols["damping_ratio"], tb, "damping_ratio", zero_ok=False)
     ribs = tb.numeric("ribs", integer=True) if tb.has("ribs") else None
     if ribs is not None:
         _positive(ribs, tb, "ribs")
@@ -91,9 +121,13 @@ def read_frequencies(path, table=None) -> FrequencyTable:
     _positive(F, tb, "tension_N")
     _positive(mode, tb, "mode")
     _positive(f, tb, "frequency_Hz")
+    _in_range(F, tb, "tension_N")
+    _in_range(f, tb, "frequency_Hz")
+    _mode_in_range(mode, tb)
     unc = tb.numeric("uncertainty_Hz") if tb.has("uncertainty_Hz") else None
     if unc is not None:
         _nonneg(unc, tb, "uncertainty_Hz")
+        _in_range(unc, tb, "uncertainty_Hz")
     return FrequencyTable(F, mode, f, tb.text("sensor"), unc, tb.source, tb.provenance)
 
 
@@ -108,10 +142,17 @@ def read_damping(path, table=None) -> DampingTable:
     xi = tb.numeric("damping_ratio")
     _positive(F, tb, "tension_N")
     _positive(mode, tb, "mode")
-    _nonneg(xi, tb, "damping_ratio")
+    _in_range(F, tb, "tension_N")
+    _mode_in_range(mode, tb)
+    _damping_ratio(xi, tb, "damping_ratio", zero_ok=True)
     unc_col = next((c for c in ("uncertainty", "damping_ratio_std") if tb.has(c)), None)
     unc = tb.numeric(unc_col) if unc_col else None
+    if unc is not None:
+        _nonneg(unc, tb, unc_col)
+        check_magnitude(unc, tb, unc_col, 1.0)
     fr = tb.numeric("frequency_Hz") if tb.has("frequency_Hz") else None
+    if fr is not None:
+        _in_range(fr, tb, "frequency_Hz")
     return DampingTable(F, mode, xi, tb.text("sensor"), unc, fr, tb.source, tb.provenance)
 
 
@@ -123,11 +164,20 @@ def read_frf(path) -> list[FRF]:
 
         return read_uff(path)
     tb = read_csv(path)
-    f = tb.numeric("frequency_Hz")
-    re, im = tb.numeric("re"), tb.numeric("im")
+    f = _in_range(tb.numeric("frequency_Hz"), tb, "frequency_Hz")
+    re, im = _in_range(tb.numeric("re"), tb, "re"), _in_range(tb.numeric("im"), tb, "im")
     F = tb.numeric("tension_N") if tb.has("tension_N") else None
+    if F is not None:
+        _positive(F, tb, "tension_N")
+        _in_range(F, tb, "tension_N")
     sensor = tb.text("sensor")
     coh = tb.numeric("coherence") if tb.has("coherence") else None
+    if coh is not None:
+        bad = ~((coh >= 0) & (coh <= 1 + 1e-9))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"value {coh[i]:g} is not a coherence (0...1)", path=tb.source,
+                             column="coherence", row=int(tb.lines[i]))
     kind = "receptance"
     keys = list(zip(F if F is not None else [None] * len(f),
                     sensor if sensor is not None else [None] * len(f)))
@@ -164,10 +214,12 @@ def read_timeseries(path, *, required=("time_s",), tension_N=None, table=None,
         if c == "time_s":
             continue
         if c in required or c.startswith("disp_") or c.endswith(("_N", "_m", "_m_s", "_m_s2")):
-            channels[c] = tb.numeric(c)
+            channels[c] = _channel_in_range(tb.numeric(c), tb, c)
     for c in required:
         if c != "time_s" and c not in channels:
             tb.numeric(c)  # raises the missing-column error
+    if "force_N" in required and "force_N" in channels:
+        _check_force(channels["force_N"], tb)
     ts = TimeSeries(t, channels, tb.source, tb.provenance, tension_N)
     if need_sensors and not ts.sensors():
         raise InputError("no response column named disp_<sensor>_m (e.g. disp_mid_m); columns "
@@ -199,6 +251,41 @@ def detect_kind(table: RawTable) -> str:
     if {"tension_N", "mode", "damping_ratio"} <= c:
         return "damping"
     return "unknown"
+
+
+def _check_force(f, tb, col="force_N"):
+    """An excitation H1/H2 can be estimated from: not zero throughout, not one spike (a single
+    sample carrying more than SPIKE_SHARE of the energy about the median)."""
+    d = f - np.median(f)
+    peak = float(np.max(np.abs(d)))
+    if peak == 0.0:
+        raise InputError("force is constant throughout the record: no excitation to estimate an "
+                         "FRF from", path=tb.source, column=col)
+    e = (d / peak) ** 2
+    i = int(np.argmax(e))
+    share = float(e[i] / e.sum())
+    if share > SPIKE_SHARE:
+        raise InputError(f"force is dominated by one sample ({f[i]:g} N carries {100 * share:.0f} % "
+                         "of the force's energy): a spike, not an excitation an FRF can be averaged "
+                         "from", path=tb.source, column=col, row=int(tb.lines[i]))
+
+
+def _damping_ratio(v, tb, col, zero_ok):
+    """A damping ratio of an underdamped mode: in (0, 1) (``zero_ok``: [0, 1))."""
+    bad = ~(((v >= 0) if zero_ok else (v > 0)) & (v < 1))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        rng = "[0, 1)" if zero_ok else "(0, 1)"
+        raise InputError(f"value {v[i]:g} is not the damping ratio of a vibrating mode (must be in "
+                         f"{rng})", path=tb.source, column=col, row=int(tb.lines[i]))
+
+
+def _mode_in_range(mode, tb, col="mode", limit=1000):
+    bad = mode > limit
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"mode number {mode[i]} is beyond {limit}", path=tb.source, column=col,
+                         row=int(tb.lines[i]))
 
 
 def _positive(v, tb, col):
