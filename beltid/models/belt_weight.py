@@ -43,14 +43,15 @@ def ea_ca_from_modal(omega0, delta, mass_kg, length_m, omega0_std=0.0, delta_std
     check_modal_range(omega0, delta, mass_kg, length_m)
     omega0, delta = np.float64(omega0), np.float64(delta)
     mass_kg, length_m = np.float64(mass_kg), np.float64(length_m)
-    mL = mass_kg * length_m
-    EA = omega0**2 * mL
-    cA = 2.0 * delta * mL * omega0
-    EA_std = 2.0 * omega0 * mL * omega0_std
-    # d cA = 2 mL (delta d omega0 + omega0 d delta)
-    g_w, g_d = 2.0 * mL * delta, 2.0 * mL * omega0
-    cA_var = g_w**2 * omega0_std**2 + g_d**2 * delta_std**2 + 2 * g_w * g_d * cov
-    out = (EA, EA_std, cA, np.sqrt(np.maximum(cA_var, 0.0)))
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
+        mL = mass_kg * length_m
+        EA = omega0**2 * mL
+        cA = 2.0 * delta * mL * omega0
+        EA_std = 2.0 * omega0 * mL * omega0_std
+        # d cA = 2 mL (delta d omega0 + omega0 d delta)
+        g_w, g_d = 2.0 * mL * delta, 2.0 * mL * omega0
+        cA_var = g_w**2 * omega0_std**2 + g_d**2 * delta_std**2 + 2 * g_w * g_d * cov
+        out = (EA, EA_std, cA, np.sqrt(np.maximum(cA_var, 0.0)))
     if not (np.isfinite(out[0]) and np.isfinite(out[2]) and not np.any(np.isinf(out))):  # nan std: unknown
         raise InputError(f"EA/cA from omega0 = {float(omega0):g} rad/s, delta = {float(delta):g}, "
                          f"m = {float(mass_kg):g} kg, L = {float(length_m):g} m overflow: the values "
