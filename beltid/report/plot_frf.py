@@ -92,30 +92,34 @@ def plot_nyquist(fit, ax=None, *, frf=None, margin: float = 1.5):
     if ax is None:
         fig = _new_figure(5.0, 5.0)
         ax = fig.subplots()
+    from beltid.report.figures import scaled
+
     c, R = complex(fit.centre), float(fit.radius)
+    z = np.asarray(fit.H_points)
+    # one SI prefix for both axes, in the labels (no '1e-3' offset text over the next row's title)
+    _, unit, k = scaled([abs(c) + R, *np.abs(z)], _fit_unit(fit))
+    c, R, z = c / k, R / k, z / k
     if frf is not None:
         f = np.asarray(frf.frequency_Hz, float)
         lo, hi = fit.band_Hz
         w = margin * (hi - lo)
         sel = (f >= lo - w) & (f <= hi + w) & (f > 0)
-        Hc = convert_frf(f[sel], np.asarray(frf.H)[sel], frf.kind, fit.fitted_kind)
+        Hc = convert_frf(f[sel], np.asarray(frf.H)[sel], frf.kind, fit.fitted_kind) / k
         order = np.argsort(f[sel])
         ax.plot(Hc.real[order], Hc.imag[order], "-", color="0.7", lw=0.8, label="FRF")
     t = np.linspace(0, 2 * np.pi, 361)
     ax.plot(c.real + R * np.cos(t), c.imag + R * np.sin(t), "-", color="C1", lw=1.2,
             label="fitted circle")
-    z = np.asarray(fit.H_points)
     ax.plot(z.real, z.imag, "o", ms=3.5, color="C0", label=f"points used ({len(z)})")
     ax.plot([c.real], [c.imag], "+", color="C1", ms=8)
-    zr = complex(fit.resonance_point)
+    zr = complex(fit.resonance_point) / k
     ax.plot([c.real, zr.real], [c.imag, zr.imag], ":", color="C3", lw=1.0)
     ax.plot([zr.real], [zr.imag], "*", color="C3", ms=10,
             label=f"f$_r$ = {fit.frequency_Hz:.4g} Hz")
-    unit = _fit_unit(fit)
     ax.set_xlabel(f"Re H ({unit})")
     ax.set_ylabel(f"Im H ({unit})")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.ticklabel_format(style="sci", scilimits=(-2, 3))
+    ax.ticklabel_format(style="plain", useOffset=False)
     ax.grid(True, alpha=0.3)
     ax.set_title(f"mode {fit.mode}: $\\xi$ = {fit.damping_ratio:.4g} ± "
                  f"{fit.damping_ratio_std:.2g}", fontsize="medium")

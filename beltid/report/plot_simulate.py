@@ -4,8 +4,8 @@
 * ``static``: the equilibrium belt geometry with the pulleys (x, y in m);
 * ``modes``: mode shapes -- transverse and longitudinal displacement (normalised) against the path
   coordinate along the belt (m from the left tangent point), with the span/arc boundaries;
-* ``free``: sensor displacements (mm) against time (s) and their amplitude spectra (m against Hz)
-  with the linearised frequencies marked;
+* ``free``: sensor displacements against time (s) and their amplitude spectra against Hz, in the
+  same length unit, with the linearised frequencies and the extracted peaks marked;
 * ``frf``: receptance magnitude (m/N) and phase (deg) per sensor (with the linearised FRF and the
   coherence for a time-domain H1 estimate), by :func:`beltid.report.plot_frf.plot_frf`.
 
@@ -104,40 +104,66 @@ def plot_modes(result, path=None) -> Figure:
 
 
 def plot_free(result, path=None) -> Figure:
+    """Sensor displacements against time and their amplitude spectra, both in the same length
+    unit (an SI prefix of m chosen from the trace); the linearised frequencies dashed, and the
+    natural frequencies extracted from the free response marked on each sensor's spectrum."""
+    from beltid.report.figures import scaled
+
     fr = result.series["free_response"]
     t = np.asarray(fr["time_s"])
     chans = [k for k in fr if k.startswith("disp_") and not k.startswith("_")]
-    fig = _figure(8.0, 6.4)
+    _, unit, k_len = scaled(np.concatenate([np.asarray(fr[c], float) for c in chans])
+                            if chans else [], "m")
+    fig = _figure(8.0, 6.6)
     ax_t, ax_f = fig.subplots(2, 1)
     for k, c in enumerate(chans):
-        ax_t.plot(t, 1e3 * np.asarray(fr[c]), lw=0.8, color=f"C{k}", label=c[5:-2])
+        ax_t.plot(t, np.asarray(fr[c]) / k_len, lw=0.8, color=f"C{k}", label=c[5:-2])
     ax_t.set_xlabel("time (s)")
-    ax_t.set_ylabel("displacement (mm)")
+    ax_t.set_ylabel(f"displacement ({unit})")
     ax_t.grid(True, alpha=0.3)
     ax_t.legend(fontsize="small", loc="upper right", title="sensor", title_fontsize="small")
     sp = result.series.get("free_spectrum")
     if sp is not None:
         f = np.asarray(sp["frequency_Hz"])
         tiny = np.finfo(float).tiny
+        curves = {}
         for k, c in enumerate(chans):
             key = f"amplitude_{c[5:-2]}_m"
             if key in sp:
-                ax_f.semilogy(f, np.maximum(np.asarray(sp[key]), tiny), lw=0.9, color=f"C{k}",
-                              label=c[5:-2])
+                a = np.maximum(np.asarray(sp[key], float) / k_len, tiny)
+                curves[c[5:-2]] = (a, f"C{k}")
+                ax_f.semilogy(f, a, lw=0.9, color=f"C{k}", label=c[5:-2])
         for j, fl in enumerate(np.asarray(sp.get("linearised_Hz", []), float)):
             ax_f.axvline(fl, color="0.3", ls="--", lw=0.8,
                          label="linearised" if j == 0 else None)
         tab = result.tables.get("frequencies")
-        if tab is not None:
-            ok = np.isfinite(tab.measured)
-            if ok.any():
-                top = max(float(np.max(sp[k])) for k in sp if k.startswith("amplitude_"))
-                ax_f.plot(tab.measured[ok], np.full(ok.sum(), 1.3 * top), "v", color="C3", ms=6,
-                          label="free response (extracted)")
+        if tab is not None and curves:
+            sensors = np.asarray(tab.keys.get("sensor", [None] * len(tab.measured)), dtype=object)
+            modes = np.asarray(tab.keys.get("mode", np.arange(1, len(tab.measured) + 1)))
+            best = {}  # mode -> (amplitude, frequency): the label goes at the highest peak
+            first = True
+            for fk, sn, mk in zip(tab.measured, sensors, modes):
+                curve = curves.get(str(sn)) if sn is not None else next(iter(curves.values()))
+                if not np.isfinite(fk) or curve is None:
+                    continue
+                a, color = curve
+                i = int(np.argmin(np.abs(f - fk)))
+                lo, hi = max(i - 2, 0), min(i + 3, f.size)  # the peak line near fk
+                ak = float(np.max(a[lo:hi]))
+                ax_f.plot([fk], [ak * 1.25], "v", color=color, mec="k", mew=0.5, ms=7,
+                          label="extracted from the free response" if first else None)
+                first = False
+                if ak > best.get(int(mk), (0.0, 0.0))[0]:
+                    best[int(mk)] = (ak, float(fk))
+            for mk, (ak, fk) in sorted(best.items()):
+                ax_f.annotate(f"{mk}: {fk:.5g} Hz", (fk, ak * 1.25), xytext=(5, 6),
+                              textcoords="offset points", fontsize=8)
+            top = max(float(np.max(a)) for a, _ in curves.values())
+            ax_f.set_ylim(top=top * 4.0)
         ax_f.set_xlim(0, float(f[-1]))
         ax_f.legend(fontsize="small", loc="upper right")
     ax_f.set_xlabel("frequency (Hz)")
-    ax_f.set_ylabel("amplitude spectrum (m)")
+    ax_f.set_ylabel(f"amplitude spectrum ({unit})")
     ax_f.grid(True, which="both", alpha=0.3)
     fig.suptitle(_title(result))
     if path is not None:
