@@ -20,7 +20,7 @@ from beltid.cli.options import check_plot_path, common_options, finish, guarded
               help="drive only: tensions solved in parallel processes.")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them (docs/model.md §5).")
-@common_options
+@common_options(quantities=("frequency",))
 @guarded
 def command(freqs, model, method, elements, jobs, diagnose, config_path, overrides, effects, fmt,
             store_path, plot_path):

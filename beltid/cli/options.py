@@ -57,14 +57,18 @@ def command_models(command, models=None) -> tuple:
     return ()
 
 
-def applicable_effects(models) -> dict:
+def applicable_effects(models, quantities=None) -> dict:
     """name -> the models of ``models`` it applies to, for every effect of the registry
-    (beltid/effects/registry.py) that applies to at least one of them, in registry order."""
+    (beltid/effects/registry.py) that applies to at least one of them (and, with ``quantities``,
+    changes one of those quantities of a fit: frequency, damping, longitudinal), in registry order."""
     from beltid.effects.registry import EFFECTS
 
     out = {}
     for name, eff in EFFECTS.items():
         ms = [m for m in models if m in eff.models]
+        changes = getattr(eff, "quantities", None)
+        if quantities is not None and changes is not None and not set(changes) & set(quantities):
+            continue
         if ms:
             out[name] = ms
     return out
@@ -74,12 +78,13 @@ class EffectOption(click.Option):
     """``--effect NAME`` whose help and validation list only the registry's effects that apply to
     the command's models (its ``--model`` choices, or the ``models`` given)."""
 
-    def __init__(self, *args, models=None, **kwargs):
+    def __init__(self, *args, models=None, quantities=None, **kwargs):
         self.models = None if models is None else tuple(models)
+        self.quantities = None if quantities is None else tuple(quantities)
         super().__init__(*args, **kwargs)
 
     def effects_for(self, ctx) -> dict:
-        return applicable_effects(command_models(ctx.command, self.models))
+        return applicable_effects(command_models(ctx.command, self.models), self.quantities)
 
     def get_help_record(self, ctx):
         eff = self.effects_for(ctx)
@@ -92,31 +97,44 @@ class EffectOption(click.Option):
     def process_value(self, ctx, value):
         value = super().process_value(ctx, value)
         eff = self.effects_for(ctx)
+        from beltid.effects.registry import EFFECTS
+
+        models = command_models(ctx.command, self.models)
         for name in value or ():
             if name not in eff:
                 known = ", ".join(eff) or "none"
-                models = ", ".join(command_models(ctx.command, self.models))
-                raise click.BadParameter(
-                    f"'{name}' is not an effect of the models of this command ({models}); "
-                    f"effects that apply: {known}", ctx=ctx, param=self)
+                if name not in EFFECTS:
+                    why = f"unknown effect '{name}'"
+                elif name in applicable_effects(models):
+                    why = (f"effect '{name}' does not change what this command fits "
+                           f"({', '.join(self.quantities or ())})")
+                else:
+                    why = (f"effect '{name}' does not apply to model{'s' if len(models) > 1 else ''} "
+                           + ", ".join(f"'{m}'" for m in models)
+                           + f" (it applies to: {', '.join(EFFECTS[name].models)})")
+                raise click.BadParameter(f"{why}; effects that apply to this command: {known}",
+                                         ctx=ctx, param=self)
         return value
 
 
-def effect_option(f=None, *, models=None):
+def effect_option(f=None, *, models=None, quantities=None):
     """--effect NAME (repeatable), limited to the effects that apply to ``models`` (default: the
-    command's ``--model`` choices). Use as ``@effect_option`` or ``@effect_option(models=(...))``."""
+    command's ``--model`` choices) and, if given, change one of ``quantities`` (what the command
+    fits: 'frequency', 'damping', 'longitudinal'). Use as ``@effect_option`` or
+    ``@effect_option(models=(...), quantities=(...))``."""
     if f is None:
-        return lambda g: effect_option(g, models=models)
+        return lambda g: effect_option(g, models=models, quantities=quantities)
     return click.option("--effect", "effects", multiple=True, metavar="NAME", cls=EffectOption,
-                        models=models)(f)
+                        models=models, quantities=quantities)(f)
 
 
-def common_options(f=None, *, models=None):
-    """All shared options: --config, --set, --store, --format, --plot, --effect (``models``: see
-    :func:`effect_option`). Use as ``@common_options`` or ``@common_options(models=(...))``."""
+def common_options(f=None, *, models=None, quantities=None):
+    """All shared options: --config, --set, --store, --format, --plot, --effect (``models``,
+    ``quantities``: see :func:`effect_option`). Use as ``@common_options`` or
+    ``@common_options(models=(...), quantities=(...))``."""
     if f is None:
-        return lambda g: common_options(g, models=models)
-    return config_options(output_options(effect_option(f, models=models)))
+        return lambda g: common_options(g, models=models, quantities=quantities)
+    return config_options(output_options(effect_option(f, models=models, quantities=quantities)))
 
 
 def fail(exc: BaseException) -> "NoReturn":  # noqa: F821

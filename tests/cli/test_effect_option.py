@@ -10,11 +10,12 @@ from beltid.cli.main import cli
 from beltid.effects.registry import EFFECTS
 
 # command -> the models it fits or simulates (the --model choices, or the one model it has)
+# and the quantities its fit compares (None: any)
 COMMANDS = {
-    ("fit-ei",): ("string", "span", "drive"),
-    ("fit-longitudinal",): ("belt-weight",),
-    ("simulate", "modes"): ("drive", "span", "belt-weight"),
-    ("simulate", "frf"): ("drive", "span", "belt-weight"),
+    ("fit-ei",): (("string", "span", "drive"), ("frequency",)),
+    ("fit-longitudinal",): (("belt-weight",), None),
+    ("simulate", "modes"): (("drive", "span", "belt-weight"), None),
+    ("simulate", "frf"): (("drive", "span", "belt-weight"), None),
 }
 
 
@@ -29,12 +30,15 @@ def effect_help(words):
     return " ".join(block.split()).replace("- ", "-")
 
 
-def expected(models):
-    return {n for n, e in EFFECTS.items() if set(e.models) & set(models)}
+def expected(spec):
+    models, quantities = spec
+    return {n for n, e in EFFECTS.items() if set(e.models) & set(models)
+            and (quantities is None or set(e.quantities) & set(quantities))}
 
 
 @pytest.mark.parametrize("words, models", list(COMMANDS.items()))
 def test_help_lists_only_the_effects_of_the_commands_models(words, models):
+    """models = (models, quantities) of the command."""
     text = effect_help(words)
     listed = {n for n in EFFECTS if re.search(rf"\b{re.escape(n)}\b", text)}
     assert listed == expected(models)
@@ -55,3 +59,11 @@ def test_frequencies_and_circle_fit_take_no_effect_or_config():
     for cmd in ("frequencies", "circle-fit", "frf"):
         h = run(cmd, "--help").stdout
         assert "--effect" not in h and "--config" not in h and "--set" not in h
+
+
+def test_fit_ei_rejects_an_effect_that_changes_no_frequency():
+    """hysteretic-damping applies to the span and drive models but changes only damping."""
+    assert "span" in EFFECTS["hysteretic-damping"].models
+    r = run("fit-ei", "x.csv", "--effect", "hysteretic-damping")
+    assert r.exit_code == 2 and "hysteretic-damping" in r.stderr
+    assert "hysteretic-damping" not in effect_help(("fit-ei",))
