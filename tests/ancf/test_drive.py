@@ -1,7 +1,5 @@
 """Two-pulley drive: static tension, penalty insensitivity, mesh convergence, the odd/even split."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -95,11 +93,17 @@ def test_drive_complex_modes_and_frf():
     assert np.allclose(frf(lin, f, xf, xr), frf(lin, f, xf, xr, method="direct"), rtol=1e-6, atol=1e-12)
 
 
-def test_static_and_ten_modes_of_32_element_drive_is_fast():
-    t = time.perf_counter()
+def test_static_and_ten_modes_of_32_element_drive():
+    """Static + 10 modes of the 32-element drive (its wall time is in benchmarks/simulator.py,
+    not asserted here): ten positive, sorted frequencies, the upper-span modes among them near
+    (11) (within the 8 % odd/even split and the 0.6 % mesh error of 32 elements)."""
     s = build_drive(198.0, 32)
-    modes(s, 10)
-    assert time.perf_counter() - t < 1.5          # measured ~0.05 s (target 0.5 s)
+    md = modes(s, 10)
+    f = np.asarray(md.frequency_Hz)
+    assert f.size == 10 and np.all(f > 0) and np.all(np.diff(f) >= 0)
+    fa = pinned_span_frequencies(EI, RHO, 198.0, C)
+    span = upper_span_frequencies(s, 3)
+    assert np.all(np.abs(span / fa - 1) < 0.12), span / fa
 
 
 @pytest.mark.parametrize("bad", [dict(friction="sticky"), dict(n_elements=0), dict(n_elements=3),

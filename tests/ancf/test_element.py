@@ -5,9 +5,6 @@ import pytest
 
 from beltid.ancf.element import ElementSet, shape_functions
 
-RNG = np.random.default_rng(1)
-
-
 def straight_element_nodes(L, lam=1.0, angle=0.0, shift=(0.0, 0.0)):
     """Nodal vectors (n_el, 4, 2) of straight elements of length L stretched by lam, rotated and moved."""
     t = np.array([np.cos(angle), np.sin(angle)])
@@ -60,8 +57,9 @@ def test_total_mass_and_stretched_axial_force():
 @pytest.mark.parametrize("with_velocity", [False, True])
 def test_axial_tangents_match_central_differences(with_velocity):
     es = ElementSet([0.07, 0.12, 0.2], EA=1.5e5, cA=20.5, EI=0.05, rho=0.1)
-    E = straight_element_nodes(es.L, 1.003, 0.4) + 1e-2 * RNG.standard_normal((3, 4, 2))
-    Ed = RNG.standard_normal((3, 4, 2)) if with_velocity else np.zeros((3, 4, 2))
+    rng = np.random.default_rng(1 + int(with_velocity))  # per test: order-independent draws
+    E = straight_element_nodes(es.L, 1.003, 0.4) + 1e-2 * rng.standard_normal((3, 4, 2))
+    Ed = rng.standard_normal((3, 4, 2)) if with_velocity else np.zeros((3, 4, 2))
     f, K, C = es.axial_forces(E, Ed)
     h = 1e-7
     Kfd = np.zeros_like(K)

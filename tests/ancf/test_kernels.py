@@ -9,7 +9,16 @@ from scipy.sparse.linalg import splu
 
 from beltid.ancf import build_belt_weight, build_drive, build_span, integrate, kernels
 
-pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba kernels not available")
+def test_numba_kernels_are_available():
+    """numba is a hard dependency: a failed import is a failure, not a silent skip (unless the
+    numpy reference path was asked for with BELTID_KERNELS=numpy)."""
+    import os
+
+    if os.environ.get("BELTID_KERNELS", "").lower() == "numpy":
+        pytest.skip("BELTID_KERNELS=numpy selects the reference path")
+    import numba  # noqa: F401  (the ImportError itself is the failure message)
+
+    assert kernels.AVAILABLE
 
 
 def rel(a, b):

@@ -2,7 +2,6 @@
 
 import io
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -136,7 +135,7 @@ def test_real_shell_pipe(tmp_path):
     force, xs, _ = simulate(s, fs, 120.0, output_noise=0.02, seed=10)
     ts = write_csv(tmp_path / "ts.csv", {"time_s": np.arange(force.size) / fs, "force_N": force,
                                          "disp_drive_m": xs[0], "disp_tip_m": xs[1]})
-    exe = shutil.which("beltid") or str(Path(sys.executable).parent / "beltid")
+    exe = str(Path(sys.executable).with_name("beltid"))  # this venv's console script
     p1 = subprocess.Popen([exe, "frf", str(ts), "--tension-N", "396", "--segment-s", "10",
                            "--format", "csv"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p2 = subprocess.run([exe, "circle-fit", "-", "--modes", "2", "--format", "csv"],

@@ -1,7 +1,6 @@
 """fit-longitudinal, history and show through click's runner and one real subprocess."""
 
 import json
-import shutil
 import subprocess
 import sys
 
@@ -108,7 +107,7 @@ def test_non_decaying_record_exit_3(tmp_path):
 
 
 def test_installed_console_script_subprocess(tmp_path):
-    exe = shutil.which("beltid") or str(__import__("pathlib").Path(sys.executable).parent / "beltid")
+    exe = str(__import__("pathlib").Path(sys.executable).with_name("beltid"))  # this venv's script
     store = tmp_path / "s.h5"
     for _ in range(2):
         p = subprocess.run([exe, "fit-longitudinal", MODAL, "--format", "json", "--store", str(store)],

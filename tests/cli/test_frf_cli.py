@@ -113,7 +113,8 @@ def test_uff_conversion_both_ways(tmp_path):
     (["{ts}", "--plot", "fig.jpg"], "fig.jpg"),
     (["{bad}"], "noforce.csv"),
 ])
-def test_bad_input_exit_2_names_the_file(ts_csv, tmp_path, args, where):
+def test_bad_input_exit_2_names_the_file(ts_csv, tmp_path, monkeypatch, args, where):
+    monkeypatch.chdir(tmp_path)  # a regressed check would write fig.jpg here, not into the tree
     bad = write_csv(tmp_path / "noforce.csv", {"time_s": np.arange(100) / 100.0,
                                                "disp_a_m": np.zeros(100)})
     args = [a.format(ts=ts_csv, bad=bad) for a in args]
