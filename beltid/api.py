@@ -27,7 +27,7 @@ from beltid.errors import ConvergenceError, InputError
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
-           "load_config"]
+           "load_config", "fit_rayleigh"]
 
 TWO_PI = 6.283185307179586
 
@@ -418,3 +418,92 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
         r.series[f"frf_{fr.sensor or 'response'}"] = ser
     r.artifacts["frfs"] = frfs
     return r
+
+
+#: Belt material values a Rayleigh fit can take from a result store: parameter -> config key.
+_STORE_MATERIAL = {"EA": "EA_N_per_rib", "cA": "cA_Ns_per_rib", "EI": "EI_Nm2_per_rib"}
+
+
+def _material_from_store(cfg, spec, overrides):
+    """Put EA, cA (latest fit-longitudinal run) and EI (latest fit-ei run) of the store ``spec``
+    (``STORE[:RUN]``; a RUN gives its own parameters, the others come from the latest runs) into
+    ``cfg``; ``--set`` of the same key wins. Returns (sources {param: text}, provenance list)."""
+    from pathlib import Path
+
+    from beltid.store import list_runs, read_run
+
+    path, run = str(spec), None
+    if not Path(path).exists() and ":" in path:
+        path, run = path.rsplit(":", 1)
+    runs = [r for r in list_runs(path) if r["success"]]
+    chosen = {}
+    if run:
+        r = read_run(path, run)
+        for p in _STORE_MATERIAL:
+            if p in r["parameters"]:
+                chosen[p] = (r["run_id"], str(r["attrs"].get("command", "")), r["parameters"][p]["value"])
+        if not chosen:
+            raise InputError(f"run {r['run_id']} of store '{path}' has none of EA, cA, EI",
+                             column="--from-store")
+    for cmd, params in (("fit-longitudinal", ("EA", "cA")), ("fit-ei", ("EI",))):
+        last = next((r for r in reversed(runs) if r["command"] == cmd
+                     and all(p in r["parameters"] for p in params)), None)
+        for p in params:
+            if p not in chosen and last is not None:
+                chosen[p] = (last["run_id"], cmd, last["parameters"][p]["value"])
+    if not chosen:
+        raise InputError(f"store '{path}' holds no successful fit-longitudinal or fit-ei run",
+                         column="--from-store")
+    sources, prov = {}, []
+    for p, (rid, cmd, v) in chosen.items():
+        key = _STORE_MATERIAL[p]
+        if any(o.split("=", 1)[0].strip() == f"belt.{key}" for o in overrides):
+            sources[p] = f"--set belt.{key} (over store run {rid})"
+            continue
+        cfg["belt"][key] = float(v)
+        sources[p] = f"store {path} run {rid} ({cmd})"
+        prov.append({"store": str(path), "run_id": rid, "command": cmd, "parameter": p,
+                     "value_per_rib": float(v)})
+        cfg.text += f"\n# --from-store: belt.{key} = {float(v)!r}  ({path} run {rid}, {cmd})"
+    return sources, prov
+
+
+def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), effects=(),
+                 from_store=None, elements=None, jobs=1, diagnose=False, segment_s=None,
+                 averages=None):
+    """Rayleigh alpha (1/s), beta (s) of the bending damping (docs/model.md (7), §4.4) and the
+    enabled effects' parameters by least squares to a damping table
+    (``tension_N,sensor,mode,damping_ratio[,damping_ratio_std][,frequency_Hz]``: a path or '-',
+    e.g. the CSV of ``beltid circle-fit``). ``model`` ``span`` | ``drive``; ``method`` ``modal``
+    (complex eigenvalues of the linearised model) | ``frf-time`` (virtual shaker test, H1, circle
+    fit). EA, cA, EI from the config, ``set`` or ``from_store`` (``STORE[:RUN]``)."""
+    from beltid.effects import resolve_effects
+    from beltid.identify.rayleigh import run_fit_rayleigh
+    from beltid.io import read_damping, read_csv
+
+    cfg = load_config(config, set)
+    set = list(set)
+    sources = {p: (f"--set belt.{k}" if any(o.split("=", 1)[0].strip() == f"belt.{k}" for o in set)
+                   else "config") for p, k in _STORE_MATERIAL.items()}
+    prov = []
+    if from_store:
+        import copy
+
+        from beltid.io.config import Config
+
+        cfg = Config(copy.deepcopy(dict(cfg)), cfg.text, cfg.source)   # never the caller's
+        got, prov = _material_from_store(cfg, from_store, set)
+        sources.update(got)
+    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    tb = read_csv(damping)
+    table = read_damping(damping, table=tb)
+    _log.info("fit-rayleigh: %d point(s) from %s, model %s, method %s, effects %s", len(table),
+              table.source, model, method, ", ".join(eff) or "none")
+    result = run_fit_rayleigh(table, cfg, model=model, method=method, effects=eff,
+                              elements=elements, jobs=jobs, diagnose=diagnose, lines=tb.lines,
+                              segment_s=segment_s, averages=averages)
+    result.extra["material_source"] = {p: {"value_per_rib": float(cfg["belt"][k]),
+                                           "source": sources[p]} for p, k in _STORE_MATERIAL.items()}
+    result.input_files = list(result.input_files) + prov
+    result.config_text = cfg.text
+    return result

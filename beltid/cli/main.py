@@ -21,6 +21,7 @@ _COMMANDS = [
     "history",
     "show",
     "fit_ei",
+    "fit_rayleigh",
     "frequencies",
     "frf", "circle_fit",
     "simulate",

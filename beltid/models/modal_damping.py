@@ -27,7 +27,18 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
+
+_CONTROLLER = None
+
+
+def _one_thread():
+    """Single-threaded BLAS for the small dense eigenproblems (multithreaded BLAS is much slower
+    on them); the controller is found once, its limit() is cheap."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1)
 
 
 @dataclass
@@ -55,23 +66,72 @@ def _dense(a):
     return a.toarray() if sp.issparse(a) else np.asarray(a)
 
 
-def complex_modes_dense(mats: DampingMatrices, alpha, beta, eta=0.0, n=None):
-    """All (or the ``n`` lowest by |lambda|) complex modes: (lambda, displacement shapes (n_dof, k))."""
+def complex_modes_dense(mats: DampingMatrices, alpha, beta, eta=0.0, n=None, shapes=True):
+    """All (or the ``n`` lowest by |lambda|) complex modes: (lambda, displacement shapes (n_dof, k),
+    None with ``shapes=False``)."""
     M = _dense(mats.M)
     K = _dense(mats.stiffness(eta))
     C = _dense(mats.damping(alpha, beta))
     nd = M.shape[0]
-    with threadpool_limits(1):
-        MK = sla.solve(M, K, assume_a="pos")
-        MC = sla.solve(M, C, assume_a="pos")
+    with _one_thread():
+        L = sla.cho_factor(M)
+        MK = sla.cho_solve(L, K)
+        MC = sla.cho_solve(L, C)
         A = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-MK, -MC]])
-        lam, Z = sla.eig(A)
+        if shapes:
+            lam, Z = sla.eig(A, check_finite=False)
+        else:
+            lam, Z = sla.eigvals(A, check_finite=False), None
     keep = lam.imag > 1e-9 * np.abs(lam).max()
-    lam, Z = lam[keep], Z[:nd, keep]
+    lam = lam[keep]
     o = np.argsort(np.abs(lam))
     if n is not None:
         o = o[:n]
-    return lam[o], Z[:, o]
+    return lam[o], (Z[:nd, keep][:, o] if shapes else None)
+
+
+def undamped_modes(mats: DampingMatrices, n: int):
+    """The ``n`` lowest undamped modes (circular frequencies, mass-normalised shapes (n_dof, n))."""
+    M, K = _dense(mats.M), _dense(mats.K)
+    with _one_thread():
+        w2, V = sla.eigh(0.5 * (K + K.T), M, subset_by_index=[0, n - 1])
+    return np.sqrt(np.maximum(w2, 0.0)), V
+
+
+def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *, tol=1e-13,
+                         max_iter=30):
+    """Complex roots continuing the undamped modes (``omega`` (k,), mass-normalised ``phi``
+    (n_dof, k)) by Newton's method on the quadratic eigenproblem Q(lambda) x = (lambda^2 M +
+    lambda C + K (1 + i eta)) x = 0 (nonlinear inverse iteration, Ruhe 1973):
+
+        u = Q(lambda)^-1 Q'(lambda) x,   lambda <- lambda - (v^H x)/(v^H u),   x <- u/(v^H u)
+
+    with v = M phi (so v^H x = 1), from the first-order estimate lambda_0 = i omega - omega
+    (phi^T C phi/(2 omega) + eta/2). Converges quadratically to the exact root of the full
+    problem (the same roots as the state-space pencil, to ``tol`` relative); for well-separated
+    modes (the span) it cannot wander to a neighbour. Returns lambda (k,)."""
+    M, K = _dense(mats.M), _dense(mats.stiffness(eta))
+    C = _dense(mats.damping(alpha, beta))
+    out = np.empty(len(omega), dtype=complex)
+    with _one_thread():
+        for j, (w, p) in enumerate(zip(omega, phi.T)):
+            zeta = float(p @ C @ p) / (2 * w)
+            lam = complex(-w * (zeta + 0.5 * eta), w)
+            x = p.astype(complex)
+            v = M @ p
+            for _ in range(max_iter):
+                Q = lam * lam * M + lam * C + K
+                u = np.linalg.solve(Q, (2 * lam * M + C) @ x)
+                d = (v @ x) / (v @ u)
+                lam = lam - d
+                x = u / (v @ u)
+                if abs(d) <= tol * abs(lam):
+                    break
+            else:
+                raise RuntimeError(f"the complex root of the mode at {w / (2 * np.pi):.4g} Hz did "
+                                   "not converge")
+            out[j] = lam
+    return out
 
 
 def complex_modes_near(mats: DampingMatrices, alpha, beta, eta, sigma_Hz: float, nev: int):
@@ -90,7 +150,7 @@ def complex_modes_near(mats: DampingMatrices, alpha, beta, eta, sigma_Hz: float,
     nev = int(min(nev, 2 * n - 2))
     rng = np.random.default_rng(0)          # a fixed start vector: reproducible to round-off
     v0 = rng.standard_normal(2 * n) + 1j * rng.standard_normal(2 * n)
-    with threadpool_limits(1):
+    with _one_thread():
         mu, Z = spla.eigs(op, k=nev, which="LM", v0=v0, tol=1e-13,
                           ncv=min(2 * n, max(2 * nev + 1, 20)))
     lam = sigma + 1.0 / mu
@@ -113,4 +173,5 @@ def mac(M, phi, X) -> np.ndarray:
     return num / np.outer(d1, d2)
 
 
-__all__ = ["DampingMatrices", "complex_modes_dense", "complex_modes_near", "damping_ratio", "mac"]
+__all__ = ["DampingMatrices", "complex_modes_dense", "complex_modes_near", "complex_modes_newton",
+           "undamped_modes", "damping_ratio", "mac"]

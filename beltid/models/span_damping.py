@@ -9,7 +9,9 @@ Rayleigh damping of equation (7) acts on the belt elements only,
 i.e. beta multiplies the bending stiffness, not the tension stiffness F K_g, and the point masses
 (the shaker's transducer and mounting plate) are not damped. The hysteretic-damping effect
 replaces K by K (1 + i eta). The damping ratios are those of the complex modes of (M, C, K) (dense
-state-space eigenproblem, :func:`beltid.models.modal_damping.complex_modes_dense`); modes are
+state-space eigenproblem, :func:`beltid.models.modal_damping.complex_modes_dense`, in the tests;
+in the fits the same roots by Newton's method on the quadratic eigenproblem from the undamped
+modes, :func:`~beltid.models.modal_damping.complex_modes_newton`, ten times faster); modes are
 numbered 1, 2, 3 in frequency order, as in the frequency route. Kelvin-Voigt damping cA does not
 enter: about the straight span the transverse motion does not stretch the belt to first order.
 """
@@ -19,10 +21,13 @@ from __future__ import annotations
 import numpy as np
 
 from beltid.models import span as span_model
-from beltid.models.modal_damping import DampingMatrices, complex_modes_dense, damping_ratio
+from beltid.models.modal_damping import (DampingMatrices, complex_modes_newton, damping_ratio,
+                                         undamped_modes)
 
-#: Elements of the FE span (the frequency route's default; damping ratios converged to < 1e-4).
-N_ELEMENTS = 24
+#: Elements of the FE span. The damping ratios converge as h^4: against the closed form of the
+#: pinned span (docs/model.md §4.4) 16 elements are 1.3e-4 (mode 3) off, 24 elements 2.5e-5, far
+#: below the 1e-3 resolution of measured damping ratios; 16 keeps the fit fast.
+N_ELEMENTS = 16
 
 
 def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_ELEMENTS):
@@ -41,7 +46,8 @@ def span_damping(F, n_modes, *, span_m, rho, EI, alpha, beta, eta=0.0, k_theta=0
     """(damping ratios, natural frequencies in Hz) of the first ``n_modes`` modes of the span."""
     mats = span_matrices(F, span_m=span_m, rho=rho, EI=EI, k_theta=k_theta, masses=masses,
                          n_elements=n_elements)
-    lam, _ = complex_modes_dense(mats, alpha, beta, eta, n_modes)
+    w, phi = undamped_modes(mats, n_modes)
+    lam = complex_modes_newton(mats, alpha, beta, eta, w, phi)
     return damping_ratio(lam), np.abs(lam) / (2 * np.pi)
 
 
@@ -83,11 +89,13 @@ class SpanDampingModel:
         nmax = int(mode.max())
         out = np.empty(F.shape)
         for Fk in np.unique(Feff):
-            key = (float(Fk), masses, k)
+            key = (float(Fk), masses, k, nmax)
             if key not in self._mats:
-                self._mats[key] = span_matrices(Fk, span_m=self.span_m, rho=self.rho, EI=self.EI,
-                                                k_theta=k, masses=masses, n_elements=self.n_elements)
-            lam, _ = complex_modes_dense(self._mats[key], a, b, eta, nmax)
+                mats = span_matrices(Fk, span_m=self.span_m, rho=self.rho, EI=self.EI,
+                                     k_theta=k, masses=masses, n_elements=self.n_elements)
+                self._mats[key] = (mats, *undamped_modes(mats, nmax))
+            mats, w, phi = self._mats[key]
+            lam = complex_modes_newton(mats, a, b, eta, w, phi)
             self.n_solves += 1
             sel = Feff == Fk
             out[sel] = damping_ratio(lam)[mode[sel] - 1]

@@ -1,0 +1,180 @@
+"""The frf-time route of docs/model.md §4.4: modal damping ratios measured on the virtual rig.
+
+Per tension: the model (``span``: the nonlinear ANCF span; ``drive``: the two-pulley ANCF drive)
+is built in static equilibrium with Rayleigh damping alpha, beta and the transducer mass at the
+excitation point (:func:`beltid.models.build.build_model`), a band-limited Gaussian random force
+drives it there and the time integration gives the response at the config's sensors
+(:func:`beltid.models.virtual_rig.shaker_test`, a :class:`~beltid.io.types.TimeSeries` like a
+measured record); then H1 (:func:`beltid.signal.h1.frf_from_timeseries`) and the circle fit
+(:func:`beltid.signal.circle_fit.find_mode_bands`, :func:`~beltid.signal.circle_fit.circle_fit_mode`)
+exactly as for measured records. The only help the route gets from the model is where to look:
+the peak of mode k is searched within +-12 % of the model's undamped frequency of order k (the
+drive's FRF also shows pulley and lower-span modes).
+
+Record settings: line spacing such that the smallest half-power band of the table at that
+tension holds ``LINES_PER_HALF_POWER`` lines (resolution bias of the damping about 4 %, see
+:func:`beltid.signal.h1.damping_resolution_bias`), unless ``segment_s`` is given; ``averages``
+Hann segments at 50 % overlap; force band up to 1.25 x the analysis band, which ends 25 % above the
+highest mode fitted. The random force of each tension has a fixed seed, so repeated evaluations
+at other parameters see the same force (smooth in the parameters). The hysteretic-damping
+effect acts in the frequency domain only and is not in the time integration (warned).
+
+Tensions run in parallel through the executor seam (``jobs``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import numpy as np
+
+from beltid.errors import InputError
+from beltid.executor import Executor
+
+LINES_PER_HALF_POWER = 6.0
+DEFAULT_AVERAGES = 6
+FORCE_RMS_N = 0.1
+SEARCH_FRACTION = 0.12
+
+
+def _config_with(cfg_data: dict, values: dict, transducer) -> dict:
+    """A config dict with alpha, beta and the effect values of a fit applied."""
+    c = copy.deepcopy(cfg_data)
+    c["belt"]["alpha_1_s"] = float(values["alpha"])
+    c["belt"]["beta_s"] = float(values["beta"])
+    eff = c.setdefault("effects", {})
+    eff.pop("hysteretic-damping", None)
+    m = float(values.get("added-mass.mass_kg", transducer[0]))
+    x = float(values.get("added-mass.position_m", transducer[1]))
+    eff["added-mass"] = {"mass_kg": m, "position_m": x}
+    to = {k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("tension-offset.")}
+    if to:
+        eff["tension-offset"] = to
+    else:
+        eff.pop("tension-offset", None)
+    return c
+
+
+def _run_tension(task):
+    """One shaker test at one tension -> {"records": [(sensor, mode, xi, xi_std, f_Hz)], ...}.
+    Module-level so that a process pool can pickle it."""
+    from beltid.ancf import modes as ancf_modes
+    from beltid.ancf import point_vectors, upper_span_frequencies
+    from beltid.io.config import Config, number, positions
+    from beltid.models.build import build_model
+    from beltid.models.virtual_rig import shaker_test
+    from beltid.signal.circle_fit import circle_fit_mode, find_mode_bands
+    from beltid.signal.h1 import frf_from_timeseries
+
+    (cfg_data, model, F, elements, n_modes, xi_min, segment_s, averages, seed, integrator) = task
+    t0 = time.perf_counter()
+    cfg = Config(cfg_data)
+    sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True)
+    lin = sm.linear()
+    if model == "drive":
+        f_model = np.asarray(upper_span_frequencies(lin, n_modes, method="dominant"))
+    else:
+        md = ancf_modes(lin, 3 * n_modes + 4)
+        f_model = np.sort(np.asarray([f for f, k in zip(md.frequency_Hz, md.kind)
+                                      if k == "upper-span-transverse"]))[:n_modes]
+    if f_model.size < n_modes:
+        raise InputError(f"the {model} model at {F:g} N has only {f_model.size} transverse span "
+                         f"mode(s); the table asks for {n_modes}")
+    bw_min = float(np.min(2.0 * max(xi_min, 1e-4) * f_model))
+    seg = float(segment_s) if segment_s else LINES_PER_HALF_POWER / bw_min
+    t_end = seg * (1.0 + (averages - 1) * 0.5)
+    f_max = 1.25 * float(f_model[-1])
+    f_hi = 1.25 * f_max
+    X_f = sm.span_X(sm.force_at_m, "excitation point")
+    sensors = sm.sensor_points(positions(cfg, "rig.sensor_positions_m"), "rig.sensor_positions_m")
+    b = point_vectors(lin, X_f, "transverse")[0]
+    ts, info = shaker_test(sm, b, sensors, direction="transverse", t_end=t_end, dt=None,
+                           integrator=integrator, f_hi_Hz=f_hi, fs_min_Hz=max(2000.0, 8 * f_max),
+                           force_rms_N=FORCE_RMS_N, seed=seed,
+                           rho_inf=number(cfg, "simulator.rho_inf"))
+    ts.source = f"virtual rig, {model}, {F:g} N"
+    frfs = frf_from_timeseries(ts, segment_s=seg, f_min_Hz=0.5 * float(f_model[0]), f_max_Hz=f_max)
+    records, warnings = [], list(sm.warnings)
+    for frf in frfs:
+        for k, fk in enumerate(f_model, start=1):
+            rng = ((1 - SEARCH_FRACTION) * fk, (1 + SEARCH_FRACTION) * fk)
+            try:
+                bands = find_mode_bands(frf, None, f_range_Hz=rng, all_candidates=True)
+                band = min(bands, key=lambda bb: abs(0.5 * (bb[0] + bb[1]) - fk))
+                ft = circle_fit_mode(frf, band, mode=k)
+            except InputError as exc:
+                warnings.append(f"{F:g} N, sensor {frf.sensor}, mode {k}: {exc}")
+                records.append((frf.sensor, k, float("nan"), float("nan"), float("nan")))
+                continue
+            warnings += ft.warnings
+            records.append((frf.sensor, k, ft.damping_ratio, ft.damping_ratio_std, ft.frequency_Hz))
+    return {"records": records, "warnings": warnings, "wall_time_s": time.perf_counter() - t0,
+            "integration_s": info.get("wall_time_s"), "segment_s": seg, "t_end_s": t_end,
+            "n_steps": info.get("n_steps"), "model_frequency_Hz": f_model.tolist()}
+
+
+class ShakerDampingSolver:
+    """Callable ``(values, tension_N, mode, sensor) -> damping ratios`` by the frf-time route
+    (module docstring). ``xi_min`` {tension: smallest damping ratio to resolve}; results cached
+    per (parameters, tension); ``runs`` keeps the per-tension settings and wall times."""
+
+    def __init__(self, cfg, model, *, transducer, xi_min: dict, elements=None, jobs=1,
+                 segment_s=None, averages=DEFAULT_AVERAGES, seed=0, integrator="generalized-alpha"):
+        if model not in ("span", "drive"):
+            raise InputError(f"unknown model {model!r} for the frf-time route", column="--model")
+        if segment_s is not None and not (math.isfinite(segment_s) and segment_s > 0):
+            raise InputError(f"--segment-s must be positive, got {segment_s!r}", column="--segment-s")
+        if isinstance(averages, bool) or int(averages) != averages or averages < 2:
+            raise InputError(f"--averages must be an integer >= 2, got {averages!r}",
+                             column="--averages")
+        self.cfg_data = copy.deepcopy(dict(cfg))
+        self.model = model
+        self.transducer = transducer
+        self.xi_min = {float(k): float(v) for k, v in xi_min.items()}
+        self.elements = elements
+        self.segment_s = segment_s
+        self.averages = int(averages)
+        self.seed = int(seed)
+        self.integrator = integrator
+        self.executor = Executor(jobs, desc="shaker tests")
+        self.cache: dict = {}
+        self.runs: list = []
+        self.warnings: list = []
+
+    def __call__(self, values, tension_N, mode, sensor):
+        F = np.asarray(tension_N, float)
+        mode = np.asarray(mode, int)
+        key = tuple(sorted((k, float(v)) for k, v in values.items()))
+        Fs = [float(x) for x in dict.fromkeys(F.tolist())]
+        todo = [x for x in Fs if (key, x) not in self.cache]
+        if todo:
+            cdata = _config_with(self.cfg_data, values, self.transducer)
+            n = int(mode.max())
+            tasks = [(cdata, self.model, x, self.elements, n, self.xi_min.get(x, 1e-3),
+                      self.segment_s, self.averages, self.seed + i, self.integrator)
+                     for i, x in enumerate(todo)]
+            for x, out in zip(todo, self.executor.map(_run_tension, tasks)):
+                self.cache[(key, x)] = out
+                self.runs.append({"tension_N": x, **{k: out[k] for k in (
+                    "wall_time_s", "integration_s", "segment_s", "t_end_s", "n_steps",
+                    "model_frequency_Hz")}})
+                self.warnings += [w for w in out["warnings"] if w not in self.warnings]
+        res = np.full(F.shape, np.nan)
+        sens = np.asarray(sensor, dtype=object) if sensor is not None else None
+        for i, (x, m) in enumerate(zip(F.tolist(), mode.tolist())):
+            recs = self.cache[(key, x)]["records"]
+            if sens is not None and sens[i]:
+                vals = [r[2] for r in recs if r[0] == sens[i] and r[1] == m]
+            else:   # no sensor named: the first configured sensor
+                vals = [r[2] for r in recs if r[1] == m][:1]
+            if vals:
+                res[i] = vals[0]
+        return res
+
+    def close(self):
+        self.executor.close()
+
+
+__all__ = ["ShakerDampingSolver", "LINES_PER_HALF_POWER", "DEFAULT_AVERAGES"]
