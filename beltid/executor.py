@@ -1,19 +1,24 @@
-"""The one executor seam for independent model runs (docs/architecture.md: 'Parallel and distributed
-runs sit behind one executor seam'). Fits call :func:`map_jobs`; they never know where a job
-runs, and only the calling process writes the store.
+"""The one executor seam for independent model runs (docs/architecture.md: 'Parallel and
+distributed runs sit behind one executor seam'). Fits call :func:`map_jobs` or an
+:class:`Executor`; they never know where a job runs, and only the calling process writes the store.
 
 ``jobs=1`` runs in-process (no pickling, easiest to debug); ``jobs>1`` uses a process pool
 (numerical kernels hold the GIL in small-matrix code, so threads would not help), each worker with
-single-threaded BLAS so that two workers on two cores do not oversubscribe them. Progress goes to
-standard error through tqdm, only when the batch is long enough to deserve a bar.
+single-threaded BLAS so that two workers on two cores do not oversubscribe them.
+
+Progress: *one* bar on standard error for everything the open executors run (a fit that maps
+batch after batch, or two solvers, shows one bar whose total grows), and only when standard
+error is a terminal. Otherwise (``2> err.txt``, a pipe) nothing is drawn -- tqdm's frames joined
+by carriage returns would land in the log -- and one summary line is written when the last open
+executor closes: ``beltid: <desc>: <n> runs in <t> s (<jobs> jobs)``.
 """
 
 from __future__ import annotations
 
 import os
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
-
-from tqdm import tqdm
 
 
 def _init_worker():
@@ -27,8 +32,75 @@ def _init_worker():
         pass
 
 
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+class _Progress:
+    """The process-wide progress of the open executors: one tqdm bar on a terminal, otherwise a
+    one-line summary when the last executor closes."""
+
+    def __init__(self):
+        self.bar = None
+        self.open = 0
+        self.total = 0
+        self.done = 0
+        self.t0 = None
+        self.desc = None
+        self.jobs = 1
+
+    def attach(self, desc, jobs):
+        self.open += 1
+        if self.desc is None:
+            self.desc, self.jobs = desc, jobs
+        else:
+            self.jobs = max(self.jobs, jobs)
+
+    def add(self, n, show):
+        if self.t0 is None:
+            self.t0 = time.perf_counter()
+        self.total += n
+        if show and self.bar is None and _is_terminal(sys.stderr):
+            from tqdm import tqdm
+
+            # delay: no bar at all for fits shorter than ~2 s
+            self.bar = tqdm(total=self.total, desc=self.desc, leave=False, mininterval=0.5,
+                            delay=2.0, file=sys.stderr)
+            self.bar.update(self.done)
+        elif self.bar is not None:
+            self.bar.total = self.total
+            self.bar.refresh()
+
+    def update(self):
+        self.done += 1
+        if self.bar is not None:
+            self.bar.update()
+
+    def detach(self, summary):
+        self.open = max(0, self.open - 1)
+        if self.open:
+            return
+        if self.bar is not None:
+            self.bar.close()
+        elif summary and self.total and self.t0 is not None and not _is_terminal(sys.stderr):
+            dt = time.perf_counter() - self.t0
+            sys.stderr.write(f"beltid: {self.desc}: {self.done} runs in {dt:.1f} s "
+                             f"({self.jobs} job{'s' if self.jobs > 1 else ''})\n")
+            sys.stderr.flush()
+        self.__init__()
+
+
+_PROGRESS = _Progress()
+
+
 class Executor:
-    """Map a picklable function over items, in-process or in a reusable process pool."""
+    """Map a picklable function over items, in-process or in a reusable process pool.
+
+    ``progress``: None (default) shows progress for batches of more than one item, True always,
+    False never (and no summary line). See the module docstring for where it goes."""
 
     def __init__(self, jobs: int = 1, progress: bool | None = None, desc: str = "beltid"):
         if jobs < 1:
@@ -39,34 +111,41 @@ class Executor:
         self.progress = progress
         self.desc = desc
         self._pool = None
+        self._attached = False
+        self._summary = progress is not False
+
+    def _attach(self):
+        if not self._attached:
+            _PROGRESS.attach(self.desc, self.jobs)
+            self._attached = True
 
     def map(self, fn, items, desc=None):
         items = list(items)
         show = self.progress if self.progress is not None else len(items) > 1
-        bar = tqdm(total=len(items), desc=desc or self.desc, disable=not show, leave=False,
-                   mininterval=1.0, delay=2.0)  # delay: no bar for batches shorter than ~2 s
-        try:
-            if self.jobs == 1:
-                out = []
-                for it in items:
-                    out.append(fn(it))
-                    bar.update()
-                return out
-            if self._pool is None:
-                self._pool = ProcessPoolExecutor(self.jobs, initializer=_init_worker)
-            futures = [self._pool.submit(fn, it) for it in items]
+        self._attach()
+        _PROGRESS.add(len(items), show)
+        if self.jobs == 1:
             out = []
-            for fut in futures:
-                out.append(fut.result())
-                bar.update()
+            for it in items:
+                out.append(fn(it))
+                _PROGRESS.update()
             return out
-        finally:
-            bar.close()
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.jobs, initializer=_init_worker)
+        futures = [self._pool.submit(fn, it) for it in items]
+        out = []
+        for fut in futures:
+            out.append(fut.result())
+            _PROGRESS.update()
+        return out
 
     def close(self):
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+        if self._attached:
+            self._attached = False
+            _PROGRESS.detach(self._summary)
 
     def __enter__(self):
         return self

@@ -95,11 +95,26 @@ def _half_lengths(L, n, Z, alpha):
     def count(h0):
         return Z / h0 + np.log1p(alpha * (L - Z) / h0) / alpha
 
-    lo, hi = 1e-9 * L, L
-    for _ in range(200):
-        mid = np.sqrt(lo * hi)
-        lo, hi = (mid, hi) if count(mid) > n else (lo, mid)
-    h0 = np.sqrt(lo * hi)
+    # safeguarded Newton on ln h0 (count() falls monotonically with h0): 5-8 steps to round-off,
+    # the same h0 as the former 200-step geometric bisection on [1e-9 L, L] to ~1e-15
+    lo, hi = np.log(1e-9 * L), np.log(L)
+    u = np.log(L / n)
+    for _ in range(100):
+        h = np.exp(u)
+        g = count(h) - n
+        if g > 0:
+            lo = u
+        else:
+            hi = u
+        dg = -Z / h - (L - Z) / (h + alpha * (L - Z))
+        u_new = u - g / dg
+        if not lo < u_new < hi:
+            u_new = 0.5 * (lo + hi)
+        if abs(u_new - u) <= 1e-15 * max(1.0, abs(u)):
+            u = u_new
+            break
+        u = u_new
+    h0 = np.exp(u)
     j = np.arange(n + 1, dtype=float)
     nz = Z / h0
     x = np.where(j <= nz, j * h0, Z + h0 * np.expm1(alpha * (j - nz)) / alpha)
@@ -243,7 +258,7 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
               n_elements=n_elements, graded=graded, mesh_shift=mesh_shift, arc_elements=arc_elements,
               span_grading=span_grading, arc_grading=arc_grading, C_target=C, contact_scheme=contact_scheme,
               contact_points=contact_points, liftoff_mesh=liftoff_mesh,
-              mesh_EI=EI if mesh_EI is None else _positive("mesh_EI", mesh_EI))
+              mesh_EI=None if mesh_EI is None else _positive("mesh_EI", mesh_EI))
     L_geom = (2 * C + 2 * np.pi * R) / lam
     if belt_length is None:
         L_ref, match = L_geom, True
@@ -371,7 +386,8 @@ def _assemble(L_ref, *, F, R, EA, cA, EI, rho, alpha, beta, lam, mu, friction, k
     rho_e, EI_e = _element_data(parameters, rho, EI, lam)
     liftoff = None
     if liftoff_mesh:
-        x_e, _, ell_k = liftoff_scales(_element_data(parameters, rho, mesh_EI, lam)[1], F, k_P, R)
+        EI_mesh = EI if mesh_EI is None else mesh_EI          # None: the mesh follows EI
+        x_e, _, ell_k = liftoff_scales(_element_data(parameters, rho, EI_mesh, lam)[1], F, k_P, R)
         liftoff = (x_e, ell_k, dict(_LIFTOFF))
     s, path = drive_mesh_coordinates(C_geom, R, n_elements, graded, mesh_shift, arc_elements, span_grading,
                                      arc_grading, liftoff)

@@ -199,10 +199,7 @@ class MechanicalSystem:
         self._tM = tM
         self._tKM = Triplets().add_elements(self.conn, KMe)
         self._tCR = Triplets().add_elements(self.conn, self.props.alpha * Me + self.props.beta * KMe)
-        ident = np.arange(n)
-        self.M_full = tM.to_csr(ident, n)
-        self.KM_full = self._tKM.to_csr(ident, n)
-        self.CR_full = self._tCR.to_csr(ident, n)
+        self._full_mats = {}             # M_full, KM_full, CR_full: built on first use
         # element arrays of the compiled residual (kernels.belt_forces)
         self._k_conn = np.ascontiguousarray(self.conn, dtype=np.int64)
         self._k_KMe = np.ascontiguousarray(KMe, dtype=float)
@@ -250,7 +247,7 @@ class MechanicalSystem:
         self.free = np.nonzero(~self.fixed_mask)[0]
         self.free_index = -np.ones(self.n_full, dtype=np.int64)
         self.free_index[self.free] = np.arange(self.free.size)
-        self._M = self._tM.to_csr(self.free_index, self.free.size)
+        self._M = None                   # free-DOF mass matrix, built on first use (mass_matrix)
 
     # ---- variants ---------------------------------------------------------------------------------
     def with_fixed(self, extra=(), *, release=(), friction=None, static_springs=False) -> "MechanicalSystem":
@@ -348,7 +345,30 @@ class MechanicalSystem:
 
     # ---- protocol -----------------------------------------------------------------------------
     def mass_matrix(self) -> sp.csr_matrix:
+        if self._M is None:
+            self._M = self._tM.to_csr(self.free_index, self.free.size)
         return self._M
+
+    def _full_matrix(self, name, tri):
+        m = self._full_mats.get(name)
+        if m is None:
+            m = self._full_mats[name] = tri.to_csr(np.arange(self.n_full), self.n_full)
+        return m
+
+    @property
+    def M_full(self) -> sp.csr_matrix:
+        """Mass matrix over all coordinates (full numbering)."""
+        return self._full_matrix("M", self._tM)
+
+    @property
+    def KM_full(self) -> sp.csr_matrix:
+        """Bending stiffness matrix of the belt elements (full numbering)."""
+        return self._full_matrix("KM", self._tKM)
+
+    @property
+    def CR_full(self) -> sp.csr_matrix:
+        """Rayleigh damping matrix of the belt elements (full numbering)."""
+        return self._full_matrix("CR", self._tCR)
 
     def external_forces_full(self, t):
         Q = self.Q0.copy()
@@ -441,7 +461,7 @@ class MechanicalSystem:
         keep = fi >= 0
         rows = np.broadcast_to(np.arange(pairs.size)[:, None], idx.shape)
         G = sp.csr_matrix((a[keep], (rows[keep], fi[keep])), shape=(pairs.size, self.n_dof))
-        if getattr(self, "_M_lu_for", None) is not self._M:
+        if getattr(self, "_M_lu_for", None) is not self.mass_matrix():
             from scipy.sparse.linalg import splu
             self._M_lu = splu(self._M.tocsc())
             self._M_lu_for = self._M

@@ -36,91 +36,142 @@ def drive_options(cfg, elements=None) -> dict:
 
 
 def _solve_linear(task):
-    """(F, EI, masses, n_modes, options, pairs, start) -> (upper-span frequencies (Hz) by
-    linearised modes, the static state to continue from).
+    """(F, EI, masses, n_modes, options, pairs, start[, derivative]) -> (upper-span frequencies
+    (Hz) by linearised modes, their derivatives d f/d EI (Hz per N m^2, whole belt; None without
+    ``derivative``), the static state to continue from).
 
-    Module-level so that a process pool can pickle it."""
+    ``start``: a StaticState of the same tension (continuation), optionally carrying a
+    first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
+    derivative): the start is then q + dq (EI - EI_0) and L + dL (EI - EI_0), already on the new
+    lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
+    second-order error. Module-level so that a process pool can pickle it."""
     from beltid.ancf import StaticState, build_drive, upper_span_frequencies
 
-    F, EI, masses, n, opts, pairs, start = task
+    F, EI, masses, n, opts, pairs, start = task[:7]
+    derivative = bool(task[7]) if len(task) > 7 else False
+    start = _predicted_start(start, EI)
     # build_drive restarts cold itself if the continuation fails or ends implausibly
     system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses], initial_state=start,
                          **opts)
     method = "dominant" if masses else pairs  # a point mass breaks the top/bottom symmetry
-    f = upper_span_frequencies(system, n, method=method)
     st = system.info["static_state"]
-    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
-                        {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
-    return f, light
+    info = {k: st.info[k] for k in ("belt_length_m", "mesh_X")}
+    df = None
+    if derivative and EI > 0:
+        from beltid.models.drive_sensitivity import upper_span_sensitivity
+
+        f, df, extra = upper_span_sensitivity(system, n, method=method, full_output=True)
+        info["predictor"] = (float(EI), extra["dq"], float(extra["dL"]))
+    else:
+        f = upper_span_frequencies(system, n, method=method)
+    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
+    return np.asarray(f), df, light
+
+
+def _predicted_start(start, EI):
+    """The continuation start at EI from a stored state (first-order predictor when it has one)."""
+    if start is None or "predictor" not in start.info:
+        return start
+    from beltid.ancf import StaticState
+
+    EI0, dq, dL = start.info["predictor"]
+    d = EI - EI0
+    q = start.q_full + d * dq
+    info = {"belt_length_m": start.info["belt_length_m"] + d * dL, "mesh_X": None}
+    return StaticState(q, q, start.residual_norm, 0, info)
 
 
 class DriveFrequencySolver:
-    """Callable (tension_N, mode, EI_Nm2 whole belt, masses [(kg, m)]) -> frequencies (Hz).
+    """Callable (tension_N, mode, EI_Nm2 whole belt, masses [(kg, m)]) -> frequencies (Hz), with
+    analytic derivatives d f/d EI (:meth:`jacobian_EI`, :meth:`least_squares_jacobian`).
 
-    ``lattice`` (default 0.02; 0 or None: off, every EI solved exactly): with the linearised
-    method the drive is solved exactly at EI on the geometric lattice EI_k = 1e-3 (1 + lattice)^k
-    N m^2, and in between the frequencies are the cubic Hermite interpolant in ln EI with
-    central-difference slopes (Catmull-Rom; C^1, exact at the nodes). Why: the exact
-    frequencies are smooth in EI but carry ~5e-9 relative round-off noise (the absolute-coordinate
-    statics settle only to ~1e-12 m in their soft directions, and the contact edge amplifies
-    that), while least squares differentiates them with steps of ~1.5e-8 N m^2/rib (~1e-7
-    relative change of f): near the optimum the finite-difference gradient was noise and fits
-    stopped anywhere within ~0.3 sigma. The interpolant's derivative is noise-free; its error
-    vs the exact model is < 1e-7 relative (measured, NOTES.md), far below the discretisation
-    error. ``interpolation_nodes`` counts the exact lattice solves.
+    ``lattice`` (default 0.1; 0 or None: off, every EI solved exactly): the drive is solved
+    exactly at EI on the geometric lattice EI_k = 1e-3 (1 + lattice)^k N m^2, *with* the
+    derivative of its frequencies by eigenvalue sensitivities
+    (:mod:`beltid.models.drive_sensitivity`), and in between the frequencies are the cubic
+    Hermite interpolant in ln EI of the two neighbouring nodes' values and slopes (C^1, exact at
+    the nodes; error ~h^4: measured 4e-8 relative with the 10 % lattice at 96 elements, NOTES.md). Why an
+    interpolant: the exact frequencies carry ~5e-9 relative round-off noise (absolute-coordinate
+    statics, amplified at the contact edge); least squares would see it near the optimum. The
+    interpolant is smooth, its derivative is the exact derivative of what the fit sees, and
+    revisited intervals cost nothing. (Before the sensitivities: Catmull-Rom on a 2 % lattice,
+    four exact solves per interval, slopes by differences.)
+
+    Every tension keeps the equilibria it has solved; a new EI starts from the nearest one with
+    the first-order predictor of its sensitivity (1-2 Newton corrections), a new tension from the
+    nearest tension's equilibrium. Solves go through one executor (``jobs`` processes) with one
+    progress bar for the whole fit (:mod:`beltid.executor`).
     """
 
     LATTICE_ORIGIN = 1e-3              # N m^2 (whole belt): EI of lattice node 0
 
-    def __init__(self, cfg, elements=None, jobs=1, lattice=0.02):
+    def __init__(self, cfg, elements=None, jobs=1, lattice=0.1, executor=None):
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
             raise InputError(f"drive lattice ratio must be 0 (off) or in [1e-4, 0.5], got {lattice!r}")
         self.options = drive_options(cfg, elements)
         self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
-        self.executor = Executor(jobs, desc="drive model")
+        self.executor = executor if executor is not None else Executor(jobs, desc="drive model")
+        self._own_executor = executor is None
         self.lattice = float(lattice) if lattice else 0.0
-        self.cache: dict = {}
-        self.nodes: dict = {}            # (tension, masses, n_modes, k) -> frequencies at lattice node k
+        self.cache: dict = {}            # (F, EI, masses, n_modes) -> (f, df/dEI)
+        self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
         self.states: dict = {}           # (tension, masses) -> [(EI, StaticState)] for continuation
         self.n_solves = 0
+        self.last_call = None
 
     # ---- exact solves --------------------------------------------------------------------------
     def _solve(self, jobs, masses, n_modes):
-        """Exact solves of [(F, EI)] (linear method), with continuation; returns their frequencies."""
-        tasks = [(F, EI, masses, n_modes, self.options, self.pairs, self._start(F, EI, masses))
+        """Exact solves (with derivatives) of [(F, EI)], with continuation; returns [(f, df/dEI)]."""
+        tasks = [(F, EI, masses, n_modes, self.options, self.pairs, self._start(F, EI, masses), True)
                  for F, EI in jobs]
         out = []
-        for (F, EI), (f, state) in zip(jobs, self.executor.map(_solve_linear, tasks)):
+        for (F, EI), (f, df, state) in zip(jobs, self.executor.map(_solve_linear, tasks)):
             self.states.setdefault((F, masses), []).append((EI, state))
-            out.append(np.asarray(f))
+            out.append((np.asarray(f), None if df is None else np.asarray(df)))
         self.n_solves += len(jobs)
         return out
 
     def _start(self, F, EI, masses):
-        """The stored equilibrium at this tension nearest in log EI (None before the first)."""
+        """The stored equilibrium at this tension nearest in log EI; else that of the nearest
+        tension (None before the first)."""
         done = self.states.get((F, masses))
-        if not done or not EI > 0:
+        if done and EI > 0:
+            k = int(np.argmin([abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]))
+            return done[k][1]
+        other = [(abs(np.log(Fo / F)), Fo) for Fo, m in self.states if m == masses]
+        if not other:
             return None
-        k = int(np.argmin([abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]))
-        return done[k][1]
+        Fo = min(other)[1]
+        st = self.states[(Fo, masses)][-1][1]
+        from beltid.ancf import StaticState
+
+        info = {k: v for k, v in st.info.items() if k != "predictor"}
+        return StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
 
     def _node_EI(self, k):
         return self.LATTICE_ORIGIN * np.exp(k * np.log1p(self.lattice))
 
     # ---- public --------------------------------------------------------------------------------
-    def frequencies(self, tensions, EI, masses=(), n_modes=3) -> dict:
-        """{tension: array of the first n_modes upper-span frequencies (Hz)}."""
+    def _evaluate(self, tensions, EI, masses, n_modes):
         masses = tuple((float(m), float(x)) for m, x in masses)
         EI = float(EI)
         Fs = list(dict.fromkeys(float(F) for F in tensions))
         todo = [F for F in Fs if (F, EI, masses, n_modes) not in self.cache]
         if todo:
             if not self.lattice or not EI > 0:
-                for F, f in zip(todo, self._solve([(F, EI) for F in todo], masses, n_modes)):
-                    self.cache[(F, EI, masses, n_modes)] = f
+                for F, fd in zip(todo, self._solve([(F, EI) for F in todo], masses, n_modes)):
+                    self.cache[(F, EI, masses, n_modes)] = fd
             else:
                 self._interpolate(todo, EI, masses, n_modes)
         return {float(F): self.cache[(float(F), EI, masses, n_modes)] for F in tensions}
+
+    def frequencies(self, tensions, EI, masses=(), n_modes=3) -> dict:
+        """{tension: array of the first n_modes upper-span frequencies (Hz)}."""
+        return {F: v[0] for F, v in self._evaluate(tensions, EI, masses, n_modes).items()}
+
+    def derivatives(self, tensions, EI, masses=(), n_modes=3) -> dict:
+        """{tension: d f/d EI (Hz per N m^2, whole belt) of the first n_modes frequencies}."""
+        return {F: v[1] for F, v in self._evaluate(tensions, EI, masses, n_modes).items()}
 
     def _interpolate(self, todo, EI, masses, n_modes):
         du = np.log1p(self.lattice)
@@ -131,22 +182,24 @@ class DriveFrequencySolver:
             k, t = int(round(x)), 0.0
             ks = [k]
         else:
-            ks = [k - 1, k, k + 1, k + 2]
+            ks = [k, k + 1]
         need = [(F, j) for F in todo for j in ks if (F, masses, n_modes, j) not in self.nodes]
         if need:
-            for (F, j), f in zip(need, self._solve([(F, self._node_EI(j)) for F, j in need],
-                                                   masses, n_modes)):
-                self.nodes[(F, masses, n_modes, j)] = f
+            for (F, j), (f, df) in zip(need, self._solve([(F, self._node_EI(j)) for F, j in need],
+                                                         masses, n_modes)):
+                self.nodes[(F, masses, n_modes, j)] = (f, df * self._node_EI(j) * du)  # df/dk
         for F in todo:
             p = [self.nodes[(F, masses, n_modes, j)] for j in ks]
             if t == 0.0:
-                f = p[0]
+                f, dfdx = p[0]
             else:
-                m1, m2 = 0.5 * (p[2] - p[0]), 0.5 * (p[3] - p[1])
+                (p0, m0), (p1, m1) = p
                 t2, t3 = t * t, t * t * t
-                f = ((2 * t3 - 3 * t2 + 1) * p[1] + (t3 - 2 * t2 + t) * m1
-                     + (-2 * t3 + 3 * t2) * p[2] + (t3 - t2) * m2)
-            self.cache[(F, EI, masses, n_modes)] = np.asarray(f)
+                f = ((2 * t3 - 3 * t2 + 1) * p0 + (t3 - 2 * t2 + t) * m0
+                     + (-2 * t3 + 3 * t2) * p1 + (t3 - t2) * m1)
+                dfdx = ((6 * t2 - 6 * t) * p0 + (3 * t2 - 4 * t + 1) * m0
+                        + (-6 * t2 + 6 * t) * p1 + (3 * t2 - 2 * t) * m1)
+            self.cache[(F, EI, masses, n_modes)] = (np.asarray(f), np.asarray(dfdx) / (EI * du))
 
     @property
     def interpolation_nodes(self) -> int:
@@ -155,8 +208,46 @@ class DriveFrequencySolver:
     def __call__(self, tension_N, mode, EI, masses=()):
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
+        self.last_call = (F.copy(), mode.copy(), float(EI), tuple(masses))
         res = self.frequencies(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
 
+    def jacobian_EI(self, tension_N, mode, EI, masses=()):
+        """d f/d EI (Hz per N m^2, whole belt) at the points (tension_N, mode)."""
+        F = np.asarray(tension_N, dtype=float)
+        mode = np.asarray(mode, dtype=int)
+        res = self.derivatives(np.unique(F), EI, masses, int(mode.max()))
+        return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
+
+    def least_squares_jacobian(self, predict_x, names, ribs, scales=None):
+        """A Jacobian function x -> d predict_x/dx (n_points, n_params) for least squares, where
+        ``predict_x(x)`` calls this solver once (as ``span_ei`` does): the ``EI`` column (per rib)
+        from the analytic derivative at the call ``predict_x`` made (chain rule: EI whole belt =
+        ribs x EI per rib), any other column by central differences of ``predict_x`` with the
+        step 1e-3 ``scales[j]`` (the parameter's typical size; default max(|x_j|, 1)): large
+        enough that the ~5e-9 round-off of exact solves at a new tension stays below 1e-3 of
+        the difference."""
+        names = list(names)
+
+        def jac(x):
+            x = np.asarray(x, float)
+            f0 = predict_x(x)
+            J = np.empty((f0.size, x.size))
+            for j, nm in enumerate(names):
+                if nm == "EI" and self.last_call is not None:
+                    predict_x(x)
+                    F, mode, EI, masses = self.last_call
+                    J[:, j] = self.jacobian_EI(F, mode, EI, masses) * ribs
+                    continue
+                h = 1e-3 * (scales[j] if scales is not None else max(abs(x[j]), 1.0))
+                xp, xm = x.copy(), x.copy()
+                xp[j] += h
+                xm[j] -= h
+                J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
+            return J
+
+        return jac
+
     def close(self):
-        self.executor.close()
+        if self._own_executor:
+            self.executor.close()

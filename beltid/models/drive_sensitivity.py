@@ -50,8 +50,14 @@ from threadpoolctl import threadpool_limits
 
 from beltid.errors import InputError
 
-#: relative step of the central differences of assembled (not solved) quantities
+#: relative step of the central differences of assembled (not solved) tangents
 REL_STEP = 1e-4
+#: relative step of the central differences of assembled static forces (smooth to round-off;
+#: the statics amplify their error ~400x through the centre-distance constraint, so no one-sided
+#: differences: at 1e-6 they cost 7e-4 of d f_2/d EI)
+STATIC_STEP = 1e-5
+#: relative eigenvalue split below which two members of an order count as one degenerate pair
+DEGENERATE = 1e-7
 
 
 def _dense(a):
@@ -74,11 +80,17 @@ def _dynamic_tangent(system, q_full):
     return triplets_to_csr(tK, system.free_index, system.n_dof, dense=True)
 
 
-def parameter_derivatives(system, changes_plus, changes_minus, step):
-    """Total derivatives (dq_full, dL, dK, dM) of the equilibrium and the dynamic tangent/mass
-    matrices of a solved drive along one parameter: the variants ``changes_plus`` /
-    ``changes_minus`` (build parameters of :func:`beltid.ancf.drive.drive_variant`) are the
-    parameter at p + step and p - step. See the module docstring."""
+def parameter_derivatives(system, changes, step, K0=None):
+    """Total derivatives (dq_full, dL, dK, dM) of the equilibrium and of the dynamic tangent and
+    mass matrices of a solved drive along one parameter p: ``changes(d)`` gives the build
+    parameters (:func:`beltid.ancf.drive.drive_variant`) at p + d. See the module docstring.
+
+    Forces at fixed q by central differences (relative step ``STATIC_STEP``); the tangent along
+    the *total* direction (p, L, q) + d (1, dL, dq) by one central difference of two assembled
+    variants evaluated at q +- d dq (stick anchors moved with the equilibrium): 6 assemblies
+    (cheap: no solve) and 3 tangents in all.
+    ``K0``: the dynamic tangent at the equilibrium, if already assembled (unused; kept for the
+    caller's convenience)."""
     from beltid.ancf.drive import drive_variant
     from beltid.ancf.static import static_variant
 
@@ -87,15 +99,16 @@ def parameter_derivatives(system, changes_plus, changes_minus, step):
     q0 = np.asarray(state.q_full, float)
     ss = static_variant(system)
     fs = ss.free
-    sp_, sm_ = drive_variant(system, **changes_plus), drive_variant(system, **changes_minus)
-    f_p = (_static_forces(sp_, q0) - _static_forces(sm_, q0)) / (2 * step)
+    d1 = step * (STATIC_STEP / REL_STEP)
+    f_p = (_static_forces(drive_variant(system, **changes(d1)), q0)
+           - _static_forces(drive_variant(system, **changes(-d1)), q0)) / (2 * d1)
     Ks = ss.force_jacobians_full_base(q0[fs], q0, 0.0)
     dL = 0.0
     L0 = rec["belt_length_m"]
     if rec["match"]:
-        hL = 1e-6 * L0
-        lp, lm = drive_variant(system, belt_length=L0 + hL), drive_variant(system, belt_length=L0 - hL)
-        f_L = (_static_forces(lp, q0) - _static_forces(lm, q0)) / (2 * hL)
+        hL = STATIC_STEP * L0
+        f_L = (_static_forces(drive_variant(system, belt_length=L0 + hL), q0)
+               - _static_forces(drive_variant(system, belt_length=L0 - hL), q0)) / (2 * hL)
         p1, p2 = system.pulleys[0], system.pulleys[1]
         c = np.zeros(fs.size)
         ix = ss.free_index[p2.dofs[0]]
@@ -111,14 +124,14 @@ def parameter_derivatives(system, changes_plus, changes_minus, step):
         dq_s = spla.splu(Ks.tocsc()).solve(f_p)
     dq = np.zeros(system.n_full)
     dq[fs] = dq_s
-    dK = (_dynamic_tangent(sp_, q0) - _dynamic_tangent(sm_, q0)) / (2 * step)
-    dM = (sp_.mass_matrix().toarray() - sm_.mass_matrix().toarray()) / (2 * step)
-    if dL:
-        dK += dL * (_dynamic_tangent(lp, q0) - _dynamic_tangent(lm, q0)) / (2 * hL)
-        dM += dL * (lp.mass_matrix().toarray() - lm.mass_matrix().toarray()) / (2 * hL)
-    # directional derivative of the tangent along the equilibrium's motion
-    dK += (_dynamic_tangent(system, q0 + step * dq) - _dynamic_tangent(system, q0 - step * dq)) / (2 * step)
+    Kpm, Mpm = [], []
+    for sgn in (1.0, -1.0):
+        v = drive_variant(system, belt_length=L0 + sgn * step * dL, **changes(sgn * step))
+        Kpm.append(_dynamic_tangent(v, q0 + sgn * step * dq))
+        Mpm.append(v.mass_matrix().toarray())
     system.set_stick_anchors(q0)
+    dK = (Kpm[0] - Kpm[1]) / (2 * step)
+    dM = (Mpm[0] - Mpm[1]) / (2 * step)
     return dq, dL, 0.5 * (dK + dK.T), 0.5 * (dM + dM.T)
 
 
@@ -136,9 +149,9 @@ def eigenvector_derivative(K, M, phi, lam, dK, dM, dlam):
     rhs = -(dK @ phi - lam * (dM @ phi) - dlam * (M @ phi))
     k = int(np.argmax(np.abs(phi)))
     keep = np.arange(phi.size) != k
-    A = (K - lam * M)[np.ix_(keep, keep)]
+    A = sp.csc_matrix(K - lam * M)[keep][:, keep]       # banded: sparse LU, ~1 ms at 96 elements
     v = np.zeros_like(phi)
-    v[keep] = sla.solve(A, rhs[keep], assume_a="sym")
+    v[keep] = spla.splu(sp.csc_matrix(A)).solve(rhs[keep])
     c = -phi @ (M @ v) - 0.5 * phi @ (dM @ phi)
     return v + c * phi
 
@@ -147,8 +160,9 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
                            step=None, full_output=False):
     """Upper-span frequencies f_k (Hz) of a solved drive and their total derivatives df_k/dp.
 
-    ``changes(sign)`` -> build-parameter dict of the variant at p + sign*step (default: p = EI in
-    N m^2, whole belt, the lift-off mesh moving with it as in :func:`build_drive`). Returns
+    ``changes(d)`` -> build-parameter dict of the variant at p + d, with ``step`` the difference
+    step of p (default: p = EI in N m^2, whole belt, the lift-off mesh moving with it as in
+    :func:`build_drive`). Returns
     (f, df) (n,) each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL."""
     from beltid.ancf import linearise
     from beltid.ancf.modes import classify, modes, order_weights
@@ -161,20 +175,20 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
         if not EI > 0:
             raise InputError("EI sensitivities need EI > 0")
         step = REL_STEP * EI
-        moving = kw.get("liftoff_mesh", True) and kw.get("mesh_EI", EI) == EI
+        moving = kw.get("liftoff_mesh", True) and kw.get("mesh_EI") is None
 
-        def changes(sign):
-            d = {"EI": EI + sign * step}
+        def changes(d):
+            out = {"EI": EI + d}
             if moving:
-                d["mesh_EI"] = EI + sign * step
-            return d
+                out["mesh_EI"] = EI + d
+            return out
     lin = linearise(system)
     with threadpool_limits(1):
         m = modes(lin, min(n_search, lin.n_dof))
         V = np.real(m.shapes)
         lam = np.asarray(m.eigenvalues, float)
         W = order_weights(system, lin.q_full, V, m.shares, n)
-        dq, dL, dK, dM = parameter_derivatives(system, changes(+1), changes(-1), step)
+        dq, dL, dK, dM = parameter_derivatives(system, changes, step)
         dlam = eigenvalue_derivatives(lin.M, V, lam, dK, dM)
         f = m.frequency_Hz
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -183,16 +197,25 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
         if members.size == 0 or np.any(W.sum(axis=0) <= 0):
             raise InputError("no upper-span transverse mode of some order among the modes searched")
         fk = (W * f[:, None]).sum(axis=0) / W.sum(axis=0)
+        # members degenerate to round-off (a top/bottom pair whose spans decouple, e.g. order 2):
+        # their shapes are any mix of the pair, so each member gets the pair's mean derivative
+        # (the invariant trace) and no weight change (f_r - f_k = 0 there)
+        degenerate = np.zeros(lam.size, bool)
+        for r in members:
+            near = members[np.abs(lam[members] - lam[r]) <= DEGENERATE * lam[r]]
+            if near.size > 1:
+                degenerate[near] = True
+                df[near] = df[near].mean()
         if method == "weighted":
             # weights' change: directional derivative of the weight rule along (dphi, dq)
             Ks = 0.5 * (lin.K + lin.K.T)
             mm = np.einsum("ij,ij->j", V, lin.M @ V)
             dV = np.zeros_like(V)
-            for r in members:
+            for r in members[~degenerate[members]]:
                 s = 1.0 / np.sqrt(mm[r])
                 dV[:, r] = eigenvector_derivative(Ks, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r]) / s
-            t = 1e-7 / max(1e-300, np.max(np.linalg.norm(dV[:, members], axis=0)
-                                          / np.linalg.norm(V[:, members], axis=0)))
+            t = 1e-7 / max(1e-12, np.max(np.linalg.norm(dV[:, members], axis=0)
+                                         / np.linalg.norm(V[:, members], axis=0)))
             Wpm = []
             for sgn in (1.0, -1.0):
                 qs = lin.q_full + sgn * t * dq
@@ -200,6 +223,7 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
                 shares, _ = classify(system, qs, Vs)
                 Wpm.append(order_weights(system, qs, Vs, shares, n))
             dW = (Wpm[0] - Wpm[1]) / (2 * t)
+            dW[degenerate] = 0.0
             dfk = ((W * df[:, None]).sum(axis=0) + (dW * (f[:, None] - fk[None, :])).sum(axis=0)) \
                 / W.sum(axis=0)
         else:
