@@ -5,12 +5,13 @@ import json
 
 import numpy as np
 import pandas as pd
+import scipy.signal
 import pytest
 from click.testing import CliRunner
 
 from beltid.cli.main import cli
 from beltid.io.types import FRF
-from beltid.io.uff import write_uff
+from beltid.io.uff import read_uff, write_uff
 from tests.conftest import write_csv
 from tests.signal.test_h1 import simulate, two_dof
 
@@ -85,8 +86,19 @@ def test_velocity_channel_is_converted_to_receptance(tmp_path):
     df = frame(r.stdout)
     k = int(np.argmax(np.hypot(df.re, df.im)))
     assert abs(df.frequency_Hz[k] - 31.24) < 0.1
-    # receptance at the peak ~ 1 / (c omega) of mode 1: order 1e-2 m/N, not a velocity
-    assert 1e-3 < np.hypot(df.re, df.im)[k] < 1e-1
+    # against the exact receptance of the simulated system: np.gradient's central difference
+    # has the response i sin(w dt)/dt instead of i w, so the converted FRF is the exact one times
+    # sin(w dt)/(w dt); away from the peaks (no leakage bias) the median ratio is 1 to the
+    # random error (~1 %)
+    f = df.frequency_Hz.to_numpy()
+    H = df.re.to_numpy() + 1j * df.im.to_numpy()
+    _, h = scipy.signal.freqz(*tfs[0], worN=f, fs=FS)
+    wdt = 2 * np.pi * f / FS
+    ratio = np.abs(H) / (np.abs(h) * np.sin(wdt) / wdt)
+    band = ((f > 5) & (f < 25)) | ((f > 40) & (f < 80))
+    assert np.median(ratio[band]) == pytest.approx(1.0, abs=0.02)
+    # at the peak: within the leakage bias (5 lines per half-power band: -5 %) and the noise
+    assert 0.90 < ratio[k] < 1.05
 
 
 def test_uff_conversion_both_ways(tmp_path):
@@ -102,7 +114,11 @@ def test_uff_conversion_both_ways(tmp_path):
     assert set(df.sensor) == {"quarter"}  # the one sensor's name is kept
     np.testing.assert_allclose(df.re + 1j * df.im, H, rtol=1e-9)  # mobility -> receptance
     r = run("frf", tmp_path / "in.uff", "-o", tmp_path / "out.unv")
-    assert r.exit_code == 0 and (tmp_path / "out.unv").stat().st_size > 0
+    assert r.exit_code == 0, r.output
+    back = read_uff(tmp_path / "out.unv")  # the written UFF holds the same receptance
+    assert len(back) == 1 and back[0].tension_N == 198.0
+    np.testing.assert_allclose(back[0].frequency_Hz, f, rtol=1e-9)
+    np.testing.assert_allclose(back[0].H, H, rtol=1e-6)
 
 
 @pytest.mark.parametrize("args, where", [
