@@ -337,10 +337,10 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
 
     ``refit(effects) -> FitResult`` runs the same fit with another effect set; ``baseline`` is the
     FitResult of ``base_effects``; ``candidates`` (name, given values) pairs, e.g. from
-    :func:`candidates_for`. Pairs of candidates are tried when the baseline misses the noise and
-    no single candidate reaches it. Returns the diagnosis object (docs/model.md §5):
+    :func:`candidates_for`. Pairs of candidates (each effect in the setting that did best alone)
+    are tried when the baseline misses the noise and no single candidate reaches it. Returns the diagnosis object (docs/model.md §5):
     {"verdict", "summary", "noise", "baseline", "candidates", "patterns", "partial_improvements",
-    "best", "skipped"}.
+    "best", "add" (the effect to add next, with its given values: one at a time), "skipped"}.
     """
     noise = noise_model(baseline)
     base_cons = consistency(baseline, noise)
@@ -366,7 +366,12 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
     singles_explain = [r for r in rows if r.get("explains")]
     pair_rows = []
     if pairs and base_cons["consistent"] is not True and not singles_explain:
-        ok_rows = [r for r in rows if "error" not in r and r.get("success")]
+        # one setting per effect in the pairs: its best variant alone (by AICc)
+        ok_rows, seen = [], set()
+        for r in rows:
+            if "error" not in r and r.get("success") and r["effects"][0] not in seen:
+                ok_rows.append(r)
+                seen.add(r["effects"][0])
         for a, b in combinations(ok_rows, 2):
             if a["effects"][0] == b["effects"][0]:
                 continue
@@ -385,12 +390,13 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
             pair_rows.append(pr)
             results[id(pr)] = res
         pair_rows.sort(key=_key)
-    all_rows = rows + pair_rows
+    all_rows = sorted(rows + pair_rows, key=_key)
     explaining = singles_explain or [r for r in pair_rows if r["explains"]]
     partial = [r for r in all_rows if r.get("clearly_better") and not r.get("explains")]
     best = explaining[0] if explaining else None
     model = baseline.model
 
+    add = []
     if base_cons["consistent"] is True:
         verdict = "adequate"
         patterns = []
@@ -407,9 +413,11 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
                    f"{baseline.rms_residual:.4g} -> {best['rms_residual']:.4g}, dAICc "
                    f"{best['delta_aicc']:.1f}, p = {best['p_value']:.2g}); enable it with {how}"
                    + (f" (with [effects] {fixed})" if fixed else ""))
+        add = [{"effect": best["effects"][0], "given": dict(best["fixed"])}]
         if len(best["effects"]) > 1:
             first = next((r["effects"][0] for r in rows if r["effects"][0] in best["effects"]),
                          best["effects"][0])
+            add = [{"effect": first, "given": dict(best["fixed"][first])}]
             summary += (f"; no single effect suffices: add '{first}' first and diagnose again")
     else:
         verdict = "unexplained"
@@ -437,7 +445,7 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
         "noise": {**noise_out, "alpha": ALPHA},
         "baseline": {"effects": list(base_effects), "rms_residual": baseline.rms_residual,
                      "aicc": _aicc(baseline), "n_points": n_points, "test": base_cons},
-        "candidates": all_rows, "best": best["effect"] if best else None,
+        "candidates": all_rows, "best": best["effect"] if best else None, "add": add,
         "partial_improvements": [r["effect"] for r in partial],
         "patterns": patterns, "skipped": skipped,
     }

@@ -20,13 +20,16 @@ from scipy import linalg
 
 def _element_matrices(h):
     """Bending stiffness (per EI), geometric stiffness (per F) and consistent mass (per rho)
-    of a cubic Hermite beam element of length h; dofs (w1, w1', w2, w2')."""
-    Kb = np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                   [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h**3
-    Kg = np.array([[36, 3 * h, -36, 3 * h], [3 * h, 4 * h * h, -3 * h, -h * h],
-                   [-36, -3 * h, 36, -3 * h], [3 * h, -h * h, -3 * h, 4 * h * h]]) / (30 * h)
-    M = np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                  [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]) * h / 420
+    of cubic Hermite beam elements of lengths h (array (n,) -> arrays (n, 4, 4)); dofs
+    (w1, w1', w2, w2')."""
+    h = np.asarray(h, dtype=float)[:, None, None]
+    o = np.ones_like(h)
+    Kb = np.block([[12 * o, 6 * h, -12 * o, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                   [-12 * o, -6 * h, 12 * o, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h**3
+    Kg = np.block([[36 * o, 3 * h, -36 * o, 3 * h], [3 * h, 4 * h * h, -3 * h, -h * h],
+                   [-36 * o, -3 * h, 36 * o, -3 * h], [3 * h, -h * h, -3 * h, 4 * h * h]]) / (30 * h)
+    M = np.block([[156 * o, 22 * h, 54 * o, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                  [54 * o, 13 * h, 156 * o, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]) * h / 420
     return Kb, Kg, M
 
 
@@ -36,16 +39,51 @@ def hermite(xi, h):
                      3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)])
 
 
-class SpanBeam:
-    """Assembled matrices of a span of length L (m) with n equal elements (built once, reused
-    for every tension and EI: K = EI Kb + F Kg + k_theta (end terms), M = rho M0 + point masses)."""
+#: Nodes added on each side of a point mass, at these fractions of the element length: the mass
+#: makes a kink of width sqrt(EI/F) in the mode shapes (8 mm at 693 N), which 24 equal elements
+#: miss by 4e-4 in mode 3 with 20 g at 0.05 m; with these 4 nodes the error is 5e-5 (against the
+#: exact frequency equation, tests/identify/test_diagnose.py).
+MASS_REFINEMENT = (0.25, 0.6)
 
-    def __init__(self, span_m: float, n_elements: int = 24):
+
+def mesh_with_nodes_at(span_m, n_elements, points=()):
+    """Node coordinates of n equal elements, with the nearest interior node moved onto each of
+    ``points`` (m; point masses) and the mesh refined beside it (``MASS_REFINEMENT``). Points at
+    the ends, or a second point for the same node, are left alone."""
+    L, n = float(span_m), int(n_elements)
+    h = L / n
+    x = np.linspace(0.0, L, n + 1)
+    taken, extra = set(), []
+    for p in sorted(float(q) for q in points):
+        if not (0.0 < p < L):
+            continue
+        k = int(np.clip(round(p / h), 1, n - 1))
+        if k in taken or not (x[k - 1] < p < x[k + 1]):
+            continue
+        x[k] = p
+        taken.add(k)
+        extra += [p + s * d * h for d in MASS_REFINEMENT for s in (-1.0, 1.0)]
+    pts = np.concatenate([x, [e for e in extra if 0.0 < e < L]])
+    pts = np.unique(pts)
+    # drop nodes closer than h/20 to another (two masses close together)
+    keep = np.concatenate([[True], np.diff(pts) > 0.05 * h])
+    keep[-1] = True
+    return pts[keep]
+
+
+class SpanBeam:
+    """Assembled matrices of a span of length L (m) with n elements, equal unless ``nodes`` (the
+    node coordinates, 0 ... L) are given (built once, reused for every tension and EI:
+    K = EI Kb + F Kg + k_theta (end terms), M = rho M0 + point masses)."""
+
+    def __init__(self, span_m: float, n_elements: int = 24, nodes=None):
         self.L = float(span_m)
-        self.n = int(n_elements)
-        h = self.L / self.n
-        self.h = h
-        Kb, Kg, M = _element_matrices(h)
+        self.nodes = (np.linspace(0.0, self.L, int(n_elements) + 1) if nodes is None
+                      else np.asarray(nodes, dtype=float))
+        self.n = len(self.nodes) - 1
+        hs = np.diff(self.nodes)
+        self.h = float(self.L / self.n)
+        Kb, Kg, M = _element_matrices(hs)
         ndof = 2 * (self.n + 1)
         idx = (2 * np.arange(self.n))[:, None] + np.arange(4)[None, :]  # (n_el, 4)
         rows = np.repeat(idx, 4, axis=1).ravel()
@@ -53,32 +91,38 @@ class SpanBeam:
 
         def assemble(ke):
             A = np.zeros((ndof, ndof))
-            np.add.at(A, (rows, cols), np.tile(ke.ravel(), self.n))
+            np.add.at(A, (rows, cols), ke.reshape(self.n, 16).ravel())
             return A
 
         self.Kb, self.Kg, self.M0 = assemble(Kb), assemble(Kg), assemble(M)
         # pins: w = 0 at both ends -> drop dofs 0 and ndof-2; rotations (1, ndof-1) stay
         self.free = np.setdiff1d(np.arange(ndof), [0, ndof - 2])
         self.ndof = ndof
+        f = self.free
+        self._Kb, self._Kg, self._M0 = (A[np.ix_(f, f)].copy() for A in (self.Kb, self.Kg, self.M0))
+        self._red = -np.ones(ndof, dtype=int)   # full dof -> reduced dof (-1: dropped)
+        self._red[f] = np.arange(len(f))
 
     def matrices(self, EI, F, rho, k_theta=0.0, masses=()):
         """Reduced (K, M) for whole-belt EI (N m^2), tension F (N), rho (kg/m), end springs
         k_theta (N m/rad) and point masses [(m_kg, x_m), ...]."""
-        K = EI * self.Kb + F * self.Kg
-        M = rho * self.M0
+        K = EI * self._Kb + F * self._Kg
+        M = rho * self._M0
         if k_theta:
-            K[1, 1] += k_theta
+            K[0, 0] += k_theta      # rotation dofs of the two ends: first and last reduced dof
             K[-1, -1] += k_theta
         for m, x in masses:
             if m == 0:
                 continue
-            e = min(int(np.clip(x, 0, self.L) / self.h), self.n - 1)
-            xi = (np.clip(x, 0, self.L) - e * self.h) / self.h
-            N = hermite(xi, self.h)
-            d = 2 * e + np.arange(4)
-            M[np.ix_(d, d)] += m * np.outer(N, N)
-        f = self.free
-        return K[np.ix_(f, f)], M[np.ix_(f, f)]
+            xc = float(np.clip(x, 0, self.L))
+            e = int(np.clip(np.searchsorted(self.nodes, xc, side="right") - 1, 0, self.n - 1))
+            h = self.nodes[e + 1] - self.nodes[e]
+            xi = (xc - self.nodes[e]) / h
+            N = hermite(xi, h)
+            d = self._red[2 * e + np.arange(4)]
+            ok = d >= 0
+            M[np.ix_(d[ok], d[ok])] += m * np.outer(N[ok], N[ok])
+        return K, M
 
     def frequencies(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=()):
         """First n_modes natural frequencies in Hz (generalised symmetric eigenproblem)."""

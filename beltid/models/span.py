@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from beltid.models.beam_fe import SpanBeam
+from beltid.models.beam_fe import SpanBeam, mesh_with_nodes_at
 
 
 def frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2):
@@ -29,29 +29,37 @@ _BEAMS: dict = {}
 _MAX_BEAMS = 64
 
 
-def beam(span_m, n_elements=24) -> SpanBeam:
-    """Cached assembled FE span (assembly is done once per geometry; the cache keeps the last
-    ``_MAX_BEAMS`` geometries, since an effective length can change at every evaluation)."""
-    key = (float(span_m), int(n_elements))
+def beam(span_m, n_elements=24, nodes_at=()) -> SpanBeam:
+    """Cached assembled FE span with nodes at the points ``nodes_at`` (point masses; see
+    :func:`beltid.models.beam_fe.mesh_with_nodes_at`). Assembly is done once per geometry; the
+    cache keeps the last ``_MAX_BEAMS`` geometries, since a fitted length or position changes at
+    every evaluation."""
+    key = (float(span_m), int(n_elements), tuple(sorted(float(x) for x in nodes_at)))
     if key not in _BEAMS:
         if len(_BEAMS) >= _MAX_BEAMS:
             _BEAMS.pop(next(iter(_BEAMS)))
-        _BEAMS[key] = SpanBeam(span_m, n_elements)
+        nodes = mesh_with_nodes_at(span_m, n_elements, key[2]) if key[2] else None
+        _BEAMS[key] = SpanBeam(span_m, n_elements, nodes)
     return _BEAMS[key]
 
 
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=24):
-    """Natural frequencies in Hz at each (tension, mode) point from the FE span; modes are
-    numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one per point."""
+                   n_elements=None):
+    """Natural frequencies in Hz at each (tension, mode) point from the FE span (a node at each
+    point mass); modes are numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one
+    per point. ``n_elements`` default 24 (plus the refinement beside each point mass,
+    :data:`beltid.models.beam_fe.MASS_REFINEMENT`)."""
+    if n_elements is None:
+        n_elements = 24
     F = np.asarray(tension_N, dtype=float)
     mode = np.asarray(mode, dtype=int)
     Ls = np.broadcast_to(np.asarray(span_m, dtype=float), F.shape)
     out = np.empty(F.shape)
     nmax = int(mode.max())
+    at = [x for m, x in masses if m]
     pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
     for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
-        f = beam(Lk, n_elements).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
         out[sel] = f[mode[sel] - 1]
     return out
