@@ -210,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rev", help="mutate this commit (git archive) instead of the working tree")
     ap.add_argument("--no-baseline", action="store_true",
                     help="skip the unmutated run that drops test files failing without a mutant")
+    ap.add_argument("--exclude", nargs="*", default=[],
+                    help="test files not to use (e.g. known to fail unmutated, with --no-baseline)")
     a = ap.parse_args(argv)
     if a.list:
         for m in MUTANTS:
@@ -226,6 +228,10 @@ def main(argv=None) -> int:
         root = Path(snap.name)
         export_rev(a.rev, root)
     usable = None if a.no_baseline else baseline(root, chosen, a.slow, a.timeout)
+    if a.exclude:
+        files = {str(Path(t).relative_to(root)) for m in chosen for g in m[4]
+                 for t in glob.glob(str(root / g))}
+        usable = {f: (usable or {}).get(f, usable is None) and f not in a.exclude for f in files}
     rows = []
     for m in chosen:
         row = run_mutant(m, root, a.slow, a.timeout, usable)
