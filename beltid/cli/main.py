@@ -26,6 +26,7 @@ _COMMANDS = [
     "frf", "circle_fit",
     "simulate",
     "batch",
+    "effects",
 ]
 
 

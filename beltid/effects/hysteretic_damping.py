@@ -22,3 +22,14 @@ def extra_damping(p) -> float:
 def loss_factor(values: dict) -> float:
     """The loss factor eta (1) from fit values by full JSON name (0 when the effect is off)."""
     return float(values.get(PARAM, 0.0))
+
+
+# the effect's description for the registry (beltid/effects/registry.py)
+from beltid.effects.registry import Effect, EffectParam  # noqa: E402
+
+EFFECT = Effect(
+    "hysteretic-damping", "frequency-independent loss factor eta on the linearised stiffness",
+    (EffectParam("eta", 0.0, 0.0, 0.5, "1", (0.0, 0.1), typical=0.01),),
+    ("span", "drive"),
+    "a damping residual pattern alpha/(2 omega) + beta omega/2 cannot follow",
+    quantities=("damping",), patterns=("damping",), extra_damping=extra_damping)
