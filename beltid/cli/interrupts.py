@@ -60,11 +60,10 @@ def message() -> str:
 
 def exit_interrupted() -> "NoReturn":  # noqa: F821
     """Print :func:`message` on standard error and exit 130 (further interrupts held back)."""
-    if hasattr(signal, "pthread_sigmask"):
-        try:
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        except (OSError, ValueError):
-            pass
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (OSError, ValueError):  # not the main thread
+        pass
     try:
         sys.stderr.write(message() + "\n")
         sys.stderr.flush()

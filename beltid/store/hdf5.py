@@ -208,17 +208,29 @@ def _pause(env_name: str) -> None:
 
 @contextmanager
 def _signals_deferred():
-    """SIGINT/SIGTERM held back (delivered on exit) in the main thread, so that "the run was
-    committed" and "the caller knows it" happen together."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+    """SIGINT/SIGTERM held back (replayed on exit to the handlers that were in place), so that "the
+    run was committed" and "the caller knows it" happen together. Python-level handlers, not a
+    thread signal mask: a process-directed signal goes to any thread that does not block it
+    (BLAS threads), and Python runs its handlers in the main thread anyway."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    pending = []
+    old = {s: signal.getsignal(s) for s in sigs}
+    for s in sigs:
+        signal.signal(s, lambda signum, frame: pending.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, h in old.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        for s in pending:
+            h = old[s]
+            if callable(h):
+                h(s, None)
+            elif h == signal.SIG_DFL or h is None:
+                signal.raise_signal(s)
 
 
 def _new_run_id(existing) -> str:
@@ -501,7 +513,7 @@ def read_run(path, run_id: str) -> dict:
             return {k: (ds.asstr()[()] if ds.dtype.kind == "O" else ds[()]) for k, ds in grp.items()
                     if isinstance(ds, h5py.Dataset)}
 
-        return {
+        out = {
             "run_id": rid,
             "attrs": attrs,
             "parameters": {k: {"value": float(ds[()]), **{a: (v.item() if isinstance(v, np.generic) else v)
@@ -516,3 +528,28 @@ def read_run(path, run_id: str) -> dict:
                           for k, v in g["residuals"].items()},
             "series": {k: cols(v) for k, v in g["series"].items()},
         }
+        _check_run_complete(path, out)
+        return out
+
+
+def _check_run_complete(path, run):
+    """A run read back has, for every residual table, its quantity and key columns in measured/,
+    model/ and residuals/, all of one length: a store whose names or shapes were damaged is a
+    StoreError, not a KeyError in whoever uses the run."""
+    rid = run["run_id"]
+    for name, res in run["residuals"].items():
+        quantity, keys = res.get("_quantity"), res.get("_keys")
+        need = ([quantity] if quantity else []) + (list(keys) if isinstance(keys, list) else [])
+        lengths = set()
+        for part in ("residuals", "measured", "model"):
+            grp = run[part].get(name)
+            if grp is None:
+                raise StoreError(f"store '{path}' is damaged: run {rid} has no {part}/{name}")
+            for col in need:
+                if col not in grp:
+                    raise StoreError(f"store '{path}' is damaged: run {rid} lacks column "
+                                     f"{part}/{name}/{col}")
+            lengths |= {np.size(v) for k, v in grp.items() if not str(k).startswith("_")}
+        if len(lengths) > 1:
+            raise StoreError(f"store '{path}' is damaged: the columns of run {rid}'s table "
+                             f"'{name}' differ in length")

@@ -308,13 +308,17 @@ def test_sigint_inside_the_commit_is_held_back_until_the_run_is_recorded(tmp_pat
 # --- the guard: every interrupt is 130 with a true message, never a traceback --------------------
 
 def test_interrupt_handler_outside_a_command_exits_130(capsys):
+    old = signal.getsignal(signal.SIGINT)
     interrupts.STATE.reset()
-    with pytest.raises(SystemExit) as e:
-        interrupts._handler(signal.SIGINT, None)
-    assert e.value.code == 130
-    assert "interrupted; nothing was stored" in capsys.readouterr().err
-    interrupts.STATE.reset()
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    try:
+        with pytest.raises(SystemExit) as e:
+            interrupts._handler(signal.SIGINT, None)
+        assert e.value.code == 130
+        assert "interrupted; nothing was stored" in capsys.readouterr().err
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN   # a second Ctrl-C: no traceback
+    finally:
+        interrupts.STATE.reset()
+        signal.signal(signal.SIGINT, old)
 
 
 def test_guard_turns_interrupts_into_130(tmp_path):
@@ -333,13 +337,14 @@ def test_guard_turns_interrupts_into_130(tmp_path):
         interrupts.committed(store_path, "RUN-1")
         raise KeyboardInterrupt
 
+    old = signal.getsignal(signal.SIGINT)
     try:
         r = CliRunner().invoke(cmd, ["--store", str(tmp_path / "x.h5")])
         assert r.exit_code == 130 and "run RUN-1 is in" in r.stderr and "Traceback" not in r.output
         r = CliRunner().invoke(cmd, ["--swallow"])
         assert r.exit_code == 130 and "nothing was stored" in r.stderr
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, old)
         interrupts.STATE.reset()
 
 
