@@ -132,6 +132,8 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
     force/response time series (time_s,force_N,disp_<sensor>_m...; velocity vel_<s>_m_s and
     acceleration acc_<s>_m_s2 channels are converted), by Welch-averaged H1 = S_fx/S_ff (or H2),
     with the coherence. A .uff/.unv file (dataset 58) is converted instead. '-' reads stdin.
+    The sensor column is written whenever the FRFs have sensor names (from disp_<sensor>_m, or
+    the UFF file), also for a single sensor, so that circle-fit reports it.
     """
     import numpy as np
 
