@@ -102,7 +102,8 @@ def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *,
                          max_iter=30):
     """Complex roots continuing the undamped modes (``omega`` (k,), mass-normalised ``phi``
     (n_dof, k)) by Newton's method on the quadratic eigenproblem Q(lambda) x = (lambda^2 M +
-    lambda C + K (1 + i eta)) x = 0 (nonlinear inverse iteration, Ruhe 1973):
+    lambda C + K (1 + i eta)) x = 0 (nonlinear inverse iteration, Ruhe 1973; where it does not
+    converge, e.g. a heavily damped mode, the root of the dense pencil nearest in |lambda|):
 
         u = Q(lambda)^-1 Q'(lambda) x,   lambda <- lambda - (v^H x)/(v^H u),   x <- u/(v^H u)
 
@@ -119,6 +120,7 @@ def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *,
             lam = complex(-w * (zeta + 0.5 * eta), w)
             x = p.astype(complex)
             v = M @ p
+            d = np.inf
             for _ in range(max_iter):
                 Q = lam * lam * M + lam * C + K
                 u = np.linalg.solve(Q, (2 * lam * M + C) @ x)
@@ -127,10 +129,13 @@ def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *,
                 x = u / (v @ u)
                 if abs(d) <= tol * abs(lam):
                     break
-            else:
-                raise RuntimeError(f"the complex root of the mode at {w / (2 * np.pi):.4g} Hz did "
-                                   "not converge")
+            if not (abs(d) <= 1e-9 * abs(lam) and lam.imag > 0):
+                lam = np.nan      # heavily damped or close modes: the dense solution below
             out[j] = lam
+    if np.isnan(out).any():
+        lam_all, _ = complex_modes_dense(mats, alpha, beta, eta, shapes=False)
+        for j in np.flatnonzero(np.isnan(out)):
+            out[j] = lam_all[np.argmin(np.abs(np.abs(lam_all) - omega[j]))]
     return out
 
 
