@@ -87,6 +87,18 @@ def test_drive_complex_modes_and_frf():
     lin = linearise(s)
     md = modes(lin, 10, damped=True)
     assert np.all(md.damping_ratio > 0)
+    # without the belt's Kelvin-Voigt cA only Rayleigh damping is left, on the belt alone: every
+    # mode is damped less than alpha/(2 w) + beta w/2 (its full-Rayleigh value), since part of
+    # its kinetic and strain energy sits in the undamped pulleys, slider and contact springs;
+    # with no damping at all the modes are undamped to round-off
+    for a, b, bound in ((2.0, 1e-5, True), (0.0, 0.0, False)):
+        m0 = modes(linearise(build_drive(396.0, 32, alpha=a, beta=b, cA=0.0)), 10, damped=True)
+        w = 2 * np.pi * np.asarray(m0.frequency_Hz)
+        z = np.asarray(m0.damping_ratio)
+        if bound:
+            assert np.all(z > 0) and np.all(z < a / (2 * w) + b * w / 2), z
+        else:
+            assert np.all(np.abs(z) < 1e-6), z
     assert "upper-span-transverse" in md.kind and "pulley" in md.kind
     f = np.linspace(20, 200, 50)
     xf, xr = span_point(s, 0.05), span_point(s, C / 4)
