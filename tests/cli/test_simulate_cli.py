@@ -223,7 +223,8 @@ def test_modes_plot_and_effect(tmp_path):
     (["modes", "--effect", "end-restraint"], "does not apply to model 'drive'"),
     (["modes", "--plot", "x.txt"], "figure must end in"),
 ])
-def test_bad_input_exits_2_and_stores_nothing(tmp_path, args, needle):
+def test_bad_input_exits_2_and_stores_nothing(tmp_path, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)  # a regressed check would write x.txt here, not into the tree
     store = tmp_path / "s.h5"
     r = run(*args, "--store", str(store))
     assert r.exit_code == 2, r.output
