@@ -310,7 +310,9 @@ def _solve_drive(sysm, q_start, L_ref, match, kw, F, C, lam, L_geom, warm=False)
         L_prev, C_prev = L_ref, C_now
         L_ref = L_ref + dC / slope
         sysm = _assemble(L_ref, **kw)
-        state = solve_static(sysm, _rescale_state(sysm, q_prev, dC), polish=_POLISH)
+        # the belt length moved by ~dC: the last factorised tangent serves (chord steps)
+        state = solve_static(sysm, _rescale_state(sysm, q_prev, dC), polish=_POLISH,
+                             chord=state.info.get("tangent_lu"))
     if match and abs(C - state.info["center_distance_m"]) > 1e-9 * C:
         raise ConvergenceError(f"drive: could not match the centre distance {C} m "
                                f"(off by {C - state.info['center_distance_m']:.3e} m)")
@@ -319,6 +321,7 @@ def _solve_drive(sysm, q_start, L_ref, match, kw, F, C, lam, L_geom, warm=False)
                  or max(abs(T["upper"] / F - 1), abs(T["lower"] / F - 1)) > 1e-2):
         raise ConvergenceError(f"drive: implausible equilibrium (span tensions {T['upper']:.4f}, "
                                f"{T['lower']:.4f} N for {F} N; belt length {L_ref:.5f} m)")
+    state.info.pop("tangent_lu", None)              # not picklable, and of no use further on
     state.info["belt_length_m"] = float(L_ref)
     state.info["mesh_X"] = sysm.mesh.X.copy()
     sysm.info["static_state"] = state

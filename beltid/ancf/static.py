@@ -54,26 +54,47 @@ def static_variant(system):
 
 
 def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium",
-           polish=0):
+           polish=0, chord=None):
     """Damped Newton on ``residual(x) = 0`` with ``jacobian(x) = -d residual/dx`` (the K convention).
 
     ``polish``: after reaching ``atol``, up to this many further full Newton steps, each kept only
     while the residual still falls at least fourfold (quadratic convergence), i.e. down to the
     round-off floor. Used where the solution feeds a finite-difference derivative (the drive's
     frequencies vs EI in a fit).
-    Returns (x, residual norm, iterations). Raises ConvergenceError with the residual norm."""
+    ``chord``: a factorised tangent near x0 (``splu`` object) to iterate with first (chord
+    method: residual evaluations and back-substitutions only) while each step reduces the
+    residual at least fourfold; the first step that does not falls back to Newton. A start
+    already within ~1e-6 of the solution (a continuation predictor, a small change of the belt
+    length) then costs no tangent at all. Returns (x, residual norm, iterations, the last
+    factorisation). Raises ConvergenceError with the residual norm."""
     x = np.array(x0, dtype=float)
     r = residual(x)
     rn = np.linalg.norm(r, np.inf)
+    lu = chord
+    its = 0
+    # chord steps while they contract fourfold, past atol down to the round-off floor
+    while lu is not None and rn > 0.0 and its < max_iter:
+        dx = lu.solve(r)
+        x1 = x + dx
+        r1 = residual(x1)
+        rn1 = np.linalg.norm(r1, np.inf)
+        its += 1
+        if not (np.isfinite(rn1) and rn1 <= 0.25 * rn):
+            break
+        x, r, rn = x1, r1, rn1
+    if rn <= atol:
+        return x, rn, its, lu
+    lu = None
     best, stall = rn, 0
     for it in range(1, max_iter + 1):
         if not np.isfinite(rn):
             break
         if rn <= atol:
-            return _polish(residual, jacobian, x, r, rn, it - 1, polish)
+            return _polish(residual, jacobian, x, r, rn, it - 1 + its, polish, lu)
         K = jacobian(x).tocsc()
         try:
-            dx = spla.splu(K).solve(r)
+            lu = spla.splu(K)
+            dx = lu.solve(r)
         except RuntimeError as exc:  # exactly singular
             raise ConvergenceError(f"{what}: singular tangent stiffness ({exc}); residual norm {rn:.3e} N")
         if not np.all(np.isfinite(dx)):
@@ -85,17 +106,18 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
         best = min(best, rn)
         if (stall >= 3 and rn <= 100 * atol) or \
                 (np.linalg.norm(step * dx, np.inf) <= 1e-15 * max(1.0, np.linalg.norm(x, np.inf)) and rn <= 1e3 * atol):
-            return x, rn, it
+            return x, rn, it + its, lu
     raise ConvergenceError(f"{what} did not converge: residual norm {rn:.3e} N after {max_iter} Newton "
                            f"iterations (tolerance {atol:.3e} N)")
 
 
-def _polish(residual, jacobian, x, r, rn, its, n):
+def _polish(residual, jacobian, x, r, rn, its, n, lu=None):
     for _ in range(int(n)):
         if rn == 0.0:
             break
         try:
-            dx = spla.splu(jacobian(x).tocsc()).solve(r)
+            lu = spla.splu(jacobian(x).tocsc())
+            dx = lu.solve(r)
         except RuntimeError:
             break
         x1 = x + dx
@@ -104,7 +126,7 @@ def _polish(residual, jacobian, x, r, rn, its, n):
         if not rn1 <= 0.25 * rn:
             break
         x, r, rn, its = x1, r1, rn1, its + 1
-    return x, rn, its
+    return x, rn, its, lu
 
 
 def _line_search(residual, x, r, rn, dx, enabled=True, max_evals=10):
@@ -162,13 +184,15 @@ def _line_search(residual, x, r, rn, dx, enabled=True, max_evals=10):
 
 
 def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_steps=1,
-                 adopt=True, polish=0) -> StaticState:
+                 adopt=True, polish=0, chord=None) -> StaticState:
     """Static equilibrium of ``system`` (rates zero) under its static regularisation.
 
     ``q_full0``: initial guess (full coordinates; default the system's reference configuration).
     ``rtol``: residual tolerance relative to the force scale (largest of the applied loads and the
     initial internal forces, at least 1 N). ``load_steps``: initial number of homotopy steps.
     ``polish``: extra Newton steps down to the round-off floor once converged (see :func:`newton`).
+    ``chord``: a factorised static tangent near the start to iterate with first (:func:`newton`);
+    the last factorisation is returned in ``info["tangent_lu"]`` for the next solve nearby.
     With ``adopt`` the equilibrium becomes ``system``'s reference configuration and stick anchors
     are reset there. Raises ConvergenceError (with the residual norm) when Newton fails.
     """
@@ -193,8 +217,9 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         target = min(1.0, lam + dlam)
         shift = (1.0 - target) * r0
         try:
-            x_new, rn, it = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter,
-                                   polish=polish if target >= 1.0 else 0)
+            x_new, rn, it, lu = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter,
+                                       polish=polish if target >= 1.0 else 0,
+                                       chord=chord if lam == 0.0 and target >= 1.0 else None)
         except ConvergenceError as err:
             last_err = err
             dlam *= 0.5
@@ -205,7 +230,7 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         x, lam, iters = x_new, target, iters + it
         dlam = min(2 * dlam, 1.0)
     q_full = s.expand(x, base)
-    info = {"force_scale_N": scale}
+    info = {"force_scale_N": scale, "tangent_lu": lu}
     # load carried by the regularisation (fixed-only-in-statics DOFs and static springs), ~0 N
     reg = system.info.get("static") or {}
     extra = [i for i in reg.get("fix", ()) if not system.fixed_mask[i]]

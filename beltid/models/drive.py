@@ -158,7 +158,15 @@ class DriveFrequencySolver:
         Fs = list(dict.fromkeys(float(F) for F in tensions))
         todo = [F for F in Fs if (F, EI, masses, n_modes) not in self.cache]
         if todo:
-            if not self.lattice or not EI > 0:
+            if not EI > 0:
+                # EI = 0 (the lower bound): no bending stiffness to differentiate; a forward
+                # difference over 1e-4 of the lattice origin instead
+                h = 1e-4 * self.LATTICE_ORIGIN
+                res = self._solve([(F, E) for F in todo for E in (EI, h)], masses, n_modes)
+                for i, F in enumerate(todo):
+                    f0, f1 = res[2 * i][0], res[2 * i + 1][0]
+                    self.cache[(F, EI, masses, n_modes)] = (f0, (f1 - f0) / h)
+            elif not self.lattice:
                 for F, fd in zip(todo, self._solve([(F, EI) for F in todo], masses, n_modes)):
                     self.cache[(F, EI, masses, n_modes)] = fd
             else:

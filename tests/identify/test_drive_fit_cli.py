@@ -1,0 +1,112 @@
+"""The drive fit through the command line (small meshes): the same EI with and without
+``--jobs 2``, the analytic Jacobian against differences of the fit's own model, and the
+progress output when standard error is not a terminal (issue 12; issue 14 item 10)."""
+
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from beltid.cli.main import cli
+from beltid.executor import Executor
+from tests.conftest import DATA
+
+TABLE = DATA / "span_frequencies.csv"
+
+
+def _subset(tmp_path, tensions=(198.0, 693.0)):
+    """The published table at two tensions (a short fit)."""
+    lines = [ln for ln in TABLE.read_text().splitlines() if ln and not ln.startswith("#")]
+    head, rows = lines[0], lines[1:]
+    col = head.split(",").index("tension_N")
+    keep = [r for r in rows if float(r.split(",")[col]) in tensions]
+    p = tmp_path / "freqs.csv"
+    p.write_text("\n".join([head] + keep) + "\n")
+    return p
+
+
+def _fit(path, *extra):
+    r = CliRunner().invoke(cli, ["fit-ei", str(path), "--model", "drive", "--elements", "16",
+                                 "--format", "json", *extra])
+    assert r.exit_code == 0, r.output
+    return json.loads(r.stdout)
+
+
+def test_drive_fit_same_EI_with_two_jobs(tmp_path):
+    p = _subset(tmp_path)
+    a = _fit(p)
+    b = _fit(p, "--jobs", "2")
+    ea, eb = a["parameters"]["EI"]["value"], b["parameters"]["EI"]["value"]
+    assert ea == pytest.approx(eb, rel=1e-9, abs=1e-12)
+    assert a["parameters"]["EI"]["std"] == pytest.approx(b["parameters"]["EI"]["std"], rel=1e-6)
+
+
+def test_least_squares_jacobian_is_the_derivative_of_the_model():
+    """The EI column the fit gets (analytic, per rib) against a central difference of the same
+    predictor, and a non-EI column (tension offset) by the solver's own differences."""
+    from beltid.identify.span_ei import effect_context, make_predictor, parameter_specs
+    from beltid.io import load_config
+    from beltid.models.drive import DriveFrequencySolver
+
+    cfg = load_config(None, ["simulator.elements=16"])
+    s = DriveFrequencySolver(cfg)
+    effects = {"tension-offset": {}}
+    ctx = effect_context(cfg, "drive")
+    specs, fixed = parameter_specs("drive", effects, cfg, ctx)
+    names = [sp.name for sp in specs]
+    predict = make_predictor("drive", cfg, fixed, s, effects, ctx)
+    F, mode = np.repeat([198.0, 495.0], 3), np.tile([1, 2, 3], 2)
+
+    def px(x):
+        return predict(dict(zip(names, x)), F, mode)
+
+    x = np.array([3e-3 if nm == "EI" else 2.0 for nm in names])
+    J = s.least_squares_jacobian(px, names, ctx["ribs"], [1e-3 if nm == "EI" else 10.0 for nm in names])(x)
+    for j, nm in enumerate(names):
+        h = 1e-3 * abs(x[j])
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        fd = (px(xp) - px(xm)) / (2 * h)
+        np.testing.assert_allclose(J[:, j], fd, rtol=2e-3, atol=1e-6 * np.abs(fd).max())
+    s.close()
+
+
+def test_executor_progress_is_one_line_without_carriage_returns(monkeypatch):
+    """With standard error not a terminal: no tqdm frames, one summary line for all batches of
+    all open executors, written when the last one closes."""
+    buf = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", buf)
+    a, b = Executor(1, desc="drive model"), Executor(1, desc="other")
+    assert a.map(abs, [-1, -2, -3]) == [1, 2, 3]
+    assert b.map(abs, [-4, -5]) == [4, 5]
+    a.map(abs, [-6])
+    a.close()
+    assert buf.getvalue() == ""                     # b still open
+    b.close()
+    out = buf.getvalue()
+    assert "\r" not in out
+    assert out.count("\n") == 1 and out.startswith("beltid: drive model: 6 runs in ")
+
+
+@pytest.mark.slow
+def test_cli_progress_in_a_log_file(tmp_path):
+    """``beltid fit-ei ... --model drive 2> err.txt``: the log holds no carriage return and one
+    summary line of the drive solves."""
+    p = _subset(tmp_path, (198.0,))
+    err = tmp_path / "err.txt"
+    with open(err, "w") as fe:
+        r = subprocess.run([sys.executable, "-c", "from beltid.cli.main import cli; cli()",
+                            "fit-ei", str(p), "--model", "drive", "--elements", "16",
+                            "--format", "json"],
+                           stdout=subprocess.PIPE, stderr=fe, text=True, timeout=600)
+    assert r.returncode == 0, err.read_text()
+    log = err.read_text()
+    assert "\r" not in log
+    summary = [ln for ln in log.splitlines() if ln.startswith("beltid: drive model:")]
+    assert len(summary) == 1, log
+    assert json.loads(r.stdout)["parameters"]["EI"]["value"] >= 0
