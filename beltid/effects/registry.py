@@ -194,23 +194,29 @@ class _Registry(Mapping):
 
     def __init__(self):
         self._effects: dict | None = None
-        self.plugin_errors: list = []
+        self._errors: list = []
+
+    @property
+    def plugin_errors(self) -> list:
+        """Why installed plugins were not loaded (one sentence each)."""
+        self._load()
+        return self._errors
 
     def _load(self) -> dict:
         if self._effects is None:
             effects = _builtin()
-            self.plugin_errors = []
+            self._errors = []
             for ep in _entry_points():
                 where = f"entry point '{ep.name} = {ep.value}' ({ENTRY_POINT_GROUP})"
                 try:
                     eff = _as_effect(ep.load(), where)
                 except Exception as exc:  # a broken plugin must not break beltid
-                    self.plugin_errors.append(f"{where}: {type(exc).__name__}: {exc}")
+                    self._errors.append(f"{where}: {type(exc).__name__}: {exc}")
                     log.warning("effect plugin not loaded: %s: %s", where, exc)
                     continue
                 if eff.name in effects:
                     msg = f"{where}: effect '{eff.name}' is already registered; ignored"
-                    self.plugin_errors.append(msg)
+                    self._errors.append(msg)
                     log.warning(msg)
                     continue
                 dist = getattr(getattr(ep, "dist", None), "name", None)

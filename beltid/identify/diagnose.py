@@ -453,9 +453,9 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
 
 def candidates_for(model: str, exclude=()) -> list:
     """Candidate (effect, given values) pairs of the registry that apply to ``model``: each effect
-    once as it is, once per further member of an exclusive parameter group (e.g. tension-offset
-    as dF_N and, with dF_N = 0, as scale), and once per declared variant (e.g. added-mass with a
-    free position)."""
+    once as it is, once per further member of an exclusive parameter group (e.g. a tension
+    offset fitted as dF_N and, with dF_N = 0, as a scale), and once per declared variant (e.g. a
+    point mass with a free position)."""
     out = []
     for n, e in EFFECTS.items():
         if model not in e.models or n in exclude:
