@@ -94,27 +94,52 @@ class EffectOption(click.Option):
                      if names else "No effect applies to this command's models.")
         return super().get_help_record(ctx)
 
+    def handle_parse_result(self, ctx, opts, args):
+        # the model this run uses (its --model, given anywhere on the line, or the default), so
+        # that an effect is checked against that model and not only against all of them
+        ctx.meta["beltid.effect_model"] = None
+        models = command_models(ctx.command, self.models)
+        if len(models) == 1:
+            ctx.meta["beltid.effect_model"] = models[0]
+        else:
+            mp = next((p for p in ctx.command.params if p.name == "model"), None)
+            if mp is not None:
+                m = ctx.params.get("model") or opts.get("model") or mp.get_default(ctx)
+                if m in models:
+                    ctx.meta["beltid.effect_model"] = m
+        return super().handle_parse_result(ctx, opts, args)
+
     def process_value(self, ctx, value):
         value = super().process_value(ctx, value)
-        eff = self.effects_for(ctx)
         from beltid.effects.registry import EFFECTS
 
-        models = command_models(ctx.command, self.models)
+        model = ctx.meta.get("beltid.effect_model")
+        models = (model,) if model else command_models(ctx.command, self.models)
+        eff = applicable_effects(models, self.quantities)
+        where = f"model '{model}'" if model else "this command"
         for name in value or ():
-            if name not in eff:
-                known = ", ".join(eff) or "none"
-                if name not in EFFECTS:
-                    why = f"unknown effect '{name}'"
-                elif name in applicable_effects(models):
-                    why = (f"effect '{name}' does not change what this command fits "
-                           f"({', '.join(self.quantities or ())})")
-                else:
-                    why = (f"effect '{name}' does not apply to model{'s' if len(models) > 1 else ''} "
-                           + ", ".join(f"'{m}'" for m in models)
-                           + f" (it applies to: {', '.join(EFFECTS[name].models)})")
-                raise click.BadParameter(f"{why}; effects that apply to this command: {known}",
-                                         ctx=ctx, param=self)
+            if name in eff:
+                continue
+            known = ", ".join(eff) or "none"
+            if name not in EFFECTS:
+                why = f"unknown effect '{name}'"
+            elif name in applicable_effects(models):
+                what = " or ".join(_QUANTITY_WORDS.get(q, q) for q in self.quantities or ())
+                why = (f"effect '{name}' does not change {model + ' ' if model else ''}{what}, "
+                       "which this command fits (it changes: "
+                       + ", ".join(getattr(EFFECTS[name], "quantities", ())) + ")")
+            else:
+                why = (f"effect '{name}' does not apply to model{'s' if len(models) > 1 else ''} "
+                       + ", ".join(f"'{m}'" for m in models)
+                       + f" (it applies to: {', '.join(EFFECTS[name].models)})")
+            raise click.BadParameter(f"{why}; effects that apply to {where}: {known}",
+                                     ctx=ctx, param=self)
         return value
+
+
+#: How the --effect messages name what a fit compares.
+_QUANTITY_WORDS = {"frequency": "natural frequencies", "damping": "damping ratios",
+                   "longitudinal": "longitudinal frequencies and damping"}
 
 
 def effect_option(f=None, *, models=None, quantities=None):

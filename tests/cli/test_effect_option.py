@@ -67,3 +67,20 @@ def test_fit_ei_rejects_an_effect_that_changes_no_frequency():
     r = run("fit-ei", "x.csv", "--effect", "hysteretic-damping")
     assert r.exit_code == 2 and "hysteretic-damping" in r.stderr
     assert "hysteretic-damping" not in effect_help(("fit-ei",))
+
+
+def test_checked_against_the_model_of_the_run_wherever_model_is_given():
+    """end-restraint applies to the span model only: accepted with --model span, refused with
+    --model string whether --model comes before or after --effect."""
+    from tests.conftest import DATA
+
+    freqs = DATA / "span_frequencies.csv"
+    for args in (["--model", "string", "--effect", "end-restraint"],
+                 ["--effect", "end-restraint", "--model", "string"]):
+        r = run("fit-ei", freqs, *args)
+        assert r.exit_code == 2 and r.stdout == ""
+        assert "does not apply to model 'string'" in r.stderr
+        assert "effects that apply to model 'string': tension-offset, bending-stiffness" in r.stderr
+    ok = run("fit-ei", freqs, "--effect", "end-restraint", "--model", "span", "--format", "csv")
+    assert ok.exit_code == 0, ok.output
+    assert "end-restraint.k_theta_Nm_per_rad" in ok.stdout
