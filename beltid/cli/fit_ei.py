@@ -39,6 +39,6 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     if diagnose:
         for note in result.extra["residual_structure"]["notes"]:
             click.echo("beltid: " + note, err=True)
-        click.echo("beltid: " + result.extra["diagnosis"]["verdict"], err=True)
+        click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_ei,
            argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)

@@ -60,6 +60,6 @@ def command(damping, model, method, from_store, elements, jobs, segment_s, avera
     if diagnose:
         for note in result.extra["residual_structure"]["notes"]:
             click.echo("beltid: " + note, err=True)
-        click.echo("beltid: " + result.extra["diagnosis"]["verdict"], err=True)
+        click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_rayleigh,
            argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)

@@ -154,6 +154,10 @@ def to_table(result: FitResult, max_rows: int = 40) -> str:
             out.append("  " + "  ".join(c.rjust(w) for c, w in zip(r, widths)))
         if len(t.measured) > max_rows:
             out.append(f"  ... {len(t.measured) - max_rows} more rows (use --format json)")
+    if (result.extra or {}).get("diagnosis"):
+        from beltid.report.diagnosis import diagnosis_table
+
+        out.append(diagnosis_table(result.extra["diagnosis"]).rstrip("\n"))
     if result.run_id:
         out.append(f"stored as run {result.run_id}")
     return "\n".join(out) + "\n"
