@@ -27,6 +27,7 @@ _COMMANDS = [
     "simulate",
     "batch",
     "effects",
+    "diagnose",
 ]
 
 
