@@ -71,7 +71,9 @@ def check_table(table, sensor_names, *, n_free: int, lines=None, need_sensor=Fal
     pts = set(zip(np.asarray(table.tension_N, float).tolist(), np.asarray(table.mode).tolist()))
     nT = len(set(np.asarray(table.tension_N, float).tolist()))
     if len(pts) <= n_free:
-        raise InputError(f"the table has {nT} tension(s) and {len(pts)} distinct (tension, mode) "
+        what = (f"one tension only ({float(table.tension_N[0]):g} N)" if nT == 1
+                else f"{nT} tensions")
+        raise InputError(f"the table holds {what} and {len(pts)} distinct (tension, mode) "
                          f"point(s): {n_free} parameter(s) need at least {n_free + 1} (give more "
                          "tensions or modes)", path=src, column="tension_N", row=row_of(0) or 2)
     if nT == 1:

@@ -8,8 +8,9 @@ drives it there and the time integration gives the response at the config's sens
 measured record); then H1 (:func:`beltid.signal.h1.frf_from_timeseries`) and the circle fit
 (:func:`beltid.signal.circle_fit.find_mode_bands`, :func:`~beltid.signal.circle_fit.circle_fit_mode`)
 exactly as for measured records. The only help the route gets from the model is where to look:
-the peak of mode k is searched within +-12 % of the model's undamped frequency of order k (the
-drive's FRF also shows pulley and lower-span modes).
+the peak of mode k is searched within +-30 % of the model's undamped frequency of order k (the
+drive's FRF also shows pulley and lower-span modes), with a peak height of 5x (not 10x) the
+noise floor, since the model says a mode is there.
 
 Record settings: line spacing such that the smallest half-power band of the table at that
 tension holds ``LINES_PER_HALF_POWER`` lines (resolution bias of the damping about 4 %, see
@@ -36,7 +37,10 @@ from beltid.executor import Executor
 LINES_PER_HALF_POWER = 6.0
 DEFAULT_AVERAGES = 6
 FORCE_RMS_N = 0.1
-SEARCH_FRACTION = 0.12
+SEARCH_FRACTION = 0.3
+#: Peak height over the noise floor asked of a peak where the model has a mode (the circle-fit
+#: command asks 10x where nothing is known).
+SEARCH_SNR = 5.0
 
 
 def _config_with(cfg_data: dict, values: dict, transducer) -> dict:
@@ -101,7 +105,8 @@ def _run_tension(task):
         for k, fk in enumerate(f_model, start=1):
             rng = ((1 - SEARCH_FRACTION) * fk, (1 + SEARCH_FRACTION) * fk)
             try:
-                bands = find_mode_bands(frf, None, f_range_Hz=rng, all_candidates=True)
+                bands = find_mode_bands(frf, None, f_range_Hz=rng, all_candidates=True,
+                                        snr=SEARCH_SNR)
                 band = min(bands, key=lambda bb: abs(0.5 * (bb[0] + bb[1]) - fk))
                 ft = circle_fit_mode(frf, band, mode=k)
             except InputError as exc:

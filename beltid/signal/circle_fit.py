@@ -76,6 +76,10 @@ BAND_FRACTION = 0.35
 MIN_POINTS = 5
 #: Coherence below which FRF lines are not searched for peaks (FRFs estimated from time series).
 TRUST_COHERENCE = 0.5
+#: An automatically found peak whose points lie this far off their circle (relative to the
+#: radius), or sweep it backwards this often, is noise and skipped (see :func:`circle_fit`).
+NOISE_CIRCLE_RMS = 0.10
+NOISE_BACKWARD_STEPS = 0.25
 #: Peak detection: prominence (dB) and height over the noise floor (multiples of its std).
 MIN_PROMINENCE_DB = 6.0
 NOISE_SNR = 10.0
@@ -712,11 +716,15 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
                      + f"); use a line spacing of {df_need:.3g} Hz or finer (segments of at least "
                      f"{1.0 / df_need:.3g} s)")
     if enbw is not None:
+        if bias > MAX_RESOLUTION_BIAS and lines_hp >= min_lines_half_power:
+            # a bias the circle cannot show: part of the stated uncertainty
+            eta_std = float(np.hypot(eta_std, bias * eta))
         if bias > MAX_RESOLUTION_BIAS:
             t_need = enbw * math.sqrt(2.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
             warns.append(f"{where}: window leakage probably biases the damping high by about "
                          f"{100 * bias:.0f} % (analysis bandwidth {enbw * df:.3g} Hz against a "
-                         f"half-power bandwidth of {bw:.3g} Hz): estimate the FRF with longer "
+                         f"half-power bandwidth of {bw:.3g} Hz; included in the uncertainty): "
+                         "estimate the FRF with longer "
                          f"segments (at least {t_need:.3g} s, i.e. a finer resolution)")
     if rms > MAX_CIRCLE_RMS * radius:
         warns.append(f"{where}: the points lie poorly on a circle (rms distance "
@@ -803,7 +811,8 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
     be fitted are skipped with a warning naming the FRF and the peak's frequency, and the next
     peak takes their mode number; fewer peaks than ``n_modes`` is an InputError, fewer *fitted*
     ones a warning, and no fit at all over every FRF a :class:`~beltid.errors.ConvergenceError`
-    (exit status 3).
+    (exit status 3). An automatic peak also counts as unfittable when its points are noise
+    (:data:`NOISE_CIRCLE_RMS`, :data:`NOISE_BACKWARD_STEPS`).
     """
     from beltid.errors import ConvergenceError
 
@@ -840,6 +849,9 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
                 break
             try:
                 ft = circle_fit_mode(frf, b, mode=m + 1, **kw)
+                noise = _looks_like_noise(ft)
+                if noise:
+                    raise InputError(noise)
             except InputError as exc:
                 skipped += 1
                 reason = str(exc).split(": ", 1)[-1]
@@ -855,6 +867,21 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
         raise ConvergenceError(f"no peak of the {len(frfs)} FRF(s) could be fitted ({skipped} "
                                "skipped): " + " | ".join(out.warnings))
     return out
+
+
+def _looks_like_noise(ft) -> str:
+    """Why an automatically found peak is noise rather than a mode ('' if it is not): its points
+    lie far from any circle or sweep it back and forth. A mode's points, even on coarse lines or
+    with leakage, lie within a few % of the radius on a monotonic sweep (the noise "peaks" of H1
+    outside an excitation band: 12-23 % and a quarter of the steps backwards)."""
+    rel = ft.circle_rms / ft.radius if ft.radius > 0 else np.inf
+    back = float(np.mean(np.diff(ft.theta_deg) < 0)) if ft.theta_deg.size > 1 else 0.0
+    if rel > NOISE_CIRCLE_RMS:
+        return (f"its points lie {100 * rel:.0f} % of the radius off a circle (noise, not a mode; "
+                f"more than {100 * NOISE_CIRCLE_RMS:.0f} %)")
+    if back > NOISE_BACKWARD_STEPS:
+        return (f"{100 * back:.0f} % of its points sweep the circle backwards (noise, not a mode)")
+    return ""
 
 
 class CircleFits(list):
