@@ -278,10 +278,31 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
             if X_old is not None and not np.allclose(X_old / X_old[-1], sysm.mesh.X / sysm.mesh.X[-1],
                                                      rtol=0, atol=1e-12):
                 q_start = _transfer(q_start, np.asarray(X_old, float), sysm)
-            return _solve_drive(sysm, q_start, L_start, match, kw, F, C, lam, L_geom, warm=True)
+            sysm = _solve_drive(sysm, q_start, L_start, match, kw, F, C, lam, L_geom, warm=True)
+            sysm.info["assembly"]["penalty"] = (contact_stiffness, penetration_ratio)
+            return sysm
         except ConvergenceError:
             pass          # continuation failed (or found an implausible state): cold start
-    return _solve_drive(_assemble(L_ref, **kw), None, L_ref, match, kw, F, C, lam, L_geom)
+    sysm = _solve_drive(_assemble(L_ref, **kw), None, L_ref, match, kw, F, C, lam, L_geom)
+    sysm.info["assembly"]["penalty"] = (contact_stiffness, penetration_ratio)
+    return sysm
+
+
+def tension_changes(system):
+    """(changes(d), step) for :func:`drive_variant`: the span force F + d (N) with what follows
+    from it (stretch, penalty stiffness by the penalty rule, slider force, lift-off mesh), for
+    tension sensitivities."""
+    rec = system.info["assembly"]
+    kw = rec["kw"]
+    F, EA, R = kw["F"], kw["EA"], kw["R"]
+    k_given, ratio = rec.get("penalty", (None, 1e-4))
+
+    def changes(d):
+        Fd = F + d
+        return {"F": Fd, "lam": stretch_from_tension(Fd, EA),
+                "k_P": k_given or penalty_from_tension(Fd, R, ratio)}
+
+    return changes, 1e-4 * F
 
 
 def _solve_drive(sysm, q_start, L_ref, match, kw, F, C, lam, L_geom, warm=False):

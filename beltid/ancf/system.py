@@ -498,6 +498,10 @@ class MechanicalSystem:
     def force_jacobians_full_base(self, q, base, t):
         """K = -df/dq at free DOFs q with fixed DOFs taken from ``base`` (rates zero)."""
         tK, _ = self.jacobian_triplets(self.expand(q, base), np.zeros(self.n_full), t)
+        if self.n_dof <= 200:
+            # small systems: a dense sum and one CSC conversion is ~2x faster than COO -> CSR
+            # (sorting ~25k duplicates) and the CSR -> CSC the LU wants (measured, 32 elements)
+            return sp.csc_matrix(triplets_to_csr(tK, self.free_index, self.n_dof, dense=True))
         return tK.to_csr(self.free_index, self.n_dof)
 
     def adopt_equilibrium(self, q_full):

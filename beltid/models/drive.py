@@ -38,7 +38,8 @@ def drive_options(cfg, elements=None) -> dict:
 def _solve_linear(task):
     """(F, EI, masses, n_modes, options, pairs, start[, derivative]) -> (upper-span frequencies
     (Hz) by linearised modes, their derivatives d f/d EI (Hz per N m^2, whole belt; None without
-    ``derivative``), the static state to continue from).
+    ``derivative``), the static state to continue from; with ``derivative="tension"`` the state's
+    ``info["df_dF"]`` holds d f/d F (Hz/N) too).
 
     ``start``: a StaticState of the same tension (continuation), optionally carrying a
     first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
@@ -48,7 +49,7 @@ def _solve_linear(task):
     from beltid.ancf import StaticState, build_drive, upper_span_frequencies
 
     F, EI, masses, n, opts, pairs, start = task[:7]
-    derivative = bool(task[7]) if len(task) > 7 else False
+    derivative = task[7] if len(task) > 7 else False     # True, or "tension": d f/d F too
     start = _predicted_start(start, EI)
     # build_drive restarts cold itself if the continuation fails or ends implausibly
     system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses], initial_state=start,
@@ -60,8 +61,11 @@ def _solve_linear(task):
     if derivative and EI > 0:
         from beltid.models.drive_sensitivity import upper_span_sensitivity
 
-        f, df, extra = upper_span_sensitivity(system, n, method=method, full_output=True)
+        f, df, extra = upper_span_sensitivity(system, n, method=method, full_output=True,
+                                              tension=derivative == "tension")
         info["predictor"] = (float(EI), extra["dq"], float(extra["dL"]))
+        if "df_dF" in extra:
+            info["df_dF"] = np.asarray(extra["df_dF"])
     else:
         f = upper_span_frequencies(system, n, method=method)
     light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
@@ -114,19 +118,24 @@ class DriveFrequencySolver:
         self._own_executor = executor is None
         self.lattice = float(lattice) if lattice else 0.0
         self.cache: dict = {}            # (F, EI, masses, n_modes) -> (f, df/dEI)
+        self.dfdF: dict = {}             # (F, masses, n_modes, EI solved) -> d f/d F or None
         self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
         self.states: dict = {}           # (tension, masses) -> [(EI, StaticState)] for continuation
         self.n_solves = 0
         self.last_call = None
+        self.want_tension = False        # nodes also carry d f/d F (tension-offset fits)
+        self._tangent = None             # linear expansion answering the Jacobian's calls
 
     # ---- exact solves --------------------------------------------------------------------------
     def _solve(self, jobs, masses, n_modes):
         """Exact solves (with derivatives) of [(F, EI)], with continuation; returns [(f, df/dEI)]."""
-        tasks = [(F, EI, masses, n_modes, self.options, self.pairs, self._start(F, EI, masses), True)
+        mode = "tension" if self.want_tension else True
+        tasks = [(F, EI, masses, n_modes, self.options, self.pairs, self._start(F, EI, masses), mode)
                  for F, EI in jobs]
         out = []
         for (F, EI), (f, df, state) in zip(jobs, self.executor.map(_solve_linear, tasks)):
             self.states.setdefault((F, masses), []).append((EI, state))
+            self.dfdF[(F, masses, n_modes, float(EI))] = state.info.get("df_dF")
             out.append((np.asarray(f), None if df is None else np.asarray(df)))
         self.n_solves += len(jobs)
         return out
@@ -216,6 +225,11 @@ class DriveFrequencySolver:
     def __call__(self, tension_N, mode, EI, masses=()):
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
+        tg = self._tangent
+        if tg is not None and tuple(masses) == tg["masses"] and F.shape == tg["F"].shape:
+            # inside the Jacobian: the first-order expansion about the base call (chain rule
+            # through whatever maps the parameters to the effective tension)
+            return tg["f"] + tg["dfdF"] * (F - tg["F"]) + tg["dfdEI"] * (float(EI) - tg["EI"])
         self.last_call = (F.copy(), mode.copy(), float(EI), tuple(masses))
         res = self.frequencies(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
@@ -227,31 +241,78 @@ class DriveFrequencySolver:
         res = self.derivatives(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
 
+    def jacobian_F(self, tension_N, mode, EI, masses=()):
+        """d f/d F (Hz/N) at the points (tension_N, mode): analytic at the exact solves (the
+        lattice nodes), linear in ln EI between two nodes (used for the Jacobian only)."""
+        F = np.asarray(tension_N, dtype=float)
+        mode = np.asarray(mode, dtype=int)
+        n_modes = int(mode.max())
+        masses = tuple((float(m), float(x)) for m, x in masses)
+        self.frequencies(np.unique(F), EI, masses, n_modes)
+        out = {}
+        for Fk in np.unique(F):
+            Fk = float(Fk)
+            Es, w = self._support(float(EI))
+            missing = [E for E in Es if self.dfdF.get((Fk, masses, n_modes, E)) is None]
+            if missing:                   # solved before tension derivatives were wanted
+                want, self.want_tension = self.want_tension, True
+                try:
+                    self._solve([(Fk, E) for E in missing], masses, n_modes)
+                finally:
+                    self.want_tension = want
+            out[Fk] = sum(wi * self.dfdF[(Fk, masses, n_modes, E)] for E, wi in zip(Es, w))
+        return np.array([out[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
+
+    def _support(self, EI):
+        """The exact solves behind the value at EI and their linear weights in ln EI."""
+        if not self.lattice or not EI > 0:
+            return ([EI, 1e-4 * self.LATTICE_ORIGIN], [1.0, 0.0]) if not EI > 0 else ([EI], [1.0])
+        du = np.log1p(self.lattice)
+        x = np.log(EI / self.LATTICE_ORIGIN) / du
+        k = int(np.floor(x))
+        t = x - k
+        if t < 1e-12 or t > 1 - 1e-12:
+            return [float(self._node_EI(int(round(x))))], [1.0]
+        return [float(self._node_EI(k)), float(self._node_EI(k + 1))], [1.0 - t, t]
+
     def least_squares_jacobian(self, predict_x, names, ribs, scales=None):
         """A Jacobian function x -> d predict_x/dx (n_points, n_params) for least squares, where
         ``predict_x(x)`` calls this solver once (as ``span_ei`` does): the ``EI`` column (per rib)
         from the analytic derivative at the call ``predict_x`` made (chain rule: EI whole belt =
-        ribs x EI per rib), any other column by central differences of ``predict_x`` with the
-        step 1e-3 ``scales[j]`` (the parameter's typical size; default max(|x_j|, 1)): large
-        enough that the ~5e-9 round-off of exact solves at a new tension stays below 1e-3 of
-        the difference."""
+        ribs x EI per rib); any other column by central differences of ``predict_x`` with the
+        step 1e-3 ``scales[j]`` (the parameter's typical size; default max(|x_j|, 1)), during
+        which this solver answers with its first-order expansion in the effective tension and
+        EI (analytic d f/d F, :func:`beltid.ancf.drive.tension_changes`): the tension-offset
+        columns cost no solve. A call with other point masses (added-mass) is solved exactly."""
         names = list(names)
+        if any(nm != "EI" for nm in names):
+            self.want_tension = True
 
         def jac(x):
             x = np.asarray(x, float)
             f0 = predict_x(x)
             J = np.empty((f0.size, x.size))
+            base = self.last_call
+            if base is not None:
+                F, mode, EI, masses = base
+                dEI = self.jacobian_EI(F, mode, EI, masses)
             for j, nm in enumerate(names):
-                if nm == "EI" and self.last_call is not None:
-                    predict_x(x)
-                    F, mode, EI, masses = self.last_call
-                    J[:, j] = self.jacobian_EI(F, mode, EI, masses) * ribs
+                if nm == "EI" and base is not None:
+                    J[:, j] = dEI * ribs
                     continue
                 h = 1e-3 * (scales[j] if scales is not None else max(abs(x[j]), 1.0))
                 xp, xm = x.copy(), x.copy()
                 xp[j] += h
                 xm[j] -= h
-                J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
+                # tension parameters: differences of the first-order expansion (no solves);
+                # a parameter that moves a point mass: differences of exact solves
+                if base is not None:
+                    self._tangent = {"F": F, "EI": EI, "masses": masses, "f": f0,
+                                     "dfdF": self.jacobian_F(F, mode, EI, masses), "dfdEI": dEI}
+                try:
+                    J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
+                finally:
+                    self._tangent = None
             return J
 
         return jac

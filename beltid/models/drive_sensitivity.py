@@ -156,83 +156,117 @@ def eigenvector_derivative(K, M, phi, lam, dK, dM, dlam):
     return v + c * phi
 
 
+def EI_changes(system):
+    """(changes(d), step) of p = EI (N m^2, whole belt) for :func:`parameter_derivatives`: the
+    lift-off mesh moves with EI as in :func:`beltid.ancf.build_drive` (unless held by mesh_EI)."""
+    kw = system.info["assembly"]["kw"]
+    EI = float(kw["EI"])
+    if not EI > 0:
+        raise InputError("EI sensitivities need EI > 0")
+    moving = kw.get("liftoff_mesh", True) and kw.get("mesh_EI") is None
+
+    def changes(d):
+        out = {"EI": EI + d}
+        if moving:
+            out["mesh_EI"] = EI + d
+        return out
+
+    return changes, REL_STEP * EI
+
+
 def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, changes=None,
-                           step=None, full_output=False):
+                           step=None, full_output=False, tension=False):
     """Upper-span frequencies f_k (Hz) of a solved drive and their total derivatives df_k/dp.
 
     ``changes(d)`` -> build-parameter dict of the variant at p + d, with ``step`` the difference
-    step of p (default: p = EI in N m^2, whole belt, the lift-off mesh moving with it as in
-    :func:`build_drive`). Returns
-    (f, df) (n,) each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL."""
+    step of p (default: p = EI in N m^2, whole belt, :func:`EI_changes`). Returns (f, df) (n,)
+    each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL; with
+    ``tension`` the dict also holds ``df_dF`` (Hz/N), the derivative along the span force
+    (:func:`beltid.ancf.drive.tension_changes`), from the same modes."""
+    if changes is None:
+        changes, step = EI_changes(system)
+    directions = [(changes, step)]
+    if tension:
+        from beltid.ancf.drive import tension_changes
+
+        directions.append(tension_changes(system))
+    res = _orders_sensitivity(system, n, method, n_search, directions)
+    fk, dfk, info = res[0], res[1][0], res[2]
+    if tension:
+        info["df_dF"] = res[1][1]
+    if full_output or tension:
+        return fk, dfk, info
+    return fk, dfk
+
+
+def _orders_sensitivity(system, n, method, n_search, directions):
+    """(f_k, [df_k per direction], info of the first direction): see upper_span_sensitivity."""
     from beltid.ancf import linearise
-    from beltid.ancf.modes import classify, modes, order_weights
+    from beltid.ancf.modes import modes, order_weights
 
     if method not in ("weighted", "dominant"):
         raise InputError(f"unknown method {method!r}; use 'weighted' or 'dominant'")
-    kw = system.info["assembly"]["kw"]
-    if changes is None:
-        EI = float(kw["EI"])
-        if not EI > 0:
-            raise InputError("EI sensitivities need EI > 0")
-        step = REL_STEP * EI
-        moving = kw.get("liftoff_mesh", True) and kw.get("mesh_EI") is None
-
-        def changes(d):
-            out = {"EI": EI + d}
-            if moving:
-                out["mesh_EI"] = EI + d
-            return out
     lin = linearise(system)
     with threadpool_limits(1):
         m = modes(lin, min(n_search, lin.n_dof))
         V = np.real(m.shapes)
         lam = np.asarray(m.eigenvalues, float)
         W = order_weights(system, lin.q_full, V, m.shares, n)
-        dq, dL, dK, dM = parameter_derivatives(system, changes, step)
-        dlam = eigenvalue_derivatives(lin.M, V, lam, dK, dM)
-        f = m.frequency_Hz
-        with np.errstate(divide="ignore", invalid="ignore"):
-            df = np.where(lam > 0, f * dlam / (2 * lam), 0.0)
-        members = np.flatnonzero(W.max(axis=1) > 0)
-        if members.size == 0 or np.any(W.sum(axis=0) <= 0):
-            raise InputError("no upper-span transverse mode of some order among the modes searched")
-        fk = (W * f[:, None]).sum(axis=0) / W.sum(axis=0)
-        # members degenerate to round-off (a top/bottom pair whose spans decouple, e.g. order 2):
-        # their shapes are any mix of the pair, so each member gets the pair's mean derivative
-        # (the invariant trace) and no weight change (f_r - f_k = 0 there)
-        degenerate = np.zeros(lam.size, bool)
-        for r in members:
-            near = members[np.abs(lam[members] - lam[r]) <= DEGENERATE * lam[r]]
-            if near.size > 1:
-                degenerate[near] = True
-                df[near] = df[near].mean()
-        if method == "weighted":
-            # weights' change: directional derivative of the weight rule along (dphi, dq)
-            Ks = 0.5 * (lin.K + lin.K.T)
-            mm = np.einsum("ij,ij->j", V, lin.M @ V)
-            dV = np.zeros_like(V)
-            for r in members[~degenerate[members]]:
-                s = 1.0 / np.sqrt(mm[r])
-                dV[:, r] = eigenvector_derivative(Ks, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r]) / s
-            t = 1e-7 / max(1e-12, np.max(np.linalg.norm(dV[:, members], axis=0)
-                                         / np.linalg.norm(V[:, members], axis=0)))
-            Wpm = []
-            for sgn in (1.0, -1.0):
-                qs = lin.q_full + sgn * t * dq
-                Vs = V + sgn * t * dV
-                shares, _ = classify(system, qs, Vs)
-                Wpm.append(order_weights(system, qs, Vs, shares, n))
-            dW = (Wpm[0] - Wpm[1]) / (2 * t)
-            dW[degenerate] = 0.0
-            dfk = ((W * df[:, None]).sum(axis=0) + (dW * (f[:, None] - fk[None, :])).sum(axis=0)) \
-                / W.sum(axis=0)
-        else:
-            j = np.argmax(W, axis=0)
-            fk, dfk = f[j], df[j]
-    if full_output:
-        return fk, dfk, {"modes": m, "weights": W, "dlambda": dlam, "df_modes": df, "dq": dq,
-                         "dL": dL}
-    return fk, dfk
+        out, first = [], None
+        for changes, step in directions:
+            r = _one_direction(system, lin, m, V, lam, W, n, method, changes, step)
+            out.append(r[1])
+            first = r if first is None else first
+        fk = first[0]
+    return fk, out, first[2]
+
+
+def _one_direction(system, lin, m, V, lam, W, n, method, changes, step):
+    """(f_k, df_k, info) of the upper-span orders along one parameter direction."""
+    from beltid.ancf.modes import classify, order_weights
+
+    dq, dL, dK, dM = parameter_derivatives(system, changes, step)
+    dlam = eigenvalue_derivatives(lin.M, V, lam, dK, dM)
+    f = m.frequency_Hz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df = np.where(lam > 0, f * dlam / (2 * lam), 0.0)
+    members = np.flatnonzero(W.max(axis=1) > 0)
+    if members.size == 0 or np.any(W.sum(axis=0) <= 0):
+        raise InputError("no upper-span transverse mode of some order among the modes searched")
+    fk = (W * f[:, None]).sum(axis=0) / W.sum(axis=0)
+    # members degenerate to round-off (a top/bottom pair whose spans decouple, e.g. order 2):
+    # their shapes are any mix of the pair, so each member gets the pair's mean derivative
+    # (the invariant trace) and no weight change (f_r - f_k = 0 there)
+    degenerate = np.zeros(lam.size, bool)
+    for r in members:
+        near = members[np.abs(lam[members] - lam[r]) <= DEGENERATE * lam[r]]
+        if near.size > 1:
+            degenerate[near] = True
+            df[near] = df[near].mean()
+    if method == "weighted":
+        # weights' change: directional derivative of the weight rule along (dphi, dq)
+        Ks = 0.5 * (lin.K + lin.K.T)
+        mm = np.einsum("ij,ij->j", V, lin.M @ V)
+        dV = np.zeros_like(V)
+        for r in members[~degenerate[members]]:
+            s = 1.0 / np.sqrt(mm[r])
+            dV[:, r] = eigenvector_derivative(Ks, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r]) / s
+        t = 1e-7 / max(1e-12, np.max(np.linalg.norm(dV[:, members], axis=0)
+                                     / np.linalg.norm(V[:, members], axis=0)))
+        Wpm = []
+        for sgn in (1.0, -1.0):
+            qs = lin.q_full + sgn * t * dq
+            Vs = V + sgn * t * dV
+            shares, _ = classify(system, qs, Vs)
+            Wpm.append(order_weights(system, qs, Vs, shares, n))
+        dW = (Wpm[0] - Wpm[1]) / (2 * t)
+        dW[degenerate] = 0.0
+        dfk = ((W * df[:, None]).sum(axis=0) + (dW * (f[:, None] - fk[None, :])).sum(axis=0)) \
+            / W.sum(axis=0)
+    else:
+        j = np.argmax(W, axis=0)
+        fk, dfk = f[j], df[j]
+    return fk, dfk, {"modes": m, "weights": W, "dlambda": dlam, "df_modes": df, "dq": dq, "dL": dL}
 
 
 # ---- damping ---------------------------------------------------------------------------------
