@@ -12,15 +12,15 @@ DEFAULT_CONFIG = {
         "EA_N_per_rib": 30400.0,
         "cA_Ns_per_rib": 4.1,
         "EI_Nm2_per_rib": 9.6e-3,
-        "alpha_1_s": 0.0,
-        "beta_s": 0.0,
+        "alpha_1_s": 2.8,                # published Rayleigh damping (1/s)
+        "beta_s": 1.8e-4,                # published, on the bending stiffness (s)
     },
     "rig": {
         "pulley_radius_m": 0.027,
         "center_distance_m": 0.515,
         "friction": 1.2,
         "transducer_mass_kg": 0.020,
-        "excitation_position_m": 0.0,
+        "excitation_position_m": 0.0258,  # shaker near the left end, ~L_sp/20 (assumed)
         "sensor_positions_m": {"quarter": 0.12875, "sixth": 0.08583},
         "span_sensor_positions_m": {"mid": 0.2575, "quarter": 0.12875},
     },
@@ -79,6 +79,9 @@ DEFAULT_FREE_MODES = 3
 DEFAULT_FMIN_HZ = 5.0
 DEFAULT_FMAX_HZ = 300.0
 DEFAULT_LINES = 500
+#: Lines of a linearised FRF (cheap): 0.1 Hz spacing over 5-300 Hz, a few lines inside the
+#: half-power band of every span mode at the config's damping (circle-fit needs >= 3).
+DEFAULT_LINES_LINEAR = 3000
 #: Time-domain FRF: Welch averages (50 % overlap, Hann) and RMS of the random force (N).
 DEFAULT_AVERAGES = 8
 DEFAULT_FORCE_RMS_N = 0.1

@@ -156,12 +156,14 @@ def free(n_modes, amplitude_m, pluck_at_m, step_check, integrator, dt, t_end, mo
 @command.command("frf")
 @click.option("--force-at", "force_at_m", type=float, default=None,
               help="Force point in m from the left tangent point (default "
-                   "rig.excitation_position_m; at a tangent point, where a pinned span does not "
-                   "move, L_sp/20 is used instead with a warning).")
+                   "rig.excitation_position_m, also where a default added mass sits; a point "
+                   "near a tangent point, where the span barely moves, is warned about).")
 @click.option("--fmin", type=float, default=defaults.DEFAULT_FMIN_HZ, show_default=True, help="Lowest line (Hz).")
 @click.option("--fmax", type=float, default=defaults.DEFAULT_FMAX_HZ, show_default=True, help="Highest line (Hz).")
-@click.option("--lines", type=int, default=defaults.DEFAULT_LINES, show_default=True,
-              help="Frequency lines (time method: sets the line spacing (fmax-fmin)/(lines-1)).")
+@click.option("--lines", type=int, default=None,
+              help=f"Frequency lines (default: linear {defaults.DEFAULT_LINES_LINEAR}, ~0.1 Hz "
+                   "over 5-300 Hz, fine enough for circle-fit; time "
+                   f"{defaults.DEFAULT_LINES}, which sets the line spacing (fmax-fmin)/(lines-1)).")
 @click.option("--method", type=click.Choice(["linear", "time"]), default="linear", show_default=True,
               help="linear: linearised model (exact, fast); time: random force, time "
                    "integration, H1 = S_fx/S_ff (Welch, Hann, 50 % overlap).")

@@ -102,8 +102,8 @@ def _checked_value(item: str, sec: str, key: str, text: str, old):
 
     Types come from the key's current value: numbers, integers, true/false, strings (a bare word
     is taken as a string), tables of numbers (sensor positions). ``[effects]`` entries are inline
-    tables of numbers, ``{}`` for an effect with every parameter fitted (the effect registry
-    checks the names of effects and parameters)."""
+    tables of numbers or ``"free"``, ``{}`` for an effect with its default parameters (the effect
+    registry checks the names of effects and parameters)."""
     opt = f"--set '{item}'"
     try:
         val = parse_value(text)
@@ -119,8 +119,9 @@ def _checked_value(item: str, sec: str, key: str, text: str, old):
             raise InputError(f"{opt}: effects.{key} must be an inline table of parameter values, "
                              f"e.g. {{dF_N=0.0}} (or {{}} to fit every parameter), got {text!r}")
         for p, v in val.items():
-            if not _is_number(v):
-                raise InputError(f"{opt}: effects.{key}.{p} must be a finite number, got {v!r}")
+            if not (_is_number(v) or v == "free"):
+                raise InputError(f"{opt}: effects.{key}.{p} must be a finite number (held fixed) "
+                                 f"or \"free\" (fitted), got {v!r}")
         return val
     if isinstance(old, bool):
         ok = isinstance(val, bool)

@@ -164,6 +164,12 @@ def _resolve_effects(cfg, model, cli_effects, warnings):
     from beltid.effects import resolve_effects
 
     eff = resolve_effects(model, tuple(cli_effects or ()), cfg.get("effects"))
+    for name, vals in eff.items():
+        for k, v in (vals or {}).items():
+            if isinstance(v, str):
+                raise InputError(f"effect {name}: {k} = {v!r}: a simulation takes the effect's "
+                                 "values, not fitted ones; give a number (or leave it out for "
+                                 "the default)")
     for name in eff:
         if name not in SIM_EFFECTS:
             raise InputError(f"effect '{name}' is not available in simulate (the ANCF models take "
@@ -180,41 +186,41 @@ def _resolve_effects(cfg, model, cli_effects, warnings):
 
 
 def default_force_point(cfg, span_length_m, warnings, force_at_m=None, model="drive"):
-    """The excitation point (m from the left tangent point) of an FRF or an added mass.
+    """The excitation point (m from the left tangent point): where an FRF's force acts and where a
+    default added mass sits, in ``beltid simulate`` and in the fits alike (one rule).
 
-    ``force_at_m`` given: checked to lie on the span; a point in the end zones (within
-    ``END_ZONE_FRACTION`` of the span from either end) is warned about, and the exact pin of the
-    pinned span, where the response is identically zero, is an InputError. Not given:
-    ``rig.excitation_position_m``; if that lies in an end zone (the default 0.0 is exactly the
-    left tangent point) the force goes to ``DEFAULT_FORCE_FRACTION * L_sp`` instead, with a warning.
+    ``force_at_m`` if given, else ``rig.excitation_position_m``; either must lie on the span
+    [0, L_sp] (InputError) and is used as it is, never moved. A point within ``END_ZONE_FRACTION``
+    of the span from either end is at a support (a pulley tangent point): it is warned about, as
+    the span barely moves there (a force there gives a small FRF, a mass there hardly changes the
+    modes). A force exactly at a pin of the pinned span is refused by :func:`run_frf` (the FRF is
+    identically zero there).
     """
     L = span_length_m
     zone = END_ZONE_FRACTION * L
     if force_at_m is not None:
-        x = float(force_at_m)
+        x, what = float(force_at_m), "--force-at"
         if not (math.isfinite(x) and 0.0 <= x <= L):
             raise InputError(f"--force-at {force_at_m!r} m is outside the upper span [0, {L:.6g}] m "
                              "(measured from the left tangent point)")
-        if model == "span" and (x <= 1e-9 * L or x >= L * (1 - 1e-9)):
-            raise InputError(f"--force-at {x:g} m is a pin of the pinned span: the FRF is "
-                             "identically zero there; excite inside the span")
-        if x < zone or x > L - zone:
-            warnings.append(f"force point {x:g} m is within {zone * 1e3:.3g} mm of a pulley tangent "
-                            "point: the span barely moves there and the FRF is small")
-        return x
-    x = number(cfg, "rig.excitation_position_m")
-    if not 0.0 <= x <= L:
-        raise InputError(f"config rig.excitation_position_m = {x:g} m is outside the upper span "
-                         f"[0, {L:.6g}] m")
+    else:
+        x, what = number(cfg, "rig.excitation_position_m"), "rig.excitation_position_m"
+        if not 0.0 <= x <= L:
+            raise InputError(f"config rig.excitation_position_m = {x:g} m is outside the upper span "
+                             f"[0, {L:.6g}] m (measured from the left tangent point)")
     if x < zone or x > L - zone:
-        new = DEFAULT_FORCE_FRACTION * L
-        warnings.append(f"rig.excitation_position_m = {x:g} m is at the pulley tangent point, where "
-                        f"a pinned span does not move (an FRF would be ~0): the excitation point "
-                        f"(force, default added mass) is placed at {new:.6g} m "
-                        f"(L_sp/{1 / DEFAULT_FORCE_FRACTION:g}) from the left tangent point instead; "
-                        "choose with --force-at or rig.excitation_position_m")
-        x = new
+        warnings.append(f"{what} = {x:g} m is within {zone * 1e3:.3g} mm of a pulley tangent point "
+                        "(a support): the span barely moves there, so a force there gives a small "
+                        "FRF and an added mass there hardly changes the modes; the rig's shaker "
+                        f"sits near L_sp/{1 / DEFAULT_FORCE_FRACTION:g} = "
+                        f"{DEFAULT_FORCE_FRACTION * L:.4g} m (configs/5pk1200.toml)")
     return x
+
+
+def at_pin(x, span_length_m) -> bool:
+    """Whether ``x`` (m from the left tangent point) is a pin of the pinned span."""
+    L = span_length_m
+    return x <= 1e-9 * L or x >= L * (1 - 1e-9)
 
 
 def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=(), length_m=None,
@@ -267,6 +273,11 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
                                  f"span [0, {span_L:.6g}] m")
             if not m_p >= 0:
                 raise InputError(f"effect added-mass: mass_kg must be >= 0, got {m_p!r}")
+            if "position_m" in am and not (END_ZONE_FRACTION * span_L <= x_p
+                                           <= (1 - END_ZONE_FRACTION) * span_L):
+                warnings.append(f"effect added-mass: position_m = {x_p:g} m sits at a support "
+                                "(a pulley tangent point) of the span: it barely moves there and "
+                                "hardly changes the modes")
             masses.append((x_p, m_p))
             settings["added_mass"] = {"mass_kg": m_p, "position_m": x_p}
         pairs = cfg["simulator"].get("mode_pairs", "weighted")

@@ -13,11 +13,11 @@ import time
 import numpy as np
 
 from beltid.defaults import (DEFAULT_AVERAGES, DEFAULT_FMAX_HZ, DEFAULT_FMIN_HZ, DEFAULT_FORCE_RMS_N,
-                             DEFAULT_LINES, FRF_METHODS)
+                             DEFAULT_LINES, DEFAULT_LINES_LINEAR, FRF_METHODS)
 from beltid.errors import InputError
 from beltid.io.config import number, positions
 from beltid.models.virtual_rig import shaker_test
-from beltid.models.build import SimModel, _normals, _path_coordinate, _result, build_model
+from beltid.models.build import SimModel, _normals, _path_coordinate, _result, at_pin, build_model
 from beltid.result import FitResult
 
 
@@ -128,7 +128,7 @@ def modes_json(result: FitResult) -> dict:
                       for m in result.extra["modes"]]}
 
 
-def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, lines=DEFAULT_LINES,
+def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, lines=None,
             method="linear", force_at_m=None, integrator="generalized-alpha", dt=None, t_end=None,
             force_rms_N=DEFAULT_FORCE_RMS_N, seed=0, **build) -> FitResult:
     """Receptance FRFs (m/N) between a transverse force at ``force_at_m`` (m from the left tangent
@@ -136,6 +136,7 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
     ``rig.sensor_positions_m`` (from the right end); belt-weight: axial force and displacement at
     the weight.
 
+    ``lines`` default: ``DEFAULT_LINES_LINEAR`` (linear), ``DEFAULT_LINES`` (time).
     ``method="linear"``: the linearised model at ``lines`` equally spaced lines in [fmin, fmax]
     (complete complex-mode expansion). ``method="time"``: a Gaussian random force band-limited to
     1.25 fmax (RMS ``force_rms_N``), integrated from equilibrium, H1 = S_fx/S_ff
@@ -150,6 +151,8 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
             raise InputError(f"{name} must be a non-negative frequency in Hz, got {v!r}")
     if not fmax > fmin:
         raise InputError(f"need --fmax > --fmin, got {fmin:g} and {fmax:g} Hz")
+    if lines is None:
+        lines = DEFAULT_LINES if method == "time" else DEFAULT_LINES_LINEAR
     if isinstance(lines, bool) or int(lines) != lines or lines < 2:
         raise InputError(f"--lines must be an integer >= 2, got {lines!r}")
     if method not in FRF_METHODS:
@@ -162,6 +165,10 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
         warnings.append("--force-at does not apply to the belt-weight specimen (the force acts on "
                         "the weight); ignored")
     s = sm.system
+    if model == "span" and at_pin(sm.force_at_m, sm.span_length_m):
+        what = "--force-at" if force_at_m is not None else "config rig.excitation_position_m"
+        raise InputError(f"{what} = {sm.force_at_m:g} m is a pin of the pinned span: the FRF is "
+                         "identically zero there; excite inside the span")
     if sm.upper_span:
         X_f = sm.span_X(sm.force_at_m, "--force-at")
         sensors = sm.sensor_points(positions(cfg, "rig.sensor_positions_m"), "rig.sensor_positions_m")

@@ -56,8 +56,14 @@ def test_modes_json_schema_and_kinds():
     dd = json.loads(ok(run("modes", "--damped", "--format", "json")).stdout)
     assert set(dd["modes"][0]) == {"index", "frequency_Hz", "damping_ratio", "kind"}
     # light damping: |lambda|/2pi of the complex modes = the undamped frequencies (the pair
-    # members' kinds may swap: they are 50/50 mixtures of the two spans)
-    np.testing.assert_allclose([m["frequency_Hz"] for m in dd["modes"]], f, rtol=1e-3)
+    # members' kinds may swap: they are 50/50 mixtures of the two spans); the shipped Rayleigh
+    # alpha damps a sub-Hz rigid-body-like mode (slider) strongly, so match each complex mode
+    # to the nearest undamped one
+    fd = np.array([m["frequency_Hz"] for m in dd["modes"]])
+    near = np.array(f)[np.argmin(np.abs(fd[:, None] - np.array(f)[None, :]), axis=1)]
+    sel = (fd > 5.0) & (fd < 1.01 * f[-1])
+    np.testing.assert_allclose(fd[sel], near[sel], rtol=1e-3)
+    assert np.sum(sel) >= 8
 
 
 G = 9.81                   # m/s^2, the simulator's gravity
@@ -87,7 +93,11 @@ def test_belt_weight_longitudinal_mode_vs_one_dof():
     f0, z0 = one_dof_from_EA(EA_WHOLE, CA_WHOLE, L, m, RHO)       # unstretched, equation (10)
     k_ratio = (3 * lam**2 - 1) / 2
     assert m1["frequency_Hz"] == pytest.approx(f0 * np.sqrt(k_ratio), rel=1e-6)
-    assert m1["damping_ratio"] == pytest.approx(z0 * lam**2 / np.sqrt(k_ratio), rel=1e-4)
+    # + the shipped Rayleigh alpha = 2.8 1/s on the belt's own (modal) mass rho L/3 only: point
+    # masses are not Rayleigh-damped (docs/model.md §1)
+    m_eff, w = m + RHO * L / 3, 2 * np.pi * m1["frequency_Hz"]
+    z_alpha = 2.8 * (RHO * L / 3) / (2 * m_eff * w)
+    assert m1["damping_ratio"] == pytest.approx(z0 * lam**2 / np.sqrt(k_ratio) + z_alpha, rel=1e-4)
     assert m1["frequency_Hz"] / f0 - 1 == pytest.approx(0.0064, abs=2e-4)   # the stiffening
 
 
@@ -172,11 +182,11 @@ def test_frf_linear_csv_default_force_point_and_peak(tmp_path):
     store = tmp_path / "frf.h5"
     r = ok(run("frf", "--model", "span", "--elements", "16", "--format", "csv", "--store", str(store),
                "--plot", str(tmp_path / "frf.png")))
-    assert "tangent point" in r.stderr          # rig.excitation_position_m = 0 is moved off the pin
+    assert "tangent point" not in r.stderr and "warning" not in r.stderr   # the rig's shaker point
     lines = r.stdout.splitlines()
     assert lines[0] == "frequency_Hz,re,im,tension_N,sensor"
     rows = [x.split(",") for x in lines[1:]]
-    assert len(rows) == 2 * 500 and {x[4] for x in rows} == {"quarter", "sixth"}
+    assert len(rows) == 2 * 3000 and {x[4] for x in rows} == {"quarter", "sixth"}
     assert {x[3] for x in rows} == {"198"}
     q = np.array([[float(v) for v in x[:3]] for x in rows if x[4] == "quarter"])
     f, H = q[:, 0], q[:, 1] + 1j * q[:, 2]
@@ -187,6 +197,82 @@ def test_frf_linear_csv_default_force_point_and_peak(tmp_path):
     assert np.abs(H[0]) > 0
     assert "frf_quarter" in read_run(store, "last")["series"]
     assert (tmp_path / "frf.png").stat().st_size > 10_000
+
+
+def _circle_fit_rows(csv_text):
+    r = CliRunner().invoke(cli, ["circle-fit", "-", "--format", "csv"], input=csv_text)
+    assert r.exit_code == 0, (r.output, r.exception)
+    lines = r.stdout.splitlines()
+    assert lines[0] == "tension_N,sensor,mode,frequency_Hz,damping_ratio,damping_ratio_std,loss_factor"
+    return [dict(zip(lines[0].split(","), x.split(","))) for x in lines[1:]]
+
+
+def test_span_frf_pipe_circle_fit_recovers_the_rayleigh_damping():
+    """simulate frf | circle-fit - on the shipped config (published alpha = 2.8 1/s, beta =
+    1.8e-4 s on the bending stiffness, docs/model.md (7)): each mode's damping ratio is the
+    closed form of Rayleigh bending damping on a pinned span, xi = alpha/(2 w) + beta w_b^2/(2 w),
+    w_b^2 = EI (k pi/L)^4 / rho (docs/model.md §4.4), and its frequency equation (11)."""
+    r = ok(run("frf", "--model", "span", "--elements", "16", "--format", "csv"))
+    assert "warning" not in r.stderr
+    rows = [x for x in _circle_fit_rows(r.stdout) if x["sensor"] == "sixth"]
+    ref_f = pinned_span_frequencies(EI_WHOLE, RHO, 198.0, SPAN, (1, 2, 3))
+    for k in (1, 2, 3):
+        (x,) = [x for x in rows if abs(float(x["frequency_Hz"]) - ref_f[k - 1]) < 1.0]
+        w = 2 * np.pi * float(x["frequency_Hz"])
+        wb2 = EI_WHOLE * (k * np.pi / SPAN) ** 4 / RHO
+        xi = 2.8 / (2 * w) + 1.8e-4 * wb2 / (2 * w)
+        assert float(x["damping_ratio"]) == pytest.approx(xi, rel=0.01)
+        assert float(x["frequency_Hz"]) == pytest.approx(ref_f[k - 1], rel=2e-4)
+
+
+def test_drive_frf_pipe_circle_fit_matches_the_complex_modes():
+    """simulate frf (16-element drive) | circle-fit -: every mode fitted below 100 Hz is a
+    complex mode of the linearised drive (within 0.5 Hz; above, close triples such as 189/193/195
+    Hz merge into one circle), and the damping ratios of the three lowest modes (the pulley mode
+    and the first span pair) are those of the complex modes within 3 %."""
+    common = ("--elements", "16")
+    r = ok(run("frf", *common, "--format", "csv"))
+    assert "warning" not in r.stderr
+    rows = _circle_fit_rows(r.stdout)
+    modes = json.loads(ok(run("modes", *common, "--damped", "--modes", "12", "--format",
+                              "json")).stdout)["modes"]
+    f_m = np.array([m["frequency_Hz"] for m in modes])
+    z_m = np.array([m["damping_ratio"] for m in modes])
+    low = [x for x in rows if float(x["frequency_Hz"]) < 100.0]
+    assert len(low) >= 6
+    for x in low:
+        f = float(x["frequency_Hz"])
+        k = int(np.argmin(np.abs(f_m - f)))
+        assert abs(f_m[k] - f) < 0.5, (f, f_m)
+        if k < 3:
+            assert float(x["damping_ratio"]) == pytest.approx(z_m[k], rel=0.03)
+
+
+def test_excitation_point_one_rule_and_support_warnings():
+    """The force and a default added mass sit at rig.excitation_position_m (never moved); near a
+    support that is warned about; exactly on the pin of the pinned span the FRF is refused."""
+    from beltid.io import load_config
+    from beltid.models.build import build_model, default_force_point
+
+    cfg = load_config()
+    x0 = cfg["rig"]["excitation_position_m"]
+    assert x0 == pytest.approx(SPAN / 20, abs=1e-4)
+    sm = build_model(cfg, "span", elements=4, effects=("added-mass",))
+    assert sm.settings["added_mass"]["position_m"] == x0 == default_force_point(cfg, SPAN, [])
+    assert not sm.warnings
+    d = json.loads(ok(run("frf", "--model", "span", "--elements", "4", "--lines", "20",
+                          "--format", "json")).stdout)
+    assert d["excitation"]["force_at_m"] == x0
+    near = run("frf", "--model", "span", "--elements", "4", "--lines", "20", "--set",
+               "rig.excitation_position_m=0.005")
+    assert near.exit_code == 0 and "tangent point" in near.stderr and "0.005" in near.stderr
+    pin = run("frf", "--model", "span", "--elements", "4", "--set", "rig.excitation_position_m=0.0")
+    assert pin.exit_code == 2 and "rig.excitation_position_m" in pin.stderr and "pin" in pin.stderr
+    m = run("modes", "--model", "span", "--elements", "4", "--set",
+            "effects.added-mass={position_m=0.001}")
+    assert m.exit_code == 0 and "sits at a support" in m.stderr
+    bw = ok(run("frf", "--model", "belt-weight", "--elements", "4", "--lines", "20"))
+    assert "warning" not in bw.stderr
 
 
 def test_frf_time_method_h1_matches_linearised():
@@ -235,7 +321,7 @@ def test_bad_input_exits_2_and_stores_nothing(tmp_path, monkeypatch, args, needl
 def test_failed_static_solve_exits_3_nothing_stored(tmp_path):
     store = tmp_path / "s.h5"
     ok(run("static", "--model", "span", "--elements", "4", "--store", str(store)))
-    r = run("modes", "--elements", "16", "--set", "belt.EA_N_per_rib=1", "--store", str(store))
+    r = run("modes", "--elements", "16", "--set", "simulator.penetration_ratio=0.9", "--store", str(store))
     assert r.exit_code == 3 and "not converged" in r.stderr and "Nothing was stored" in r.stderr
     assert len(list_runs(store)) == 1
 

@@ -28,6 +28,7 @@ def test_parse_value_is_toml_or_error():
     ("effects.tension-offset={dF_N=0.0", "effects.tension-offset must be an inline table"),
     ("effects.tension-offset=3", "effects.tension-offset must be an inline table"),
     ('effects.tension-offset={dF_N="a"}', "effects.tension-offset.dF_N must be a finite number"),
+    ("effects.tension-offset={dF_N=true}", "effects.tension-offset.dF_N must be a finite number"),
     ("effects.tension-offset={dF_N=nan}", "effects.tension-offset.dF_N must be a finite number"),
     ("belt.EI_Nm2_per_rib=abc", "belt.EI_Nm2_per_rib must be a number"),
     ("belt.EI_Nm2_per_rib=", "belt.EI_Nm2_per_rib must be a number"),
@@ -48,10 +49,12 @@ def test_bad_values_name_option_and_key(item, needle):
 
 def test_good_values_keep_their_types():
     cfg = load_config(None, ["effects.tension-offset={dF_N=-2.5}", "effects.added-mass={}",
+                             'effects.end-restraint={k_theta_Nm_per_rad="free"}',
                              "simulator.pulleys=fixed", 'simulator.friction="none"',
                              "simulator.elements=16", "belt.EA_N_per_rib=30000",
                              "simulator.gravity=true", "rig.sensor_positions_m={mid=0.2575}"])
-    assert cfg["effects"] == {"tension-offset": {"dF_N": -2.5}, "added-mass": {}}
+    assert cfg["effects"] == {"tension-offset": {"dF_N": -2.5}, "added-mass": {},
+                              "end-restraint": {"k_theta_Nm_per_rad": "free"}}
     assert cfg["simulator"]["pulleys"] == "fixed" and cfg["simulator"]["friction"] == "none"
     assert cfg["simulator"]["elements"] == 16 and cfg["simulator"]["gravity"] is True
     assert cfg["belt"]["EA_N_per_rib"] == 30000
