@@ -34,14 +34,30 @@ def mark_reruns(runs):
 @click.argument("store", type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["table", "json", "csv"]), default="table",
               show_default=True)
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="RMS residual of each run (log axis), each step labelled with the effect it "
+                   "added, with the ranked candidates of runs made with --diagnose.")
 @guarded
-def command(store, fmt):
+def command(store, fmt, plot_path):
     """List the runs of STORE oldest first: command, model, effects, RMS residual, key parameters.
 
     A run that repeats an earlier one (same command line, same input files by sha256, same
     config) is marked 'rerun of <run_id>'.
     """
     runs = mark_reruns(list_runs(store))
+    if plot_path:
+        from beltid.cli.options import check_plot_path
+        from beltid.report.plot_history import plot_history
+        from beltid.store import read_run
+
+        check_plot_path(plot_path)
+        diag = {}
+        for r in runs:
+            d = (read_run(store, r["run_id"])["attrs"].get("result_json") or {}).get("diagnosis")
+            if d:
+                diag[r["run_id"]] = d
+        plot_history(runs, plot_path, diag)
+        click.echo(f"beltid: wrote figure {plot_path}", err=True)
     if fmt == "json":
         click.echo(json.dumps(runs, indent=2))
         return

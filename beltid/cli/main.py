@@ -28,6 +28,7 @@ _COMMANDS = [
     "batch",
     "effects",
     "diagnose",
+    "compare",
 ]
 
 

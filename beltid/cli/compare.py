@@ -1,0 +1,122 @@
+"""``beltid compare STORE [RUN_A RUN_B]``: two runs side by side — parameters, RMS residual, and
+the residual at every point before and after; ``--plot``: residual heat maps (mode x tension) on
+one colour scale. Default: the last two runs of the same command on the same data (same input
+sha256s)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+import numpy as np
+
+from beltid.cli.options import check_plot_path, guarded
+from beltid.errors import InputError
+
+
+def _inputs(run):
+    return tuple(sorted(str(f.get("sha256")) for f in run["attrs"].get("input_files", [])))
+
+
+def _summary(run):
+    a = run["attrs"]
+    return {"run_id": run["run_id"], "command": a.get("command"), "model": a.get("model"),
+            "effects": list(a.get("effects", [])), "rms_residual": float(a.get("rms_residual", np.nan)),
+            "rms_unit": a.get("rms_unit", "")}
+
+
+def default_pair(store):
+    """The last two runs of the same command on the same inputs (newest last)."""
+    from beltid.store import list_runs, read_run
+
+    runs = [read_run(store, r["run_id"]) for r in list_runs(store)]
+    for j in range(len(runs) - 1, 0, -1):
+        b = runs[j]
+        for i in range(j - 1, -1, -1):
+            a = runs[i]
+            if a["attrs"].get("command") == b["attrs"].get("command") and _inputs(a) == _inputs(b):
+                return a, b
+    raise InputError("no two runs of the same command on the same data to compare; give RUN_A "
+                     "RUN_B", path=store)
+
+
+def points(a, b) -> dict:
+    """Residuals of the main table of both runs at their common points (matched by key columns)."""
+    ta, tb = next(iter(a["residuals"])), next(iter(b["residuals"]))
+    if ta != tb:
+        raise InputError(f"runs {a['run_id']} and {b['run_id']} have different residual tables "
+                         f"('{ta}', '{tb}')")
+    A, B, MA = a["residuals"][ta], b["residuals"][tb], a["measured"][ta]
+    cols = [c for c in A if not c.startswith("_")]
+    q = next((c for c in reversed(cols) if np.issubdtype(np.asarray(A[c]).dtype, np.floating)
+              and c in MA and c not in ("tension_N", "length_m", "mass_kg")), cols[-1])
+    keys = [c for c in cols if c != q]
+
+    def lab(T, i):
+        return tuple(str(T[k][i]) for k in keys)
+
+    ib = {lab(B, i): i for i in range(len(B[q]))}
+    out = {k: [] for k in keys}
+    out.update(measured=[], residual_a=[], residual_b=[])
+    for i in range(len(A[q])):
+        j = ib.get(lab(A, i))
+        if j is None:
+            continue
+        for k in keys:
+            v = A[k][i]
+            out[k].append(v.item() if isinstance(v, np.generic) else v)
+        out["measured"].append(float(MA[q][i]))
+        out["residual_a"].append(float(A[q][i]))
+        out["residual_b"].append(float(B[q][j]))
+    return {"table": ta, "quantity": q, "unit": A.get("_unit", ""), "points": out}
+
+
+@click.command("compare")
+@click.argument("store", type=click.Path(dir_okay=False))
+@click.argument("run_a", required=False)
+@click.argument("run_b", required=False)
+@click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table", show_default=True)
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Residual heat maps of both runs, one colour scale (PNG, PDF, SVG).")
+@guarded
+def command(store, run_a, run_b, fmt, plot_path):
+    """Compare RUN_A and RUN_B of STORE (default: the last two runs of the same command on the
+    same data): parameters, RMS, residuals per point."""
+    from beltid.store import read_run
+
+    check_plot_path(plot_path)
+    if (run_a is None) != (run_b is None):
+        raise InputError("give both RUN_A and RUN_B, or neither", column="RUN_B")
+    a, b = (read_run(store, run_a), read_run(store, run_b)) if run_a else default_pair(store)
+    pts = points(a, b)
+    names = list(dict.fromkeys(list(a["parameters"]) + list(b["parameters"])))
+    params = {n: {"a": a["parameters"].get(n), "b": b["parameters"].get(n)} for n in names}
+    cmp = {"runs": [_summary(a), _summary(b)], "parameters": params, **pts}
+    if plot_path:
+        from beltid.report.plot_compare import plot_compare
+
+        try:
+            plot_compare(cmp, plot_path)
+        except ValueError as exc:
+            raise InputError(f"cannot write the plot: {exc}", path=plot_path) from exc
+        click.echo(f"beltid: wrote figure {plot_path}", err=True)
+    if fmt == "json":
+        click.echo(json.dumps(cmp, indent=2, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+        return
+    ra, rb = cmp["runs"]
+    click.echo(f"{'':<34} {'A ' + ra['run_id']:>28} {'B ' + rb['run_id']:>28}")
+    click.echo(f"{'effects':<34} {'+'.join(ra['effects']) or '-':>28} {'+'.join(rb['effects']) or '-':>28}")
+    click.echo(f"{'rms residual (' + ra['rms_unit'] + ')':<34} {ra['rms_residual']:>28.4g} {rb['rms_residual']:>28.4g}")
+
+    def pv(p):
+        return "-" if p is None else f"{p['value']:.5g} ± {p.get('std', float('nan')):.2g}"
+
+    for n, p in params.items():
+        click.echo(f"{n:<34} {pv(p['a']):>28} {pv(p['b']):>28}")
+    P = cmp["points"]
+    keys = [k for k in P if k not in ("measured", "residual_a", "residual_b")]
+    click.echo(f"residuals '{cmp['table']}' ({cmp['unit']}), A -> B:")
+    click.echo("  " + "  ".join(f"{k:>10}" for k in keys + ["measured", "A", "B"]))
+    for i in range(len(P["measured"])):
+        click.echo("  " + "  ".join(f"{str(P[k][i]):>10}" for k in keys)
+                   + f"  {P['measured'][i]:>10.6g}  {P['residual_a'][i]:>10.3g}  {P['residual_b'][i]:>10.3g}")
