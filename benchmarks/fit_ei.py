@@ -1,46 +1,77 @@
 """Benchmark of ``beltid fit-ei`` on the published 5PK1200 table (6 tensions x 3 modes).
 
-Targets (issue 4): ``--model span`` well under 1 s; ``--model drive`` (32 elements, linearised
-route) under 60 s on a 2-core machine; the time-domain route's figure reported too.
-Run: ``python benchmarks/fit_ei.py [--time-route]``.
+Targets (issue 12): ``--model drive`` (96 elements, linearised route) at most 5 s wall with 1 job
+and 3 s with ``--jobs 2`` (was 20.8 s), EI unchanged to 3 significant digits (2.007e-3 N m^2/rib
+before the sensitivities); ``--model drive --diagnose`` at most 30 s with ``--jobs 2``. Each
+figure is the best of ``--repeats`` (default 3) runs of the CLI in a fresh process (imports
+included, as a user sees it), with the machine's load average printed before and after (the
+reference machine is shared).
+Run: ``python benchmarks/fit_ei.py [--repeats N] [--diagnose] [--time-route] [--elements N]``.
 """
 
+import argparse
 import json
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-from click.testing import CliRunner
-
-from beltid.cli.main import cli
-
 DATA = Path(__file__).resolve().parent.parent / "data" / "paper-5pk1200" / "span_frequencies.csv"
+EI_BEFORE = 2.00699e-3          # N m^2/rib, 96 elements, before issue 12 (Catmull-Rom lattice)
 
 
-def timed(args):
+def load():
+    try:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "load average n/a"
+
+
+def run(args):
+    cmd = [sys.executable, "-c", "from beltid.cli.main import cli; cli()", "fit-ei", str(DATA),
+           "--format", "json"] + args
     t0 = time.perf_counter()
-    r = CliRunner().invoke(cli, args)
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     dt = time.perf_counter() - t0
-    if r.exit_code != 0:
-        raise SystemExit(f"failed ({r.exit_code}): {' '.join(args)}\n{r.output}")
-    d = json.loads(r.stdout)
-    return dt, d
+    if r.returncode != 0:
+        raise SystemExit(f"failed ({r.returncode}): {' '.join(args)}\n{r.stderr}")
+    summary = [ln for ln in r.stderr.splitlines() if ln.startswith("beltid: drive model:")]
+    return dt, json.loads(r.stdout), summary[0] if summary else ""
 
 
 def main():
-    # imports and first-call set-up (scipy, pandas, h5py) measured apart from the fits
-    t0 = time.perf_counter()
-    timed(["fit-ei", str(DATA), "--format", "json", "--model", "string"])
-    print(f"first command in this process (imports + set-up): {time.perf_counter() - t0:.2f} s")
-    rows = [("span", ["--model", "span"]), ("drive, linearised, 1 job", ["--model", "drive"]),
-            ("drive, linearised, 2 jobs", ["--model", "drive", "--jobs", "2"])]
-    if "--time-route" in sys.argv:
-        rows.append(("drive, time route, 2 jobs", ["--model", "drive", "--method", "time", "--jobs", "2"]))
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--diagnose", action="store_true", help="also --diagnose with --jobs 2")
+    ap.add_argument("--time-route", action="store_true")
+    ap.add_argument("--elements", type=int, default=None)
+    a = ap.parse_args()
+    el = ["--elements", str(a.elements)] if a.elements else []
+    rows = [("span", ["--model", "span"]), ("drive, linearised, 1 job", ["--model", "drive"] + el),
+            ("drive, linearised, 2 jobs", ["--model", "drive", "--jobs", "2"] + el)]
+    if a.diagnose:
+        rows.append(("drive --diagnose, 2 jobs", ["--model", "drive", "--jobs", "2", "--diagnose"] + el))
+    if a.time_route:
+        rows.append(("drive, time route, 2 jobs", ["--model", "drive", "--method", "time", "--jobs", "2"] + el))
+    print(f"{load()} (2-core machine shared with other work: wall times are the best of "
+          f"{a.repeats} runs, each a fresh process incl. ~1-2 s of imports)")
     for label, extra in rows:
-        dt, d = timed(["fit-ei", str(DATA), "--format", "json"] + extra)
+        best = None
+        for _ in range(a.repeats):
+            dt, d, summ = run(extra)
+            if best is None or dt < best[0]:
+                best = (dt, d, summ)
+        dt, d, summ = best
         EI = d["parameters"]["EI"]
-        print(f"fit-ei {label:<28} {dt:7.2f} s   EI = {EI['value']:.4g} ± {EI['std']:.2g} "
-              f"{EI['unit']}   RMS {d['rms_residual']['value']:.3f} Hz")
+        note = ""
+        if "drive" in label and not a.elements:
+            same = format(EI["value"], ".2e") == format(EI_BEFORE, ".2e")
+            note = f"  (before: {EI_BEFORE:.5e}; same to 3 digits: {same})"
+        print(f"fit-ei {label:<28} {dt:7.2f} s   EI = {EI['value']:.5e} ± {EI['std']:.2g} "
+              f"{EI['unit']}   RMS {d['rms_residual']['value']:.3f} Hz{note}"
+              + (f"   [{summ[len('beltid: '):]}]" if summ else ""))
+    print(load())
 
 
 if __name__ == "__main__":

@@ -66,6 +66,7 @@ def _solve_linear(task):
         info["predictor"] = (float(EI), extra["dq"], float(extra["dL"]))
         if "df_dF" in extra:
             info["df_dF"] = np.asarray(extra["df_dF"])
+            info["df_dm"] = [np.asarray(d) for d in extra["df_dm"]]
     else:
         f = upper_span_frequencies(system, n, method=method)
     light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
@@ -135,7 +136,9 @@ class DriveFrequencySolver:
         out = []
         for (F, EI), (f, df, state) in zip(jobs, self.executor.map(_solve_linear, tasks)):
             self.states.setdefault((F, masses), []).append((EI, state))
-            self.dfdF[(F, masses, n_modes, float(EI))] = state.info.get("df_dF")
+            self.dfdF[(F, masses, n_modes, float(EI))] = (
+                None if state.info.get("df_dF") is None
+                else (state.info["df_dF"], state.info["df_dm"]))
             out.append((np.asarray(f), None if df is None else np.asarray(df)))
         self.n_solves += len(jobs)
         return out
@@ -226,10 +229,15 @@ class DriveFrequencySolver:
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
         tg = self._tangent
-        if tg is not None and tuple(masses) == tg["masses"] and F.shape == tg["F"].shape:
+        ms = tuple((float(m), float(x)) for m, x in masses)
+        if (tg is not None and F.shape == tg["F"].shape and len(ms) == len(tg["masses"])
+                and all(x == x0 for (_, x), (_, x0) in zip(ms, tg["masses"]))):
             # inside the Jacobian: the first-order expansion about the base call (chain rule
-            # through whatever maps the parameters to the effective tension)
-            return tg["f"] + tg["dfdF"] * (F - tg["F"]) + tg["dfdEI"] * (float(EI) - tg["EI"])
+            # through whatever maps the parameters to the effective tension and the masses)
+            f = tg["f"] + tg["dfdF"] * (F - tg["F"]) + tg["dfdEI"] * (float(EI) - tg["EI"])
+            for (m, _), (m0, _), d in zip(ms, tg["masses"], tg["dfdm"]):
+                f = f + d * (m - m0)
+            return f
         self.last_call = (F.copy(), mode.copy(), float(EI), tuple(masses))
         res = self.frequencies(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
@@ -241,9 +249,10 @@ class DriveFrequencySolver:
         res = self.derivatives(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
 
-    def jacobian_F(self, tension_N, mode, EI, masses=()):
+    def jacobian_F(self, tension_N, mode, EI, masses=(), with_masses=False):
         """d f/d F (Hz/N) at the points (tension_N, mode): analytic at the exact solves (the
-        lattice nodes), linear in ln EI between two nodes (used for the Jacobian only)."""
+        lattice nodes), linear in ln EI between two nodes (used for the Jacobian only). With
+        ``with_masses`` also d f/d m_i (Hz/kg) of each point mass, (n_masses, n_points)."""
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
         n_modes = int(mode.max())
@@ -260,8 +269,14 @@ class DriveFrequencySolver:
                     self._solve([(Fk, E) for E in missing], masses, n_modes)
                 finally:
                     self.want_tension = want
-            out[Fk] = sum(wi * self.dfdF[(Fk, masses, n_modes, E)] for E, wi in zip(Es, w))
-        return np.array([out[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
+            dF = sum(wi * self.dfdF[(Fk, masses, n_modes, E)][0] for E, wi in zip(Es, w))
+            dm = [sum(wi * self.dfdF[(Fk, masses, n_modes, E)][1][i] for E, wi in zip(Es, w))
+                  for i in range(len(masses))]
+            out[Fk] = (dF, dm)
+        pts = [(out[float(Fk)], m - 1) for Fk, m in zip(F, mode)]
+        J_F = np.array([d[0][j] for d, j in pts])
+        J_m = np.array([[d[1][i][j] for d, j in pts] for i in range(len(masses))])
+        return (J_F, J_m) if with_masses else J_F
 
     def _support(self, EI):
         """The exact solves behind the value at EI and their linear weights in ln EI."""
@@ -282,8 +297,9 @@ class DriveFrequencySolver:
         ribs x EI per rib); any other column by central differences of ``predict_x`` with the
         step 1e-3 ``scales[j]`` (the parameter's typical size; default max(|x_j|, 1)), during
         which this solver answers with its first-order expansion in the effective tension and
-        EI (analytic d f/d F, :func:`beltid.ancf.drive.tension_changes`): the tension-offset
-        columns cost no solve. A call with other point masses (added-mass) is solved exactly."""
+        EI and the point masses (analytic d f/d F, d f/d m: tension_changes, mass_changes):
+        tension-offset and added-mass columns cost no solve. A call that moves a point mass or
+        adds one is solved exactly."""
         names = list(names)
         if any(nm != "EI" for nm in names):
             self.want_tension = True
@@ -307,8 +323,10 @@ class DriveFrequencySolver:
                 # tension parameters: differences of the first-order expansion (no solves);
                 # a parameter that moves a point mass: differences of exact solves
                 if base is not None:
-                    self._tangent = {"F": F, "EI": EI, "masses": masses, "f": f0,
-                                     "dfdF": self.jacobian_F(F, mode, EI, masses), "dfdEI": dEI}
+                    J_F, J_m = self.jacobian_F(F, mode, EI, masses, with_masses=True)
+                    self._tangent = {"F": F, "EI": EI, "f": f0, "dfdF": J_F, "dfdEI": dEI,
+                                     "masses": tuple((float(m), float(x)) for m, x in masses),
+                                     "dfdm": list(J_m)}
                 try:
                     J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
                 finally:

@@ -18,8 +18,8 @@ where dK/dp is the *total* derivative of the tangent stiffness at the equilibriu
 * The statics: the equilibrium moves with p (static variant of the drive, tangent K_s), and the
   belt length L is adjusted so that the centre distance stays C (c^T q = C, c picks the slider;
   ``f_L`` = df/dL|_q). This is the largest term for EI (the bending transitions change shape):
-  K_M/EI alone gives d ln f_2 / d ln EI = 0.0158 where the total is 0.0042 (96 elements, 198 N,
-  EI = 0.01 N m^2); the belt-length term is ~6 % of the total.
+  K_M/EI alone gives d ln f_2 / d ln EI = 0.0158 where the total is 0.0033 (96 elements, 198 N,
+  EI = 0.01 N m^2); the belt-length term is ~6 % of it (beltid/ancf/NOTES.md).
 * ``D_q K [dq]``: the directional derivative of the dynamic tangent along dq (central
   difference of assembled tangents, stick anchors moved with the equilibrium).
 
@@ -174,6 +174,19 @@ def EI_changes(system):
     return changes, REL_STEP * EI
 
 
+def mass_changes(system, i):
+    """(changes(d), step) of the mass (kg) of the i-th point mass of a drive."""
+    pm = [tuple(p) for p in system.info["assembly"]["kw"]["point_masses"]]
+    x, m = pm[i]
+
+    def changes(d):
+        out = list(pm)
+        out[i] = (x, m + d)
+        return {"point_masses": out}
+
+    return changes, 1e-4 * max(m, 1e-3)
+
+
 def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, changes=None,
                            step=None, full_output=False, tension=False):
     """Upper-span frequencies f_k (Hz) of a solved drive and their total derivatives df_k/dp.
@@ -182,18 +195,22 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
     step of p (default: p = EI in N m^2, whole belt, :func:`EI_changes`). Returns (f, df) (n,)
     each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL; with
     ``tension`` the dict also holds ``df_dF`` (Hz/N), the derivative along the span force
-    (:func:`beltid.ancf.drive.tension_changes`), from the same modes."""
+    (:func:`beltid.ancf.drive.tension_changes`), and ``df_dm`` (Hz/kg, one array per point mass,
+    :func:`mass_changes`), from the same modes."""
     if changes is None:
         changes, step = EI_changes(system)
     directions = [(changes, step)]
+    n_masses = len(system.info["assembly"]["kw"]["point_masses"]) if tension else 0
     if tension:
         from beltid.ancf.drive import tension_changes
 
         directions.append(tension_changes(system))
+        directions += [mass_changes(system, i) for i in range(n_masses)]
     res = _orders_sensitivity(system, n, method, n_search, directions)
     fk, dfk, info = res[0], res[1][0], res[2]
     if tension:
         info["df_dF"] = res[1][1]
+        info["df_dm"] = res[1][2:]
     if full_output or tension:
         return fk, dfk, info
     return fk, dfk
@@ -318,6 +335,6 @@ def damping_sensitivities(mats, alpha, beta, lam, X, eta=0.0, Y=None):
     return out
 
 
-__all__ = ["parameter_derivatives", "eigenvalue_derivatives", "eigenvector_derivative",
+__all__ = ["EI_changes", "mass_changes", "parameter_derivatives", "eigenvalue_derivatives", "eigenvector_derivative",
            "upper_span_sensitivity", "complex_eigenvalue_derivatives", "damping_ratio_derivative",
            "damping_sensitivities", "REL_STEP"]

@@ -45,16 +45,18 @@ def test_drive_fit_same_EI_with_two_jobs(tmp_path):
     assert a["parameters"]["EI"]["std"] == pytest.approx(b["parameters"]["EI"]["std"], rel=1e-6)
 
 
-def test_least_squares_jacobian_is_the_derivative_of_the_model():
-    """The EI column the fit gets (analytic, per rib) against a central difference of the same
-    predictor, and a non-EI column (tension offset) by the solver's own differences."""
+@pytest.mark.parametrize("effect, value", [("tension-offset", 2.0), ("added-mass", 0.02)])
+def test_least_squares_jacobian_is_the_derivative_of_the_model(effect, value):
+    """The Jacobian the fit gets -- EI column analytic (per rib), the effect's column from the
+    solver's first-order expansion in tension and point masses (analytic d f/d F, d f/d m) --
+    against central differences of the same predictor with exact solves."""
     from beltid.identify.span_ei import effect_context, make_predictor, parameter_specs
     from beltid.io import load_config
     from beltid.models.drive import DriveFrequencySolver
 
     cfg = load_config(None, ["simulator.elements=16"])
     s = DriveFrequencySolver(cfg)
-    effects = {"tension-offset": {}}
+    effects = {effect: {}}
     ctx = effect_context(cfg, "drive")
     specs, fixed = parameter_specs("drive", effects, cfg, ctx)
     names = [sp.name for sp in specs]
@@ -64,8 +66,13 @@ def test_least_squares_jacobian_is_the_derivative_of_the_model():
     def px(x):
         return predict(dict(zip(names, x)), F, mode)
 
-    x = np.array([3e-3 if nm == "EI" else 2.0 for nm in names])
-    J = s.least_squares_jacobian(px, names, ctx["ribs"], [1e-3 if nm == "EI" else 10.0 for nm in names])(x)
+    x = np.array([3e-3 if nm == "EI" else value for nm in names])
+    J = s.least_squares_jacobian(px, names, ctx["ribs"], [1e-3 if nm == "EI" else 5 * value
+                                                         for nm in names])(x)
+    n_before = s.n_solves
+    J = s.least_squares_jacobian(px, names, ctx["ribs"], [1e-3 if nm == "EI" else 5 * value
+                                                         for nm in names])(x)
+    assert s.n_solves == n_before                   # the Jacobian itself solves nothing
     for j, nm in enumerate(names):
         h = 1e-3 * abs(x[j])
         xp, xm = x.copy(), x.copy()
