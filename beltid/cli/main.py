@@ -22,6 +22,7 @@ _COMMANDS = [
     "show",
     "fit_ei",
     "fit_rayleigh",
+    "fit_frf",
     "frequencies",
     "frf", "circle_fit",
     "simulate",

@@ -1,0 +1,66 @@
+"""``beltid fit-frf``: EI, alpha, beta (and enabled effects) fitted directly to complex FRFs."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from beltid.cli.options import check_plot_path, common_options, finish, guarded
+
+
+@click.command("fit-frf")
+@click.argument("frfs", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--model", type=click.Choice(["span"]), default="span", show_default=True,
+              help="span: the tensioned FE span with Rayleigh damping (beta on the bending "
+                   "stiffness), force at rig.excitation_position_m, sensors at "
+                   "rig.sensor_positions_m.")
+@click.option("--diagnose", is_flag=True,
+              help="Refit with each candidate effect added and rank them on the FRF misfit.")
+@common_options
+@guarded
+def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_path, plot_path):
+    """Fit EI (N m^2/rib), alpha (1/s), beta (s) to receptance FRFs over all tensions and sensors.
+
+    FRFS are FRF tables (frequency_Hz,re,im,tension_N,sensor[,coherence]) or UFF 58 files; '-'
+    reads standard input. The residual is the complex logarithm of H (every resonance weighs
+    alike), lines weighted by the coherence where given; start values from circle fits.
+    """
+    from beltid.effects import resolve_effects
+    from beltid.errors import InputError
+    from beltid.identify.frf_fit import FRFSet, fit_frf, frf_lines, start_values
+    from beltid.io import load_config, read_frf
+    from beltid.report.plot_fit_frf import plot_fit_frf
+    from beltid.store import utc_now
+
+    started = utc_now()
+    check_plot_path(plot_path)
+    if sum(1 for p in frfs if p == "-") > 1:
+        raise InputError("standard input '-' can be read only once", column="FRFS")
+    cfg = load_config(config_path, overrides)
+    eff = resolve_effects(model, effects, cfg.get("effects"))
+    all_frfs, lines = [], []
+    for path in frfs:
+        got = read_frf(path)
+        ln = frf_lines(path)
+        all_frfs += got
+        lines += ln if ln is not None and len(ln) == len(got) else [None] * len(got)
+    data = FRFSet(all_frfs, cfg, lines)
+    starts = start_values(data, cfg)
+
+    def refit(e):
+        return fit_frf(all_frfs, cfg, e, model=model, data=data, starts=starts)
+
+    result = refit(eff)
+    if diagnose:
+        from beltid.identify.diagnose import candidates_for, rank_effects
+
+        result.extra["diagnosis"] = rank_effects(refit, result, eff, candidates_for(model),
+                                                 result.n_points, pairs=False)
+        click.echo("beltid: " + result.extra["diagnosis"]["summary"], err=True)
+    for g in result.groups:
+        click.echo(f"beltid: {g['name']}: RMS misfit {g['rms_dB']:.3g} dB, "
+                   f"{g['rms_phase_deg']:.3g} deg over {g['n_lines']} lines", err=True)
+    result.config_text = cfg.text
+    finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_fit_frf,
+           argv=["beltid"] + sys.argv[1:], config_text=cfg.text, started_utc=started)

@@ -1,0 +1,408 @@
+"""EI, Rayleigh alpha and beta (and enabled effects) fitted directly to complex FRFs.
+
+Every measured receptance H_m (docs/data.md §3: one FRF per tension and sensor) is compared with
+the damped span model H of :mod:`beltid.models.span_frf` (force at the excitation point
+``rig.excitation_position_m``, response at the sensor's position ``rig.sensor_positions_m``,
+measured from the right end), over all tensions and sensors at once, by least squares on the
+complex logarithm
+
+    r = w * log(H_m / H) = w * (ln|H_m/H| + i angle(H_m/H))          (real and imaginary parts)
+
+A resonance peak and the quiet line between two peaks then weigh alike (a relative, not an
+absolute, misfit), and the phase counts as much as the magnitude. Where the FRF carries its
+coherence gamma^2, the line weight is w = sqrt(gamma^2 / (1 - gamma^2)), the inverse of the
+standard deviation of ln|H1| from Welch averaging up to a common factor (Bendat & Piersol); the
+scale is estimated from the residuals (reduced chi-square), so the 1-sigma uncertainties and the
+correlations follow from the Jacobian (:mod:`beltid.identify.lsq`).
+
+Start values come from circle fits of every FRF (:mod:`beltid.signal.circle_fit`): EI by linear
+least squares of equation (11) on the circle-fit natural frequencies, alpha and beta by
+non-negative least squares of xi = alpha/(2 omega) + beta omega_b^2/(2 omega) on their damping
+ratios (docs/model.md §4.4); the config's values where no circle fit succeeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from beltid import units
+from beltid.effects import EffectSet, effect_parameters, get_effect
+from beltid.errors import ConvergenceError, InputError
+from beltid.identify import lsq
+from beltid.identify.span_ei import ParamSpec, effect_context
+from beltid.models.span_frf import span_receptance, span_receptance_derivatives
+from beltid.result import FitResult, Parameter, Table
+
+MODELS = ("span",)
+DB = 20.0 / np.log(10.0)          # dB per neper
+MAX_COHERENCE = 0.999             # coherence clipped below 1 for the weight
+
+
+class FRFSet:
+    """Validated FRFs of one fit: receptances, sensor positions, line weights and file lines."""
+
+    def __init__(self, frfs, cfg, lines=None):
+        from beltid.io.config import positions
+        from beltid.signal.circle_fit import convert_frf
+
+        frfs = list(frfs)
+        if not frfs:
+            raise InputError("no FRF to fit")
+        lines = list(lines) if lines is not None else [None] * len(frfs)
+        self.ctx_warnings = []
+        self.ctx = effect_context(cfg, "span", self.ctx_warnings)
+        L = self.ctx["span_m"]
+        xf = self.ctx["excitation_m"]
+        if _at_pin(xf, L):
+            raise InputError(f"the excitation point rig.excitation_position_m = {xf:g} m is at a pin "
+                             "of the span, where a force moves nothing (the model FRF is zero); "
+                             "give the shaker's position, e.g. --set rig.excitation_position_m=0.03",
+                             column="rig.excitation_position_m")
+        sensors = positions(cfg, "rig.sensor_positions_m")
+        self.frfs, self.x_s, self.w, self.lines = [], [], [], []
+        for fr, ln in zip(frfs, lines):
+            row0 = int(ln[0]) if ln is not None and len(ln) else None
+            if fr.tension_N is None:
+                raise InputError(f"FRF '{fr.label}' has no tension: give a tension_N column (or "
+                                 "the tension in the UFF ID lines)", path=fr.source,
+                                 column="tension_N", row=row0)
+            if fr.sensor is None or str(fr.sensor) not in sensors:
+                what = "has no sensor" if fr.sensor is None else f"sensor '{fr.sensor}' has no position"
+                raise InputError(f"FRF at {fr.tension_N:g} N: {what} in config "
+                                 f"rig.sensor_positions_m (known: {', '.join(sensors)})",
+                                 path=fr.source, column="sensor", row=row0)
+            x = L - sensors[str(fr.sensor)]
+            if not 0.0 <= x <= L or _at_pin(x, L):
+                raise InputError(f"sensor '{fr.sensor}' at {sensors[str(fr.sensor)]:g} m from the "
+                                 f"right end is not inside the {L:g} m span (config "
+                                 "rig.sensor_positions_m)", column="rig.sensor_positions_m")
+            if len(fr.frequency_Hz) < 5:
+                raise InputError(f"FRF '{fr.label}' has {len(fr.frequency_Hz)} lines; a fit needs "
+                                 "at least 5", path=fr.source, column="frequency_Hz", row=row0)
+            H = (convert_frf(fr.frequency_Hz, fr.H, fr.kind, "receptance")
+                 if fr.kind != "receptance" else np.asarray(fr.H, dtype=complex))
+            bad = ~(np.isfinite(H) & (np.abs(H) > 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise InputError(f"FRF '{fr.label}': H = {H[i]:.3g} at {fr.frequency_Hz[i]:g} Hz has "
+                                 "no logarithm (zero or undefined); remove the line",
+                                 path=fr.source, column="re",
+                                 row=int(ln[i]) if ln is not None else None)
+            w = np.ones(len(H))
+            if fr.coherence is not None:
+                g = np.clip(np.asarray(fr.coherence, dtype=float), 0.0, MAX_COHERENCE)
+                w = np.sqrt(g / (1.0 - g))
+                if not np.any(w > 0):
+                    raise InputError(f"FRF '{fr.label}': the coherence is zero on every line",
+                                     path=fr.source, column="coherence", row=row0)
+                w = w / np.median(w[w > 0])
+            self.frfs.append(_with_H(fr, H))
+            self.x_s.append(float(x))
+            self.w.append(w)
+            self.lines.append(ln)
+        self.excitation_m = float(xf)
+        # one model evaluation per tension, on the union of its FRFs' lines
+        self.groups = []
+        for F in sorted({float(fr.tension_N) for fr in self.frfs}):
+            ks = [k for k, fr in enumerate(self.frfs) if float(fr.tension_N) == F]
+            f_all = np.unique(np.concatenate([self.frfs[k].frequency_Hz for k in ks]))
+            idx = [np.searchsorted(f_all, self.frfs[k].frequency_Hz) for k in ks]
+            self.groups.append((F, f_all, ks, idx))
+
+    @property
+    def n_lines(self) -> int:
+        return int(sum(len(fr.H) for fr in self.frfs))
+
+
+def _with_H(fr, H):
+    from dataclasses import replace
+
+    return replace(fr, H=H, kind="receptance")
+
+
+def _at_pin(x, L) -> bool:
+    return bool(abs(x) <= 1e-9 * L or abs(L - x) <= 1e-9 * L)
+
+
+def frf_lines(path):
+    """File line numbers of each FRF's rows of an FRF table, in :func:`beltid.io.read_frf` order
+    (None for UFF files), so that errors can name the row."""
+    if str(path).lower().endswith((".uff", ".unv")) or str(path) == "-":
+        return None
+    from beltid.io import read_csv
+
+    tb = read_csv(path)
+    n = len(tb.lines)
+    F = tb.numeric("tension_N") if tb.has("tension_N") else [None] * n
+    s = tb.text("sensor")
+    s = s if s is not None else [None] * n
+    order, rows = [], {}
+    for i, key in enumerate(zip(F, s)):
+        if key not in rows:
+            order.append(key)
+            rows[key] = []
+        rows[key].append(i)
+    return [np.asarray(tb.lines)[rows[k]] for k in order]
+
+
+# ---- the model ------------------------------------------------------------------------------------
+
+def parameter_specs(effects: dict, cfg, ctx, starts: dict) -> tuple[list[ParamSpec], dict]:
+    """EI, alpha, beta and the enabled effects' parameters (frequency or damping ones)."""
+    EI0, a0, b0 = starts["EI"], starts["alpha"], starts["beta"]
+    specs = [ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0 or 1e-3),
+             ParamSpec("alpha", a0, 0.0, 1e4, units.unit_of("alpha"), False, max(a0, 1.0)),
+             ParamSpec("beta", b0, 0.0, 1.0, units.unit_of("beta"), False, max(b0, 1e-6))]
+    fixed = {}
+    for name, given in effects.items():
+        eff = get_effect(name)
+        q = "frequency" if "frequency" in eff.quantities else "damping"
+        free, fx = effect_parameters({name: given}, ctx, q)
+        fixed.update(fx)
+        specs += [ParamSpec(p.name, p.start, p.lower, p.upper, p.unit, False, p.typical)
+                  for p in free]
+    return specs, fixed
+
+
+def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=False):
+    """Model receptance of every FRF of ``data`` for parameter ``values`` (per-rib EI, alpha,
+    beta, effect parameters by JSON name); NaN arrays where the model is undefined. With
+    ``derivatives``: also {"EI" (per rib), "alpha", "beta": list of dH per FRF} (exact)."""
+    ctx = data.ctx
+    es = EffectSet(list(effects), values, ctx)
+    EI = units.to_whole_belt(values["EI"], ctx["ribs"])
+    dEI = units.to_whole_belt(1.0, ctx["ribs"])  # d EI_whole / d EI_per_rib
+    k, masses, eta = es.end_springs(), es.point_masses(), es.extra_damping()
+    out = [None] * len(data.frfs)
+    der = {n: [None] * len(data.frfs) for n in ("EI", "alpha", "beta")}
+    for F, f_all, ks, idx in data.groups:
+        Feff = float(np.asarray(es.effective_tension(np.array([F])))[0])
+        if not Feff > 0:
+            for kk in ks:
+                out[kk] = np.full(len(data.frfs[kk].H), np.nan + 0j)
+                for n in der:
+                    der[n][kk] = np.zeros(len(data.frfs[kk].H), complex)
+            continue
+        kw = dict(tension_N=Feff, span_m=ctx["span_m"], rho_kg_m=ctx["rho_kg_m"], EI_Nm2=EI,
+                  alpha_1_s=values["alpha"], beta_s=values["beta"], force_at_m=data.excitation_m,
+                  response_at_m=[data.x_s[kk] for kk in ks], k_theta=k, masses=masses, eta=eta,
+                  n_elements=n_elements)
+        if derivatives:
+            H, dH = span_receptance_derivatives(f_all, **kw)
+        else:
+            H, dH = span_receptance(f_all, **kw), None
+        for j, (kk, ii) in enumerate(zip(ks, idx)):
+            out[kk] = H[j, ii]
+            if dH is not None:
+                der["EI"][kk] = dEI * dH["EI"][j, ii]
+                der["alpha"][kk] = dH["alpha"][j, ii]
+                der["beta"][kk] = dH["beta"][j, ii]
+    return (out, der) if derivatives else out
+
+
+def log_residual(data: FRFSet, model) -> np.ndarray:
+    """w * [Re, Im] of log(H_m / H) over every line of every FRF (the fit's residual vector)."""
+    parts = []
+    for fr, Hm, w in zip(data.frfs, model, data.w):
+        z = np.log(fr.H / Hm)
+        parts += [w * z.real, w * z.imag]
+    return np.concatenate(parts)
+
+
+# ---- start values ---------------------------------------------------------------------------------
+
+def start_values(data: FRFSet, cfg) -> dict:
+    """EI (per rib), alpha, beta from circle fits of every FRF (module docstring); the config's
+    values where the circle fits give none. Returns the values and what they came from."""
+    from beltid.signal.circle_fit import circle_fit
+
+    ctx = data.ctx
+    L, rho, ribs = ctx["span_m"], ctx["rho_kg_m"], ctx["ribs"]
+    out = {"EI": float(cfg["belt"]["EI_Nm2_per_rib"]), "alpha": float(cfg["belt"]["alpha_1_s"]),
+           "beta": float(cfg["belt"]["beta_s"]), "source": "config", "circle_fit": []}
+    try:
+        fits = circle_fit(data.frfs)
+    except (InputError, ConvergenceError) as exc:
+        out["note"] = f"circle fits failed ({exc}); started from the config"
+        return out
+    pts = []
+    for c in fits:
+        if c.tension_N is None or not (np.isfinite(c.frequency_Hz) and c.frequency_Hz > 0):
+            continue
+        f1 = np.sqrt(c.tension_N / rho) / (2 * L)
+        i = max(1, int(round(c.frequency_Hz / f1)))
+        pts.append((c.tension_N, i, c.frequency_Hz, c.damping_ratio))
+        out["circle_fit"].append({"tension_N": c.tension_N, "sensor": c.sensor, "mode": i,
+                                  "frequency_Hz": c.frequency_Hz, "damping_ratio": c.damping_ratio})
+    if not pts:
+        out["note"] = "no circle fit succeeded; started from the config"
+        return out
+    F, i, f, xi = (np.array(v, dtype=float) for v in zip(*pts))
+    X = (np.pi * i**2 / (2 * L**2)) ** 2
+    y = rho * f**2 - F * i**2 / (4 * L**2)
+    EI = float(X @ y / (X @ X))
+    if np.isfinite(EI) and EI > 0:
+        out["EI"] = units.to_per_rib(EI, ribs)
+    EIw = units.to_whole_belt(out["EI"], ribs)
+    w = 2 * np.pi * f
+    wb2 = EIw * (i * np.pi / L) ** 4 / rho
+    ok = np.isfinite(xi) & (xi > 0)
+    if ok.sum() >= 1:
+        from scipy.optimize import nnls
+
+        A = np.column_stack([np.ones(ok.sum()), wb2[ok]]) / (2 * w[ok, None])
+        s = np.array([1.0, 1.0 / max(np.median(wb2[ok]), 1e-30)])  # column scaling
+        sol, _ = nnls(A * s, xi[ok])
+        a, b = sol * s
+        if np.isfinite(a) and np.isfinite(b):
+            out["alpha"], out["beta"] = float(a), float(b)
+    out["source"] = "circle fit"
+    return out
+
+
+# ---- the fit --------------------------------------------------------------------------------------
+
+def noise_estimate(data: FRFSet) -> np.ndarray:
+    """1-sigma of 20 log10|H| per line (dB) from the scatter of second differences of ln|H|
+    along frequency (robust: median absolute value; white noise gives Var = 6 sigma^2), scaled
+    per line by the coherence weight."""
+    d2 = np.concatenate([np.diff(np.log(np.abs(fr.H)), 2) for fr in data.frfs])
+    s = 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) * DB
+    w = np.concatenate(data.w)
+    return s / np.where(w > 0, w, np.nan)
+
+
+def fit_frf(frfs, cfg, effects: dict | None = None, *, model: str = "span", lines=None,
+            n_elements: int = 24, data: FRFSet | None = None, starts: dict | None = None,
+            command: str = "fit-frf") -> FitResult:
+    """Least-squares fit of EI, alpha, beta and the enabled effects to complex FRFs (module
+    docstring). ``lines``: per FRF the file line numbers of its rows (error messages).
+
+    Runs with single-threaded BLAS: the span's matrices are small (96 x 96 state space), where
+    threads only cost (on a loaded 2-core machine, 20x)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _fit_frf(frfs, cfg, effects, model=model, lines=lines, n_elements=n_elements,
+                        data=data, starts=starts, command=command)
+
+
+def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, command):
+    if model not in MODELS:
+        raise InputError(f"unknown model '{model}' for fit-frf (known: {', '.join(MODELS)})",
+                         column="--model")
+    effects = dict(effects or {})
+    data = FRFSet(frfs, cfg, lines) if data is None else data
+    starts = start_values(data, cfg) if starts is None else starts
+    specs, fixed = parameter_specs(effects, cfg, data.ctx, starts)
+    names = [s.name for s in specs]
+    ribs = data.ctx["ribs"]
+    n_res = 2 * data.n_lines
+
+    def neg_residual(x):
+        r = log_residual(data, model_frfs(data, {**fixed, **dict(zip(names, x))}, effects,
+                                          n_elements))
+        return np.where(np.isfinite(r), -r, 1e6)
+
+    def jacobian(x):
+        """d(-r)/dx: exact for EI, alpha, beta; forward differences for effect parameters."""
+        values = {**fixed, **dict(zip(names, x))}
+        H, dH = model_frfs(data, values, effects, n_elements, derivatives=True)
+        base = -log_residual(data, H)
+        J = np.empty((n_res, len(names)))
+        for j, (name, sp) in enumerate(zip(names, specs)):
+            if name in dH:
+                cols = []
+                for Hk, dk, w in zip(H, dH[name], data.w):
+                    z = dk / Hk
+                    cols += [w * z.real, w * z.imag]
+                J[:, j] = np.concatenate(cols)
+            else:
+                h = 1e-6 * max(abs(x[j]), sp.typical or 1.0)
+                if x[j] + h > sp.upper:
+                    h = -h
+                xp = np.array(x, dtype=float)
+                xp[j] += h
+                J[:, j] = (neg_residual(xp) - base) / h
+        return np.where(np.isfinite(J), J, 0.0)
+
+    x0 = np.clip([s.start for s in specs], [s.lower for s in specs], [s.upper for s in specs])
+    res = lsq.fit(neg_residual, x0, np.zeros(n_res), names=names,
+                  lower=[s.lower for s in specs], upper=[s.upper for s in specs],
+                  x_scale=[s.typical for s in specs], jac=jacobian)
+    values = {**fixed, **dict(zip(names, res.x))}
+    model_H = model_frfs(data, values, effects, n_elements)
+    ok, msg = res.success, res.message
+    if not all(np.all(np.isfinite(h)) for h in model_H):
+        ok, msg = False, "model FRF became undefined (non-positive effective tension)"
+    params = {}
+    for s, v, sd in zip(specs, res.x, res.std):
+        params[s.name] = (Parameter.make(s.name, v, sd, ribs=ribs) if s.per_rib
+                          else Parameter.make(s.name, v, sd, unit=s.unit))
+    for k, v in fixed.items():
+        params.setdefault(k, Parameter.make(k, v, 0.0, unit=units.unit_of(k)))
+    sd = np.where(res.std > 0, res.std, np.nan)
+    corr = res.cov / np.outer(sd, sd)
+
+    keys = {"tension_N": [], "sensor": [], "frequency_Hz": []}
+    mag_m, mag_f, ph_m, ph_f, groups, series = [], [], [], [], [], {}
+    for k, (fr, Hf) in enumerate(zip(data.frfs, model_H)):
+        n = len(fr.H)
+        keys["tension_N"].append(np.full(n, float(fr.tension_N)))
+        keys["sensor"].append(np.full(n, str(fr.sensor), dtype=object))
+        keys["frequency_Hz"].append(fr.frequency_Hz)
+        mdb, fdb = DB * np.log(np.abs(fr.H)), DB * np.log(np.abs(Hf))
+        pm = np.degrees(np.angle(fr.H))
+        dph = np.degrees(np.angle(fr.H / Hf))
+        mag_m.append(mdb), mag_f.append(fdb), ph_m.append(pm), ph_f.append(pm - dph)
+        rms_db = float(np.sqrt(np.mean((mdb - fdb) ** 2)))
+        groups.append({"name": fr.label, "tension_N": float(fr.tension_N), "sensor": str(fr.sensor),
+                       "n_lines": int(n), "rms_dB": rms_db,
+                       "rms_phase_deg": float(np.sqrt(np.mean(dph ** 2))), "parameters": {}})
+        series[f"frf_{k + 1}"] = {"frequency_Hz": fr.frequency_Hz, "H_measured": fr.H,
+                                  "H_model": Hf, "_units": {"frequency_Hz": "Hz",
+                                                            "H_measured": "m/N", "H_model": "m/N"}}
+    keys = {k: np.concatenate(v) for k, v in keys.items()}
+    t_mag = Table("magnitude", keys, np.concatenate(mag_m), np.concatenate(mag_f), "dB",
+                  "magnitude_dB")
+    t_ph = Table("phase", dict(keys), np.concatenate(ph_m), np.concatenate(ph_f), "deg",
+                 "phase_deg")
+    warnings = list(data.ctx_warnings)
+    at_bound = [n for n, b in zip(names, res.at_bound) if b]
+    if at_bound:
+        warnings.append("parameter(s) ended on a bound: " + ", ".join(at_bound))
+    warnings += EffectSet(list(effects), values, data.ctx).warnings()
+    if starts.get("note"):
+        warnings.append(starts["note"])
+    return FitResult(
+        command=command, model=model, effects=list(effects), parameters=params,
+        tables={"magnitude": t_mag, "phase": t_ph}, groups=groups, series=series,
+        success=ok,
+        message=msg if not ok else (f"least squares on log H over {data.n_lines} lines of "
+                                    f"{len(data.frfs)} FRF(s) at {len(data.groups)} tension(s)"),
+        warnings=warnings,
+        extra={"fit": {"chi2": res.chi2, "dof": res.dof, "aicc": res.aic(), "bic": res.bic(),
+                       "nfev": res.nfev, "n_free": len(specs), "at_bound": at_bound,
+                       "residual": "complex log of H, coherence-weighted"},
+               "correlation": {"names": names, "matrix": np.round(corr, 6).tolist()},
+               "frf_rms_dB": [{"tension_N": g["tension_N"], "sensor": g["sensor"],
+                               "rms_dB": g["rms_dB"]} for g in groups],
+               "start": {k: v for k, v in starts.items() if k != "circle_fit"},
+               "circle_fit_starts": starts.get("circle_fit", []),
+               "excitation_m": data.excitation_m, "fixed": dict(fixed),
+               "effects_given": effects,
+               "noise": {"sigma": {"magnitude": noise_estimate(data)},
+                         "source": "second differences of ln|H| along frequency"}},
+        input_files=_provenance(data))
+
+
+def _provenance(data) -> list:
+    out = {}
+    for fr in data.frfs:
+        if fr.provenance:
+            out.setdefault(str(fr.provenance.get("path", fr.source)), fr.provenance)
+    return list(out.values())
+
+
+__all__ = ["FRFSet", "fit_frf", "frf_lines", "model_frfs", "log_residual", "start_values",
+           "noise_estimate", "MODELS"]
