@@ -53,7 +53,8 @@ def main():
     if a.diagnose:
         rows.append(("drive --diagnose, 2 jobs", ["--model", "drive", "--jobs", "2", "--diagnose"] + el))
     if a.time_route:
-        rows.append(("drive, time route, 2 jobs", ["--model", "drive", "--method", "time", "--jobs", "2"] + el))
+        rows.append(("drive, time route, 2 jobs",
+                     ["--model", "drive", "--method", "time", "--jobs", "2"] + el))
     print(f"{load()} (2-core machine shared with other work: wall times are the best of "
           f"{a.repeats} runs, each a fresh process incl. ~1-2 s of imports)")
     for label, extra in rows:

@@ -335,6 +335,36 @@ def damping_sensitivities(mats, alpha, beta, lam, X, eta=0.0, Y=None):
     return out
 
 
-__all__ = ["EI_changes", "mass_changes", "parameter_derivatives", "eigenvalue_derivatives", "eigenvector_derivative",
-           "upper_span_sensitivity", "complex_eigenvalue_derivatives", "damping_ratio_derivative",
-           "damping_sensitivities", "REL_STEP"]
+def order_damping_sensitivities(prep, alpha, beta, eta=0.0, n_orders=None):
+    """Damping ratios of the upper-span orders of one prepared drive tension
+    (:class:`beltid.models.drive_damping.PreparedDrive`) and their derivatives in alpha and beta,
+    by the same member matching and weighting as :func:`beltid.models.drive_damping.order_damping`
+    (the weights W come from the undamped modes, so they do not depend on alpha, beta and the
+    weighted derivative is exact). Returns a dict of arrays (n_orders,): ``xi``, ``dxi_dalpha``
+    (s), ``dxi_dbeta`` (1/s)."""
+    from beltid.models.modal_damping import complex_modes_near, mac
+
+    W = prep.weights
+    n = W.shape[1] if n_orders is None else int(n_orders)
+    out = {k: np.full(n, np.nan) for k in ("xi", "dxi_dalpha", "dxi_dbeta")}
+    for k in range(n):
+        members = np.flatnonzero(W[:, k] > 0)
+        if members.size == 0:
+            raise InputError(f"no upper-span transverse mode of order {k + 1} at "
+                             f"{prep.tension_N:g} N")
+        sigma = float(np.mean(prep.frequency_Hz[members]))
+        lam, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
+        best = np.argmax(mac(prep.mats.M, prep.shapes[:, members], X), axis=1)
+        sens = damping_sensitivities(prep.mats, alpha, beta, lam[best], X[:, best], eta)
+        w = W[members, k]
+        if prep.method != "weighted":
+            w = (np.arange(w.size) == int(np.argmax(w))).astype(float)
+        for key in out:
+            out[key][k] = float(np.sum(w * sens[key]) / np.sum(w))
+    return out
+
+
+__all__ = ["EI_changes", "mass_changes", "parameter_derivatives", "eigenvalue_derivatives",
+           "eigenvector_derivative", "upper_span_sensitivity", "complex_eigenvalue_derivatives",
+           "damping_ratio_derivative", "damping_sensitivities", "order_damping_sensitivities",
+           "REL_STEP"]

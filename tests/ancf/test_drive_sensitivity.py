@@ -114,3 +114,22 @@ def test_damping_ratio_sensitivities_match_differences():
     np.testing.assert_allclose(sens["xi"], -lam.real / np.abs(lam))
     # classical check: for alpha on the belt mass only (all mass here), d xi/d alpha = 1/(2 omega)
     np.testing.assert_allclose(sens["dxi_dalpha"], 1 / (2 * np.abs(lam)), rtol=2e-2)
+
+
+@pytest.mark.slow
+def test_order_damping_sensitivities_of_the_drive():
+    """fit-rayleigh's drive model (models/drive_damping.py): d xi_k/d alpha and d xi_k/d beta of
+    the upper-span orders against differences of its own order_damping."""
+    from beltid.models.drive_damping import _prepare, order_damping
+    from beltid.models.drive_sensitivity import order_damping_sensitivities
+
+    prep = _prepare((198.0, 0.01, (), 3, OPTS, "weighted", None))
+    a, b = 3.0, 3e-5
+    sens = order_damping_sensitivities(prep, a, b)
+    xi0, _, _ = order_damping(prep, a, b)
+    np.testing.assert_allclose(sens["xi"], xi0, rtol=1e-9)
+    for key, h, args in (("dxi_dalpha", 0.3, lambda d: (a + d, b)),
+                         ("dxi_dbeta", 3e-6, lambda d: (a, b + d))):
+        xp, _, _ = order_damping(prep, *args(h))
+        xm, _, _ = order_damping(prep, *args(-h))
+        np.testing.assert_allclose(sens[key], (xp - xm) / (2 * h), rtol=1e-4)
