@@ -170,7 +170,8 @@ def _surrogate(table):
 
 def _resolution(values):
     """One unit of the last decimal the values are written with (0.1 for 45.3, 69, 82.1), if they
-    are written with at most MAX_DECIMALS decimals and 6 significant digits; else None."""
+    are written with at most MAX_DECIMALS decimals and that unit is at least
+    MIN_RELATIVE_RESOLUTION of the median value; else None."""
     v = np.asarray(values, dtype=float)
     if v.size == 0 or not np.all(np.isfinite(v)):
         return None
@@ -178,12 +179,15 @@ def _resolution(values):
         x = v * 10.0 ** d
         if np.all(np.abs(x - np.round(x)) < 1e-6 * np.maximum(1.0, np.abs(x)) ):
             step = 10.0 ** -d
-            return step if step >= 1e-6 * np.median(np.abs(v)) else None
+            return step if step >= MIN_RELATIVE_RESOLUTION * np.median(np.abs(v)) else None
     return None
 
 
-#: Most decimals a table may be written with for its resolution to count as its precision.
+#: Most decimals a table may be written with for its resolution to count as its precision, and
+#: the smallest resolution relative to the values: a table written with more digits than that
+#: (a program's output) says nothing about its precision by its digits.
 MAX_DECIMALS = 6
+MIN_RELATIVE_RESOLUTION = 1e-4
 
 
 def noise_model(result) -> dict:
