@@ -70,9 +70,10 @@ DEFAULT_FORCE_FRACTION = 0.05
 #: sin(k pi/5)/k^2 = 0.59, 0.24, 0.11, 0.04; no node of mode 1-4 there).
 DEFAULT_PLUCK_FRACTION = 0.2
 #: Default pluck amplitude (m). Small on purpose: a transverse amplitude a stretches the span and
-#: raises mode 1 by about EA (pi a / L)^2 / (16 F) (Kirchhoff-Carrier), 0.25 % at a = 1 mm, 198 N;
-#: at 0.1 mm this is 2.5e-5, below the integration error, so free and linearised must agree.
-DEFAULT_AMPLITUDE_M = 1e-4
+#: raises every mode by about EA (pi a / L)^2 / (16 F) (Kirchhoff-Carrier), 0.25 % at a = 1 mm,
+#: 198 N; at 0.1 mm 2.5e-5, which biases EI from a round trip by several sigma of the (noise-free)
+#: record; at 0.01 mm 2.5e-7, below the frequencies' uncertainty.
+DEFAULT_AMPLITUDE_M = 1e-5
 #: Free response: upper-span modes compared with the linearised ones when --modes is not given.
 DEFAULT_FREE_MODES = 3
 #: FRF band and resolution defaults (Hz, lines).

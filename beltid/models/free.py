@@ -20,6 +20,61 @@ from beltid.result import FitResult, Table
 
 #: Upper-span modes searched for the classification of span orders (see upper_span_frequencies).
 _N_SEARCH = 40
+#: 1-sigma uncertainty of the period-error correction, as a fraction of the correction. The
+#: dispersion of the undamped linear oscillator (integrator_frequency_ratio) agrees with the
+#: Richardson estimate of --step-check to 0.05 % on the span (modes 1-3, 96 elements); 2 %
+#: allows for damping, contact and the coupling of close modes in the drive.
+CORRECTION_REL_UNC = 0.02
+
+
+def integrator_frequency_ratio(integrator: str, omega_h, rho_inf: float = 0.8):
+    """Numerical / true frequency of the undamped linear oscillator q'' + w^2 q = 0 integrated with
+    a fixed step h, as a function of ``omega_h`` = w h (array): the phase of the principal
+    eigenvalue of the integrator's amplification matrix divided by w h.
+
+    generalized-alpha (Chung-Hulbert parameters of ``rho_inf``, the scheme of
+    :mod:`beltid.ancf.integrate`): state (q, v, a, qdd), amplification from
+    q1 = q0 + h v0 + h^2 ((1/2 - beta) a0 + beta a1), v1 = v0 + h ((1 - gamma) a0 + gamma a1),
+    (1 - alpha_m) a1 + alpha_m a0 = (1 - alpha_f) qdd1 + alpha_f qdd0, qdd1 = -w^2 q1.
+    rk4: lambda = 1 + z + z^2/2 + z^3/6 + z^4/24 at z = i w h. The ratio is < 1 (period
+    elongation) and 1 - O((w h)^2) resp. O((w h)^4)."""
+    wh = np.atleast_1d(np.asarray(omega_h, float))
+    out = np.ones_like(wh)
+    for k, x in enumerate(wh):
+        if not (np.isfinite(x) and x > 0):
+            out[k] = np.nan
+            continue
+        if integrator == "rk4":
+            z = 1j * x
+            lam = 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+        else:
+            rho = float(rho_inf)
+            am, af = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
+            g = 0.5 + af - am
+            b = 0.25 * (g + 0.5) ** 2
+            A = np.array([[1, 0, -b, 0], [0, 1, -g, 0], [0, 0, 1 - am, -(1 - af)], [x * x, 0, 0, 1]])
+            B = np.array([[1, 1, 0.5 - b, 0], [0, 1, 1 - g, 0], [0, 0, -am, af], [0, 0, 0, 0]])
+            ev = np.linalg.eigvals(np.linalg.solve(A, B))
+            lam = ev[np.argmax(np.abs(ev.imag))]
+        out[k] = abs(np.angle(lam)) / x
+    return out if np.ndim(omega_h) else float(out[0])
+
+
+def correct_period_error(f_Hz, u_Hz, integrator, h, rho_inf):
+    """Free-response frequencies (Hz) of a fixed-step integration corrected for the integrator's
+    period error: f / ratio(2 pi f h) (:func:`integrator_frequency_ratio`, fixed point of two
+    passes), and their 1-sigma uncertainties with the correction's own uncertainty
+    (``CORRECTION_REL_UNC`` of it) added in quadrature. Returns (f, u, correction), NaN kept."""
+    f = np.asarray(f_Hz, float)
+    u = np.asarray(u_Hz, float)
+    if integrator not in STEP_ORDER:
+        return f, u, np.zeros_like(f)
+    fc = f.copy()
+    for _ in range(2):
+        fc = f / integrator_frequency_ratio(integrator, 2 * np.pi * np.where(np.isfinite(fc), fc, 0) * h,
+                                            rho_inf)
+    corr = fc - f
+    return fc, np.hypot(u, CORRECTION_REL_UNC * corr), corr
 
 
 def _reference_modes(sm: SimModel, n):
@@ -85,10 +140,20 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     ``damping``: damping ratios (free response vs the modal estimate of the linearised model).
     Series ``free_response`` (time_s, disp_<sensor>_m) and ``free_spectrum``.
 
+    Fixed-step integrators lengthen the period of a mode of angular frequency w by a known
+    factor of w h (:func:`integrator_frequency_ratio`): the table's free-response frequencies
+    are corrected for it (:func:`correct_period_error`; raw values in
+    ``extra["frequency_raw_Hz"]``, corrections in ``extra["period_error_correction_Hz"]``) and
+    their uncertainties (``extra["frequency_uncertainty_Hz"]``, the csv's ``uncertainty_Hz``)
+    include 2 % of the correction. Without it the default step (60 per period of the highest
+    mode) leaves -0.1 % on mode 3, 2.5 % on EI from a span round trip (~800 x the extraction's
+    uncertainty).
+
     ``step_check`` (fixed-step integrators): integrate once more with half the step and report,
-    per row, the time-step error of the frequencies by Richardson's estimate
-    ``(f(h) - f(h/2)) 2^p / (2^p - 1)`` (p = 2 generalised-alpha, 4 RK4) in
-    ``extra["step_check"]``, with a warning where it exceeds 0.1 % of the frequency."""
+    per row, the time-step error of the raw frequencies by Richardson's estimate
+    ``(f(h) - f(h/2)) 2^p / (2^p - 1)`` (p = 2 generalised-alpha, 4 RK4) and that of the
+    corrected ones in ``extra["step_check"]``, with a warning where the corrected error exceeds
+    1e-4 of the frequency or 3 x its uncertainty."""
     from beltid.signal import extract_frequencies
 
     if not (isinstance(amplitude_m, (int, float)) and math.isfinite(amplitude_m) and amplitude_m != 0):
@@ -152,6 +217,10 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
         t_ext = time.perf_counter() - t1
         w = [f"free response: {x}" for x in ext.warnings]
         matched = _match_peaks(ext, names, f_ref, all_f, ts.time_s[-1] - ts.time_s[0], w)
+        corrected = {nm: correct_period_error(fm, um, integrator, info["dt_s"], rho_inf) + (fm,)
+                     for nm, (fm, _, um) in matched.items()}
+        matched = {nm: (corrected[nm][0], matched[nm][1], corrected[nm][1], corrected[nm][2],
+                        corrected[nm][3]) for nm in matched}
         return ts, info, fs, ext, t_ext, w, matched
 
     ts, info, fs, ext, t_ext, w, matched = response(dt)
@@ -162,22 +231,29 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     f_free = np.concatenate([matched[nm][0] for nm in names])
     z_free = np.concatenate([matched[nm][1] for nm in names])
     u_free = np.concatenate([matched[nm][2] for nm in names])
+    corr = np.concatenate([matched[nm][3] for nm in names])
+    f_raw = np.concatenate([matched[nm][4] for nm in names])
     check = None
     if step_check:
         _, info2, *_, matched2 = response(info["dt_s"] / 2.0)
+        raw_half = np.concatenate([matched2[nm][4] for nm in names])
         f_half = np.concatenate([matched2[nm][0] for nm in names])
         p_ord = STEP_ORDER[integrator]
-        est = (f_free - f_half) * 2.0**p_ord / (2.0**p_ord - 1.0)
+        est = (f_raw - raw_half) * 2.0**p_ord / (2.0**p_ord - 1.0)
+        est_c = (f_free - f_half) * 2.0**p_ord / (2.0**p_ord - 1.0)
         check = {"dt_s": info["dt_s"], "dt_half_s": info2["dt_s"], "order": p_ord,
-                 "frequency_half_Hz": f_half.tolist(), "step_error_Hz": est.tolist(),
+                 "frequency_half_Hz": raw_half.tolist(), "step_error_Hz": est.tolist(),
+                 "corrected_frequency_half_Hz": f_half.tolist(),
+                 "corrected_step_error_Hz": est_c.tolist(),
                  "wall_time_s": info2["wall_time_s"]}
-        rel_err = np.abs(est) / np.abs(f_free)
-        if np.any(rel_err > 1e-3):
-            k = int(np.nanargmax(rel_err))
+        rel_err = np.abs(est_c) / np.abs(f_free)
+        if np.any(rel_err > 1e-4) or np.any(np.abs(est_c) > 3 * u_free):
+            k = int(np.nanargmax(np.abs(est_c) / u_free))
             warnings.append(f"time step {info['dt_s']:.3g} s: the estimated step error of mode "
-                            f"{keys_mode[k]} ({keys_sensor[k]}) is {est[k]:+.3g} Hz "
-                            f"({100 * rel_err[k]:.2g} % > 0.1 %); use a smaller --dt "
-                            f"(the error scales with dt^{p_ord})")
+                            f"{keys_mode[k]} ({keys_sensor[k]}) after the period-error correction "
+                            f"is {est_c[k]:+.3g} Hz ({100 * rel_err[k]:.2g} %, {abs(est_c[k]) / u_free[k]:.2g} "
+                            f"x its uncertainty {u_free[k]:.2g} Hz); use a smaller --dt "
+                            f"(the raw error {est[k]:+.3g} Hz scales with dt^{p_ord})")
     r = _result(sm, "free", cfg, "")
     r.tables["frequencies"] = Table("frequencies", {"mode": keys_mode, "sensor": keys_sensor},
                                     f_free, np.tile(f_ref, len(names)), "Hz", "frequency_Hz")
@@ -200,6 +276,9 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
                              "reference": ("dominant pair member" if sm.upper_span
                                            else "longitudinal modes")}
     r.extra["frequency_uncertainty_Hz"] = u_free.tolist()     # 1-sigma, rows of the table
+    # the table's free-response frequencies are corrected for the integrator's period error
+    r.extra["frequency_raw_Hz"] = f_raw.tolist()
+    r.extra["period_error_correction_Hz"] = corr.tolist()
     r.extra["free_peaks"] = ext.records()
     r.extra["max_relative_difference"] = worst
     r.series["free_response"] = {"time_s": ts.time_s, **ts.channels,

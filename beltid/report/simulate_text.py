@@ -186,14 +186,23 @@ def render_free(result, fmt) -> str:
         out.append(f"  step check: dt {_fmt(chk['dt_s'], 4)} s and {_fmt(chk['dt_half_s'], 4)} s, "
                    f"step error = (f(h) - f(h/2)) 2^{chk['order']}/(2^{chk['order']} - 1) "
                    f"({_fmt(chk['wall_time_s'], 3)} s)")
+    corr = e.get("period_error_correction_Hz")
+    if corr is not None and any(c for c in corr if c is not None and math.isfinite(c)):
+        out.append("  free_Hz: free-response frequency corrected for the integrator's period error "
+                   "(period_corr_Hz, from the step's dispersion of an undamped oscillator)")
+    else:
+        corr = None
     rows = []
     for i in range(len(tab.measured)):
         f, fl = tab.measured[i], tab.model[i]
         rows.append([str(tab.keys["mode"][i]), str(tab.keys["sensor"][i]), _fmt(f, 7), _fmt(fl, 7),
                      _fmt(f - fl, 3), _fmt(100 * (f / fl - 1), 3), _fmt(damp.measured[i], 3),
-                     _fmt(damp.model[i], 3)] + ([_fmt(chk["step_error_Hz"][i], 3)] if chk else []))
+                     _fmt(damp.model[i], 3)]
+                    + ([_fmt(corr[i], 3)] if corr is not None else [])
+                    + ([_fmt(chk["step_error_Hz"][i], 3)] if chk else []))
     out += _rows(["mode", "sensor", "free_Hz", "linearised_Hz", "difference_Hz", "difference_%",
-                  "xi_free", "xi_linearised"] + (["step_error_Hz"] if chk else []), rows)
+                  "xi_free", "xi_linearised"] + (["period_corr_Hz"] if corr is not None else [])
+                 + (["step_error_Hz"] if chk else []), rows)
     return "\n".join(out + _footer(result)) + "\n"
 
 

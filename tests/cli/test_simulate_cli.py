@@ -162,14 +162,28 @@ def test_free_span_agrees_with_modes_and_is_stored(tmp_path):
     assert {"time_s", "disp_mid_m", "disp_quarter_m"} <= set(ser)
     t = ser["time_s"]
     assert t[0] == 0.0 and t[-1] >= 0.2 and np.ptp(np.diff(t)) < 1e-9
-    # 0.1 mm pluck at L/5: 0.625 * 0.1 mm at mid-span at t = 0, never above the apex
-    assert ser["disp_mid_m"][0] == pytest.approx(0.625e-4, rel=1e-6)
-    assert np.max(np.abs(ser["disp_mid_m"])) < 1.05e-4
+    # default 0.01 mm pluck at L/5: 0.625 * 0.01 mm at mid-span at t = 0, never above the apex
+    assert ser["disp_mid_m"][0] == pytest.approx(0.625e-5, rel=1e-6)
+    assert np.max(np.abs(ser["disp_mid_m"])) < 1.05e-5
     assert "frequencies" in run_["measured"] and "frequencies" in run_["model"]
     assert (tmp_path / "free.png").stat().st_size > 10_000
     # the csv is the docs/data.md frequencies table that fit-ei reads
     csv_ = ok(run("free", *common, "--t-end", "0.2", "--format", "csv")).stdout.splitlines()
     assert csv_[0] == "tension_N,mode,frequency_Hz,sensor,uncertainty_Hz"
+
+
+def test_free_span_round_trip_recovers_EI_within_2_sigma():
+    """simulate free --format csv | fit-ei - --model span: the virtual rig's frequencies (pluck,
+    generalised-alpha at the default step, ESPRIT/least-squares extraction, the integrator's
+    period error corrected) give back the config's EI within the fit's stated 2 sigma (the
+    16-element span is within 7e-6 of equation (11), the fit's model)."""
+    r = ok(run("free", "--model", "span", "--elements", "16", "--format", "csv"))
+    fit = CliRunner().invoke(cli, ["fit-ei", "-", "--model", "span", "--format", "json"],
+                             input=r.stdout)
+    assert fit.exit_code == 0, fit.output
+    p = json.loads(fit.stdout)["parameters"]["EI"]
+    assert abs(p["value"] - 9.6e-3) < 2 * p["std"], p
+    assert p["std"] < 1e-3 * 9.6e-3          # and the uncertainty is not inflated to say so
 
 
 def test_free_belt_weight_release():
@@ -328,8 +342,10 @@ def test_failed_static_solve_exits_3_nothing_stored(tmp_path):
 
 def test_free_step_check_predicts_the_time_step_error():
     """--step-check: Richardson's estimate (f(h) - f(h/2)) 4/3 of generalised-alpha's frequency
-    error, checked against the true error (the free-response frequency minus the linearised one:
-    at 0.1 mm the stretching is 2.5e-5 of f1) on a deliberately coarse step, and the warning."""
+    error, checked against the true error of the raw free-response frequencies (minus the
+    linearised ones; the 0.01 mm pluck's stretching is 2.5e-7 of f1) on a deliberately coarse
+    step; and the period-error correction of the reported frequencies removes that error (the
+    corrected frequencies agree with the linearised ones within 2 % of the correction)."""
     r = ok(run("free", "--model", "span", "--elements", "8", "--t-end", "0.2", "--dt", "5e-4",
                "--step-check", "--format", "json"))
     d = json.loads(r.stdout)
@@ -338,15 +354,16 @@ def test_free_step_check_predicts_the_time_step_error():
     rows = d["residuals"]
     est = chk["step_error_Hz"]
     checked = 0
-    for x, e in zip(rows, est):
+    for x, raw, corr, e in zip(rows, d["frequency_raw_Hz"], d["period_error_correction_Hz"], est):
         if x["measured"] is None:
             continue
-        true_err = x["measured"] - x["model"]
+        true_err = raw - x["model"]
+        assert x["measured"] == pytest.approx(raw + corr, rel=1e-12)
         if abs(true_err) > 0.01:          # modes 2-3: errors of 0.5-2 %
             assert e == pytest.approx(true_err, rel=0.1)
+            assert abs(x["measured"] - x["model"]) < 0.02 * abs(true_err)
             checked += 1
     assert checked >= 3
-    assert "estimated step error" in r.stderr
     # and the flag is refused where the error is controlled by the solver itself
     bad = run("free", "--model", "span", "--integrator", "lsoda", "--step-check")
     assert bad.exit_code == 2 and "fixed-step integrator" in bad.output
