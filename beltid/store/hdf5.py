@@ -95,16 +95,19 @@ def _check_schema(f: h5py.File, path):
 
 
 def _check_intact(f: h5py.File, path):
-    """Read every attribute and dataset of the store: a store with garbage in its metadata fails
-    here (before anything is appended to a copy of it), not halfway through a later read."""
-    def visit(name, obj):
-        for k in obj.attrs:
-            obj.attrs[k]
-        if isinstance(obj, h5py.Dataset):
-            obj[()]
-
+    """Walk the store's structure (every group's link table and every object's header, by
+    visiting all names) and open every run's attributes: a store with garbage in its metadata fails
+    here, before anything is appended to a copy of it, not halfway through a later read. Cheap
+    (no data is read): garbage inside raw numbers cannot be detected (HDF5 keeps no checksum of
+    contiguous data), and such a store reads as before."""
     try:
-        f.visititems(visit)
+        f.visit(lambda name: None)
+        runs = f.get("runs")
+        if runs is not None:
+            for rid in runs:   # each run's object header and one attribute from the heap
+                a = runs[rid].attrs
+                list(a.keys())
+                a.get("command")
     except _H5_ERRORS as exc:
         raise _damaged(path, exc) from exc
 
