@@ -7,8 +7,10 @@ on alpha, beta or eta; without gravity not on the point masses either), linearis
 beta = 0, and kept as :class:`~beltid.models.modal_damping.DampingMatrices`: C_0 holds the
 Kelvin-Voigt damping cA and the contact damping, M_B and K_M are the belt elements' mass and
 bending matrices of equation (7). A damping evaluation then only solves the complex eigenproblem
-of (M, C_0 + alpha M_B + beta K_M, K (1 + i eta)) near the modes wanted (shift-invert Arnoldi on
-the full sparse pencil, one LU per mode order).
+of (M, C_0 + alpha M_B + beta K_M, K (1 + i eta)) for the modes wanted: Newton's method on the
+quadratic eigenproblem from each undamped mode (sparse LU, 3-4 iterations), checked by the MAC
+of the root's shape with its undamped mode; where that check fails, shift-invert Arnoldi on the
+full sparse pencil about the mode and the match of largest MAC.
 
 Which mode is "mode k": the frequency route's rule (:func:`beltid.ancf.upper_span_frequencies`)
 on the undamped modes, i.e. the weights W_rk of the upper-span transverse modes of order k. Each
@@ -29,10 +31,14 @@ import numpy as np
 from beltid.errors import InputError
 from beltid.executor import Executor
 from beltid.models.drive import drive_options
-from beltid.models.modal_damping import DampingMatrices, complex_modes_near, damping_ratio, mac
+from beltid.models.modal_damping import (DampingMatrices, complex_modes_near, complex_modes_newton,
+                                         damping_ratio, mac)
 
 #: Undamped modes searched for the upper-span orders (as the frequency route).
 N_SEARCH = 40
+#: A Newton root whose shape has a mass-weighted MAC below this with its undamped mode is
+#: distrusted (it may have converged to the pair partner): shift-invert decides instead.
+NEWTON_MAC = 0.8
 
 
 @dataclass
@@ -48,6 +54,7 @@ class PreparedDrive:
     order_frequency_Hz: np.ndarray
     n_dof: int
     state: object = None
+    warm: dict | None = None        # (order, members) -> last Newton roots and shapes (warm start)
 
 
 def _prepare(task):
@@ -87,13 +94,28 @@ def order_damping(prep: PreparedDrive, alpha, beta, eta=0.0, n_orders=None):
         if members.size == 0:
             raise InputError(f"no upper-span transverse mode of order {k + 1} at "
                              f"{prep.tension_N:g} N")
-        sigma = float(np.mean(prep.frequency_Hz[members]))
-        lam, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
-        A = mac(prep.mats.M, prep.shapes[:, members], X)          # (members, found)
-        best = np.argmax(A, axis=1)
-        worst = min(worst, float(np.min(A[np.arange(members.size), best])))
-        z = damping_ratio(lam[best])
-        f = np.abs(lam[best]) / (2 * np.pi)
+        if prep.method != "weighted":      # only the member of largest weight is used
+            members = members[[int(np.argmax(W[members, k]))]]
+        omega = 2 * np.pi * prep.frequency_Hz[members]
+        key = (k, tuple(members.tolist()))
+        start = prep.warm.get(key) if prep.warm is not None else None
+        if start is None:
+            start = (np.full(members.size, np.nan), np.zeros((prep.n_dof, members.size), complex))
+        lam, A1, X1 = complex_modes_newton(prep.mats, alpha, beta, eta, omega,
+                                           prep.shapes[:, members], return_mac=True, start=start)
+        if prep.warm is not None and np.all(np.isfinite(lam)):
+            prep.warm[key] = (lam, X1)
+        if np.all(np.isfinite(lam)) and np.all(A1 > NEWTON_MAC):
+            worst = min(worst, float(np.min(A1)))
+        else:   # Newton wandered or failed: shift-invert about the members, match by MAC
+            sigma = float(np.mean(prep.frequency_Hz[members]))
+            lam_all, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
+            A = mac(prep.mats.M, prep.shapes[:, members], X)          # (members, found)
+            best = np.argmax(A, axis=1)
+            worst = min(worst, float(np.min(A[np.arange(members.size), best])))
+            lam = lam_all[best]
+        z = damping_ratio(lam)
+        f = np.abs(lam) / (2 * np.pi)
         w = W[members, k]
         if prep.method == "weighted":
             xi[k] = float(np.sum(w * z) / np.sum(w))
@@ -139,6 +161,7 @@ class DriveDampingModel:
         tasks = [(F, self.EI, masses, n_orders, self.options, self.pairs, self.states.get(F))
                  for F in todo]
         for F, prep in zip(todo, self.executor.map(_prepare, tasks)):
+            prep.warm = {}
             self.prepared[(F, masses, n_orders)] = prep
             self.states.setdefault(F, prep.state)
 

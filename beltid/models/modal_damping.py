@@ -99,7 +99,7 @@ def undamped_modes(mats: DampingMatrices, n: int):
 
 
 def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *, tol=1e-13,
-                         max_iter=30):
+                         max_iter=30, return_mac=False, start=None):
     """Complex roots continuing the undamped modes (``omega`` (k,), mass-normalised ``phi``
     (n_dof, k)) by Newton's method on the quadratic eigenproblem Q(lambda) x = (lambda^2 M +
     lambda C + K (1 + i eta)) x = 0 (nonlinear inverse iteration, Ruhe 1973; where it does not
@@ -110,28 +110,52 @@ def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *,
     with v = M phi (so v^H x = 1), from the first-order estimate lambda_0 = i omega - omega
     (phi^T C phi/(2 omega) + eta/2). Converges quadratically to the exact root of the full
     problem (the same roots as the state-space pencil, to ``tol`` relative); for well-separated
-    modes (the span) it cannot wander to a neighbour. Returns lambda (k,)."""
-    M, K = _dense(mats.M), _dense(mats.stiffness(eta))
-    C = _dense(mats.damping(alpha, beta))
+    modes (the span) it cannot wander to a neighbour. Returns lambda (k,); with ``return_mac``
+    (lambda with NaN where Newton failed, the MAC of each root's shape with its undamped mode)
+    and no fallback; ``start`` = (lambda (k,), shapes (n_dof, k)) of a previous solution at
+    nearby parameters to start from (warm start: 2 iterations instead of 3-4; then the shapes
+    are returned too). Sparse matrices are solved by sparse LU."""
+    sparse = sp.issparse(mats.M)
+    if sparse:
+        M, K = sp.csc_matrix(mats.M), sp.csc_matrix(mats.stiffness(eta))
+        C = sp.csc_matrix(mats.damping(alpha, beta))
+
+        def solve(A, b):
+            return spla.splu(A.tocsc()).solve(b)
+    else:
+        M, K = _dense(mats.M), _dense(mats.stiffness(eta))
+        C = _dense(mats.damping(alpha, beta))
+        solve = np.linalg.solve
     out = np.empty(len(omega), dtype=complex)
+    assurance = np.zeros(len(omega))
+    shapes = np.empty((M.shape[0], len(omega)), dtype=complex)
     with _one_thread():
         for j, (w, p) in enumerate(zip(omega, phi.T)):
-            zeta = float(p @ C @ p) / (2 * w)
-            lam = complex(-w * (zeta + 0.5 * eta), w)
-            x = p.astype(complex)
+            p = p / np.sqrt(p @ (M @ p))
             v = M @ p
+            if start is not None and np.isfinite(start[0][j]):
+                lam, x = complex(start[0][j]), start[1][:, j] / (v @ start[1][:, j])
+            else:
+                zeta = float(p @ (C @ p)) / (2 * w)
+                lam = complex(-w * (zeta + 0.5 * eta), w)
+                x = p.astype(complex)
             d = np.inf
             for _ in range(max_iter):
                 Q = lam * lam * M + lam * C + K
-                u = np.linalg.solve(Q, (2 * lam * M + C) @ x)
+                u = solve(Q, (2 * lam * M + C) @ x)
                 d = (v @ x) / (v @ u)
                 lam = lam - d
                 x = u / (v @ u)
                 if abs(d) <= tol * abs(lam):
                     break
+            Mx = M @ x
+            assurance[j] = abs(p @ Mx) ** 2 / float(np.real(x.conj() @ Mx))
             if not (abs(d) <= 1e-9 * abs(lam) and lam.imag > 0):
                 lam = np.nan      # heavily damped or close modes: the dense solution below
             out[j] = lam
+            shapes[:, j] = x
+    if return_mac:
+        return (out, assurance, shapes) if start is not None else (out, assurance)
     if np.isnan(out).any():
         lam_all, _ = complex_modes_dense(mats, alpha, beta, eta, shapes=False)
         for j in np.flatnonzero(np.isnan(out)):
