@@ -67,7 +67,7 @@ def _longitudinal(with_decays: bool):
     for i, L in enumerate((0.2, 0.3, 0.39)):
         w0, z = modal_of(EA_TRUE * (1 + 0.02 * i), CA_TRUE, MASS_KG, L)
         if with_decays:
-            t, y = synth_decay(w0, z, noise=2e-5, seed=i, T=4.0)
+            t, y = synth_decay(w0, z, noise=2e-5, seed=i, T=3.0, fs=500.0)
             ft = fit_decay(t, y, source=f"decay_{L}.csv")
             obs.append(SpecimenObs(f"decay_{L}.csv", L, MASS_KG, ft.omega0, ft.delta,
                                    ft.omega0_std, ft.delta_std, ft.cov_omega0_delta, ft))
@@ -141,7 +141,7 @@ def test_circle_fit_figure_has_no_offset_text(tmp_path):
     from beltid.signal.circle_fit import circle_fit
     from tests.signal.test_circle_fit import SPAN_396, hyst
 
-    f = np.arange(20.0, 300.0, 0.05)
+    f = np.arange(20.0, 230.0, 0.1)
     frf = FRF(f, 1e-3 * hyst(f, SPAN_396), tension_N=396.0, sensor="quarter",
               coherence=np.ones_like(f))
     fits = circle_fit(frf)
