@@ -6,7 +6,15 @@ The Python API (:mod:`beltid.api`): ``beltid.fit_longitudinal``, ``beltid.fit_ei
 :class:`beltid.result.FitResult`; bad input raises :class:`beltid.errors.InputError`.
 """
 
-from beltid._version import __version__
+import sys as _sys
+
+if _sys.argv and _sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] in ("beltid", "beltid.exe"):
+    # the beltid program: from its first import on, Ctrl-C exits 130 without a traceback
+    from beltid.cli.interrupts import install as _install_sigint
+
+    _install_sigint()
+
+from beltid._version import __version__  # noqa: E402
 from beltid.api import circle_fit, fit_ei, fit_longitudinal, frequencies, frf, load_config, simulate
 from beltid.errors import BeltidError, ConvergenceError, InputError
 
