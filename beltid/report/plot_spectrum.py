@@ -16,14 +16,23 @@ from matplotlib.figure import Figure
 
 
 def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=None):
-    """Write the spectrum figure to ``path`` (format from the suffix, e.g. .png, .pdf, .svg).
+    """Write the spectrum figure (:func:`spectrum_figure`) to ``path`` (format from the suffix,
+    e.g. .png, .pdf, .svg). Returns the path written."""
+    fig = spectrum_figure(spectra, title=title, unit=unit, dpi=dpi, fmax_plot=fmax_plot)
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
+def spectrum_figure(spectra, *, title=None, unit="m", dpi=120, fmax_plot=None) -> Figure:
+    """The spectrum figure as a :class:`~matplotlib.figure.Figure`.
 
     ``spectra``: a :class:`beltid.signal.FrequencyExtraction` (its ``spectra``) or a
     dict label -> :class:`~beltid.signal.SensorSpectrum` (one panel each, titled
     "sensor <name>" when the label is the sensor's name, else the label). ``unit``: the signal's unit
     for the amplitude axis label. The frequency axis runs from 0 to ``fmax_plot`` (default: the
     analysis band's upper limit or twice the highest mode found, whichever is lower; outside the
-    band is shaded). Returns the path written.
+    band is shaded).
     """
     spectra = getattr(spectra, "spectra", spectra)
     if not spectra:
@@ -70,6 +79,4 @@ def plot_spectrum(spectra, path, *, title=None, unit="m", dpi=120, fmax_plot=Non
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    return path
+    return fig

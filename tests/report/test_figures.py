@@ -177,7 +177,7 @@ def test_frf_figure(tmp_path):
 
 
 def test_spectrum_figure(tmp_path):
-    from beltid.report.plot_spectrum import plot_spectrum
+    from beltid.report.plot_spectrum import plot_spectrum, spectrum_figure
     from beltid.signal import extract_frequencies
 
     fs = 2000.0
@@ -186,8 +186,8 @@ def test_spectrum_figure(tmp_path):
     y = y + 1e-6 * np.random.default_rng(0).standard_normal(t.size)
     ex = extract_frequencies(t, {"mid": y})
     path = tmp_path / "sp.png"
-    plot_spectrum(ex, path, title="198 N")
-    assert path.stat().st_size > 10_000
+    assert plot_spectrum(ex, path, title="198 N") == path
+    check_written(spectrum_figure(ex, title="198 N"), path)
 
 
 # ---------------------------------------------------------------------------------- simulate
