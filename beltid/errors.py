@@ -7,6 +7,7 @@ Exit statuses (documented in the README):
  1    unexpected internal error (a bug: please report it)
  2    bad input: file, column, row or parameter named in the message
  3    a fit or solver did not converge; nothing was stored as a success
+130   interrupted (Ctrl-C); the message says whether the run was stored
 ====  ==========================================================
 """
 
@@ -14,6 +15,7 @@ EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
 EXIT_NOT_CONVERGED = 3
+EXIT_INTERRUPTED = 130
 
 
 class BeltidError(Exception):
@@ -58,6 +60,7 @@ class ConvergenceError(BeltidError, RuntimeError):
 
 
 class StoreError(BeltidError, OSError):
-    """The HDF5 result store cannot be read or written (not a beltid store, locked too long, ...)."""
+    """The HDF5 result store cannot be read or written (not a beltid store, damaged, write-protected,
+    another user's, locked too long, ...); the message is one line and nothing was changed."""
 
     exit_status = EXIT_INPUT

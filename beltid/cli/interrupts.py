@@ -22,7 +22,7 @@ import os
 import signal
 import sys
 
-EXIT_INTERRUPTED = 130
+from beltid.errors import EXIT_INTERRUPTED  # noqa: E402  (130)
 
 
 class _State:
