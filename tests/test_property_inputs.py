@@ -311,3 +311,39 @@ def test_history_and_show_on_random_or_damaged_stores(tmp_path_factory, data, ho
         assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
         if r.exit_code == 2:
             assert r.stderr.strip().count("\n") == 0 and r.stderr.startswith("beltid: error:")
+
+
+number = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                   st.sampled_from(["1e300", "-1e300", "0", "-1", "1e-300", "abc", "", "396", "7e4"]))
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(number, st.sampled_from(["belt.EA_N_per_rib", "belt.EI_Nm2_per_rib",
+                                "belt.mass_per_length_kg_m", "rig.center_distance_m", None]),
+       number)
+def test_simulate_static_on_random_numbers(tension, key, value):
+    """simulate static (span, 4 elements) with a random --tension-N and a random config value."""
+    args = ["simulate", "static", "--model", "span", "--elements", "4", "--tension-N", tension,
+            "--format", "json"]
+    if key:
+        args += ["--set", f"{key}={value}"]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code in (0, 2, 3), (args, r.output, repr(r.exception))
+    assert r.exception is None or isinstance(r.exception, SystemExit), (args, repr(r.exception))
+    if r.exit_code == 0:
+        assert "NaN" not in r.stdout and "Infinity" not in r.stdout, (args, r.stdout[:500])
+    else:
+        assert r.stderr.strip()
+
+
+@settings(max_examples=30, **SETTINGS)
+@given(st.binary(max_size=2048), st.sampled_from([".uff", ".unv"]))
+def test_uff_reader_on_random_bytes(tmp_path_factory, data, ext):
+    p = tmp_path_factory.getbasetemp() / f"u{next(_counter)}{ext}"
+    p.write_bytes(data)
+    try:
+        frfs = read_frf(p)
+    except InputError:
+        return
+    for h in frfs:
+        assert np.all(np.isfinite(h.H)) and np.all(np.isfinite(h.frequency_Hz))
