@@ -14,6 +14,7 @@ import click
 from beltid import defaults
 
 from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.errors import InputError
 
 _MODELS = ("drive", "span", "belt-weight")
 _INTEGRATORS = ("generalized-alpha", "rk4", "lsoda")
@@ -66,18 +67,52 @@ def _finish(result, fmt, store_path, plot_path, cfg, started):
     click.echo(render_simulate(result, fmt), nl=False)
 
 
+def _check_records_path(records_path, solution, options):
+    """--records: a CSV file to write, only for the virtual rig's time records."""
+    if records_path is None:
+        return
+    from pathlib import Path
+
+    if solution == "frf" and options.get("method") != "time":
+        raise InputError("--records needs --method time (the linear FRF has no time records)",
+                         column="--records")
+    if records_path == "-":
+        raise InputError("--records needs a file name: standard output carries the command's own "
+                         "table", column="--records")
+    folder = Path(records_path).parent
+    if str(folder) and not folder.is_dir():
+        raise InputError("folder of the records file does not exist", path=records_path,
+                         column="--records")
+
+
 def _run(solution, *, model, tension_N, elements, length_m, mass_kg, config_path, overrides, effects,
-         fmt, store_path, plot_path, **options):
+         fmt, store_path, plot_path, records_path=None, **options):
     from beltid.io import load_config
     from beltid.models.simulate import simulate
     from beltid.store import utc_now
 
     started = utc_now()
     check_plot_path(plot_path)
+    _check_records_path(records_path, solution, options)
     cfg = load_config(config_path, overrides)
     result = simulate(solution, cfg, model, tension_N=tension_N, elements=elements, effects=effects,
                       length_m=length_m, mass_kg=mass_kg, **options)
     _finish(result, fmt, store_path, plot_path, cfg, started)
+    if records_path is not None:   # after a successful run only (finish exits on a failed one)
+        from beltid.report.simulate_text import records_csv
+
+        with open(records_path, "w", encoding="utf-8") as fh:
+            fh.write(records_csv(result))
+        click.echo(f"beltid: wrote records {records_path}", err=True)
+
+
+def records_option(f):
+    return click.option(
+        "--records", "records_path", type=click.Path(dir_okay=False), default=None,
+        metavar="FILE.csv",
+        help="Also write the virtual rig's time records in the input format: free: "
+             "time_s,disp_<sensor>_m... (for `beltid frequencies`); frf --method time: "
+             "time_s,force_N,disp_<sensor>_m... (for `beltid frf`).")(f)
 
 
 # ---- commands ----------------------------------------------------------------------------------
@@ -139,12 +174,14 @@ def modes(n_modes, damped, model, tension_N, elements, length_m, mass_kg, config
               help="Integrate again with half the step and report each frequency's time-step "
                    "error (Richardson: (f(h) - f(h/2)) 2^p/(2^p - 1), p = 2 generalized-alpha, "
                    "4 rk4); warns above 0.1 %. Doubles+ the run time.")
+@records_option
 @time_options
 @model_options
 @common_options
 @guarded
-def free(n_modes, amplitude_m, pluck_at_m, step_check, integrator, dt, t_end, model, tension_N,
-         elements, length_m, mass_kg, config_path, overrides, effects, fmt, store_path, plot_path):
+def free(n_modes, amplitude_m, pluck_at_m, step_check, records_path, integrator, dt, t_end, model,
+         tension_N, elements, length_m, mass_kg, config_path, overrides, effects, fmt, store_path,
+         plot_path):
     """Free response after a triangular transverse pluck of the upper span: integrate, extract the
     natural frequencies at the sensors (rig.span_sensor_positions_m) and compare them with the
     linearised model (the mode of each span order that the upper span dominates). --format csv
@@ -170,13 +207,14 @@ def free(n_modes, amplitude_m, pluck_at_m, step_check, integrator, dt, t_end, mo
 @click.option("--force-rms-N", "force_rms_N", type=float, default=defaults.DEFAULT_FORCE_RMS_N, show_default=True,
               help="time method: RMS of the random force (N), band-limited to 1.25 fmax.")
 @click.option("--seed", type=int, default=0, show_default=True, help="time method: random seed.")
+@records_option
 @time_options
 @model_options
 @common_options
 @guarded
-def frf(force_at_m, fmin, fmax, lines, method, force_rms_N, seed, integrator, dt, t_end, model,
-        tension_N, elements, length_m, mass_kg, config_path, overrides, effects, fmt, store_path,
-        plot_path):
+def frf(force_at_m, fmin, fmax, lines, method, force_rms_N, seed, records_path, integrator, dt,
+        t_end, model, tension_N, elements, length_m, mass_kg, config_path, overrides, effects, fmt,
+        store_path, plot_path):
     """Receptance FRFs (m/N) from a transverse force on the upper span to the transverse
     displacement at the sensors (rig.sensor_positions_m, from the right end); belt-weight: axial,
     at the weight. --format csv writes the frf table (frequency_Hz,re,im,tension_N,sensor)."""

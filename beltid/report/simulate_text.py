@@ -245,6 +245,32 @@ _RENDER = {"static": render_static, "modes": render_modes, "free": render_free, 
 
 
 
+def records_csv(result) -> str:
+    """The virtual rig's records of a ``free`` or time-method ``frf`` result in the input format of
+    ``beltid frequencies`` / ``beltid frf`` (docs/data.md): ``time_s,disp_<sensor>_m...`` (pluck
+    release) or ``time_s,force_N,disp_<sensor>_m...`` (shaker test), after '#' comment lines
+    that say where they come from. Raises KeyError if the result has no records."""
+    name = "free_response" if "free_response" in result.series else "force_response"
+    ser = result.series[name]
+    cols = ["time_s"] + (["force_N"] if "force_N" in ser else []) + \
+        [c for c in ser if c.startswith("disp_")]
+    e = result.extra
+    what = ("pluck release (free response)" if name == "free_response"
+            else f"shaker test, random force {e.get('force_rms_N', float('nan')):g} N rms, seed "
+                 f"{e.get('seed')}")
+    head = [f"# beltid simulate {e['solution']}: virtual rig {what}; model '{result.model}', "
+            f"{e['n_elements']} elements"
+            + (f", span force {e['tension_N']:g} N" if e.get("tension_N") is not None else ""),
+            "# displacements in m about the static equilibrium (transverse on the span, "
+            "positive upwards), force in N"]
+    buf = io.StringIO()
+    buf.write("\n".join(head) + "\n" + ",".join(cols) + "\n")
+    arrs = [np.asarray(ser[c], float) for c in cols]
+    fmts = ["%.10g"] + ["%.8g"] * (len(cols) - 1)
+    np.savetxt(buf, np.column_stack(arrs), fmt=fmts, delimiter=",")
+    return buf.getvalue()
+
+
 def render_simulate(result, fmt: str) -> str:
     """The text of a simulate result in ``fmt`` (table, json or csv)."""
     return _RENDER[result.extra["solution"]](result, fmt)

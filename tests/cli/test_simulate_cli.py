@@ -186,6 +186,39 @@ def test_free_span_round_trip_recovers_EI_within_2_sigma():
     assert p["std"] < 1e-3 * 9.6e-3          # and the uncertainty is not inflated to say so
 
 
+def test_records_are_the_measurement_commands_input(tmp_path):
+    """--records writes the virtual rig's time series in the input format; `beltid frequencies`
+    gets from it the raw free-response frequencies that simulate itself extracted, `beltid frf`
+    reads the shaker records; --records with the linear FRF or to stdout is exit 2."""
+    rec = tmp_path / "resp.csv"
+    r = ok(run("free", "--model", "span", "--elements", "8", "--t-end", "0.2", "--records", str(rec),
+               "--format", "json"))
+    d = json.loads(r.stdout)
+    lines = rec.read_text().splitlines()
+    header = next(ln for ln in lines if not ln.startswith("#"))
+    assert header == "time_s,disp_mid_m,disp_quarter_m"
+    f = CliRunner().invoke(cli, ["frequencies", str(rec), "--tension-N", "198", "--modes", "3",
+                                 "--format", "json"])
+    assert f.exit_code == 0, f.output
+    got = {(x["sensor"], x["mode"]): x["measured"] for x in json.loads(f.stdout)["residuals"]}
+    raw = {(x["sensor"], x["mode"]): fr for x, fr in zip(d["residuals"], d["frequency_raw_Hz"])
+           if fr is not None}
+    assert got[("quarter", 1)] == pytest.approx(raw[("quarter", 1)], rel=1e-6)
+    assert got[("mid", 1)] == pytest.approx(raw[("mid", 1)], rel=1e-6)
+    shaker = tmp_path / "shaker.csv"
+    ok(run("frf", "--model", "span", "--elements", "4", "--method", "time", "--fmax", "100",
+           "--lines", "20", "--t-end", "0.3", "--records", str(shaker)))
+    head = next(ln for ln in shaker.read_text().splitlines() if not ln.startswith("#"))
+    assert head == "time_s,force_N,disp_quarter_m,disp_sixth_m"
+    h = CliRunner().invoke(cli, ["frf", str(shaker), "--tension-N", "198"])
+    assert h.exit_code == 0, h.output
+    for bad in (["frf", "--model", "span", "--records", str(tmp_path / "x.csv")],
+                ["free", "--model", "span", "--records", "-"]):
+        b = run(*bad)
+        assert b.exit_code == 2 and "--records" in b.stderr
+    assert not (tmp_path / "x.csv").exists()
+
+
 def test_free_belt_weight_release():
     d = json.loads(ok(run("free", "--model", "belt-weight", "--elements", "8", "--format", "json")).stdout)
     (row,) = d["residuals"]
