@@ -152,8 +152,10 @@ def check_writable(path) -> None:
     if path.exists():
         st = os.stat(path)
         if not (os.access(path, os.W_OK) and _write_bit(st)):
-            raise StoreError(f"store '{path}' is write-protected (mode {stat.S_IMODE(st.st_mode):04o}); "
-                             "nothing was changed (chmod u+w it to append runs)")
+            whose = ("" if st.st_uid == os.geteuid() else
+                     f", it belongs to another user (uid {st.st_uid}) and its mode does not let you write it")
+            raise StoreError(f"store '{path}' is write-protected (mode {stat.S_IMODE(st.st_mode):04o}"
+                             f"{whose}); nothing was changed")
         if st.st_uid != os.geteuid() and os.geteuid() != 0:
             raise StoreError(f"store '{path}' belongs to another user (uid {st.st_uid}); appending "
                              "would replace it by a file of yours: ask its owner, or copy it and "
