@@ -221,7 +221,10 @@ def fit_rayleigh(table, predict, cfg, effects: dict | None = None, *, model: str
                      "start": dict(zip(names, np.asarray(x0).tolist())), "weights": weight_note},
              "correlation_alpha_beta": corr,
              "fixed": dict(fixed),
+             "noise": ({"sigma": np.asarray(sigma, float).tolist(), "source": "uncertainty column"}
+                       if sigma is not None else {"sigma": None, "source": None}),
              "residual_structure": residual_structure(t)}
+    extra["fit"]["n_free"] = len(names)
     return FitResult(command=command, model=model, effects=list(effects), parameters=params,
                      tables={"damping": t}, success=ok,
                      message=msg if not ok else (f"least squares over {len(xi)} (tension, mode, "
