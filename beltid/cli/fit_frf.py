@@ -30,7 +30,6 @@ def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_p
     from beltid.errors import InputError
     from beltid.identify.frf_fit import FRFSet, fit_frf, frf_lines, start_values
     from beltid.io import load_config, read_frf
-    from beltid.report.plot_fit_frf import plot_fit_frf
     from beltid.store import utc_now
 
     started = utc_now()
@@ -62,5 +61,12 @@ def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_p
         click.echo(f"beltid: {g['name']}: RMS misfit {g['rms_dB']:.3g} dB, "
                    f"{g['rms_phase_deg']:.3g} deg over {g['n_lines']} lines", err=True)
     result.config_text = cfg.text
-    finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_fit_frf,
+    finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot,
            argv=["beltid"] + sys.argv[1:], config_text=cfg.text, started_utc=started)
+
+
+def plot(result, path):
+    """The figure of a fit-frf result (matplotlib imported only when a figure is asked for)."""
+    from beltid.report.plot_fit_frf import plot_fit_frf
+
+    plot_fit_frf(result, path)

@@ -36,6 +36,8 @@ from beltid.result import FitResult, Parameter, Table
 MODELS = ("span",)
 DB = 20.0 / np.log(10.0)          # dB per neper
 MAX_COHERENCE = 0.999             # coherence clipped below 1 for the weight
+BOUNDS = {"alpha": 1e3, "beta": 1e-2}   # upper bounds (1/s, s)
+TOL = 1e-8                        # xtol = ftol = gtol: parameters to ~1e-8, far below their 1-sigma
 
 
 class FRFSet:
@@ -150,9 +152,14 @@ def frf_lines(path):
 def parameter_specs(effects: dict, cfg, ctx, starts: dict) -> tuple[list[ParamSpec], dict]:
     """EI, alpha, beta and the enabled effects' parameters (frequency or damping ones)."""
     EI0, a0, b0 = starts["EI"], starts["alpha"], starts["beta"]
-    specs = [ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0 or 1e-3),
-             ParamSpec("alpha", a0, 0.0, 1e4, units.unit_of("alpha"), False, max(a0, 1.0)),
-             ParamSpec("beta", b0, 0.0, 1.0, units.unit_of("beta"), False, max(b0, 1e-6))]
+    # bounds: EI within a factor 100 below its start up to fit-ei's 10 N m^2/rib; alpha and beta
+    # up to 1e3 1/s and 1e-2 s (the published 5PK1200 values are 2.8 1/s and 1.8e-4 s). A model
+    # that cannot place the peaks otherwise drifts to an overdamped, nearly bendless span.
+    specs = [ParamSpec("EI", EI0, EI0 / 100, 10.0, units.unit_of("EI"), True, EI0 or 1e-3),
+             ParamSpec("alpha", a0, 0.0, BOUNDS["alpha"], units.unit_of("alpha"), False,
+                       max(a0, 1.0)),
+             ParamSpec("beta", b0, 0.0, BOUNDS["beta"], units.unit_of("beta"), False,
+                       max(b0, 1e-6))]
     fixed = {}
     for name, given in effects.items():
         eff = get_effect(name)
@@ -329,7 +336,7 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
     x0 = np.clip([s.start for s in specs], [s.lower for s in specs], [s.upper for s in specs])
     res = lsq.fit(neg_residual, x0, np.zeros(n_res), names=names,
                   lower=[s.lower for s in specs], upper=[s.upper for s in specs],
-                  x_scale=[s.typical for s in specs], jac=jacobian)
+                  x_scale=[s.typical for s in specs], jac=jacobian, tol=TOL)
     values = {**fixed, **dict(zip(names, res.x))}
     model_H = model_frfs(data, values, effects, n_elements)
     ok, msg = res.success, res.message

@@ -57,13 +57,14 @@ class LsqResult:
 
 
 def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale=None,
-        max_nfev=200, diff_step=None, jac=None) -> LsqResult:
+        max_nfev=200, diff_step=None, jac=None, tol=1e-12) -> LsqResult:
     """Minimise sum(((data - predict(x)) / sigma)^2) over x within [lower, upper].
 
     ``predict(x)`` returns the model at the data points. ``sigma`` the 1-sigma measurement
     uncertainties (None: unknown, estimated from the residuals). Returns an :class:`LsqResult`;
     success is False if the optimiser stopped without meeting its tolerances. ``jac``: optional
     x -> d predict/dx (n_points, n_params), e.g. analytic sensitivities (default: differences).
+    ``tol``: xtol = ftol = gtol of :func:`scipy.optimize.least_squares`.
     """
     data = np.asarray(data, dtype=float)
     x0 = np.asarray(x0, dtype=float)
@@ -77,7 +78,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
 
     res = optimize.least_squares(fun, x0, bounds=(lower, upper),
                                  x_scale=x_scale if x_scale is not None else "jac",
-                                 xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+                                 xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev,
                                  diff_step=diff_step,
                                  jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
     J = res.jac
