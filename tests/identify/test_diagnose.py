@@ -144,3 +144,50 @@ def test_hidden_end_restraint_is_named_and_EI_recovered():
     for name, truth in (("EI", EI_RIB), ("end-restraint.k_theta_Nm_per_rad", 1.5)):
         p = r.parameters[name]
         assert abs(p.value - truth) < 3 * p.std, (name, p)
+
+
+def test_hidden_added_mass_at_the_transducer_is_named():
+    """Exact-equation data with 20 g where the config puts the transducer (0.1 m): the
+    diagnosis names added-mass (held there) and the mass comes back within 3 sigma."""
+    mk = load_make()
+    cfg = load_config(overrides=["rig.excitation_position_m=0.1"])
+    rng = np.random.default_rng(9)
+    f = np.array([r[2] for r in mk.frequency_table(np.unique(TENSIONS), EI_RIB * RIBS,
+                                                   masses=[(0.02, 0.1)])])
+    tb = noisy(f, 2e-4, rng)
+    b = fit_ei(tb, "span", cfg, {})
+    d = rank_effects(lambda e: fit_ei(tb, "span", cfg, e), b, {},
+                     candidates_for("span", ("hysteretic-damping",)), len(tb))
+    assert d["verdict"] == "missing-effect" and d["best"] == "added-mass"
+    r = fit_ei(tb, "span", cfg, {"added-mass": {}})
+    assert r.parameters["added-mass.position_m"].value == 0.1
+    m = r.parameters["added-mass.mass_kg"]
+    assert abs(m.value - 0.02) < 3 * m.std and abs(r.parameters["EI"].value - EI_RIB) < 3 * r.parameters["EI"].std
+
+
+def test_hidden_clamp_compliance_is_named_for_belt_weight_specimens():
+    """Equation (10) with the specimens 2 cm longer than measured, decay-fit uncertainties given:
+    'missing-effect' clamp-compliance; with it EA and dL come back within 3 sigma."""
+    from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
+
+    rng = np.random.default_rng(5)
+    EA, cA, m, dL = 30400.0 * 5, 4.1 * 5, 66.4, 0.02
+    specs = []
+    for k, Lk in enumerate((0.2, 0.3, 0.39, 0.5, 0.6)):
+        w = np.sqrt(EA / (m * (Lk + dL)))
+        z = cA / (2 * np.sqrt(EA * m * (Lk + dL)))
+        sw, sz = 2e-4 * w, 2e-3 * z
+        specs.append(SpecimenObs(f"s{k}", Lk, m, w + sw * rng.standard_normal(),
+                                 z + sz * rng.standard_normal(), sw, sz))
+    base = fit_longitudinal(specs, 5, {})
+    d = rank_effects(lambda e: fit_longitudinal(specs, 5, e), base, {}, candidates_for("belt-weight"),
+                     base.n_points)
+    assert d["noise"]["method"] == "uncertainty"
+    assert d["verdict"] == "missing-effect" and d["best"] == "clamp-compliance"
+    r = fit_longitudinal(specs, 5, {"clamp-compliance": {}})
+    p = r.parameters["clamp-compliance.dL_m"]
+    assert abs(p.value - dL) < 3 * p.std
+    assert abs(r.parameters["EA"].whole_belt - EA) < 3 * r.parameters["EA"].whole_belt_std
+    again = rank_effects(lambda e: fit_longitudinal(specs, 5, e), r, {"clamp-compliance": {}},
+                         candidates_for("belt-weight"), r.n_points)
+    assert again["verdict"] == "adequate"
