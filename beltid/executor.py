@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 
 
@@ -45,15 +46,19 @@ class _Progress:
 
     def __init__(self):
         self.bar = None
-        self.open = 0
-        self.total = 0
+        self.members = weakref.WeakSet()     # the open executors (one never closed drops out
+        self.total = 0                       # when it is garbage-collected)
         self.done = 0
         self.t0 = None
         self.desc = None
         self.jobs = 1
 
-    def attach(self, desc, jobs):
-        self.open += 1
+    def attach(self, ex, desc, jobs):
+        if not self.members:                 # a new session (the last one's executors are gone)
+            if self.bar is not None:
+                self.bar.close()
+            self.__init__()
+        self.members.add(ex)
         if self.desc is None:
             self.desc, self.jobs = desc, jobs
         else:
@@ -79,9 +84,9 @@ class _Progress:
         if self.bar is not None:
             self.bar.update()
 
-    def detach(self, summary):
-        self.open = max(0, self.open - 1)
-        if self.open:
+    def detach(self, ex, summary):
+        self.members.discard(ex)
+        if len(self.members):
             return
         if self.bar is not None:
             self.bar.close()
@@ -116,7 +121,7 @@ class Executor:
 
     def _attach(self):
         if not self._attached:
-            _PROGRESS.attach(self.desc, self.jobs)
+            _PROGRESS.attach(self, self.desc, self.jobs)
             self._attached = True
 
     def map(self, fn, items, desc=None):
@@ -145,7 +150,7 @@ class Executor:
             self._pool = None
         if self._attached:
             self._attached = False
-            _PROGRESS.detach(self._summary)
+            _PROGRESS.detach(self, self._summary)
 
     def __enter__(self):
         return self

@@ -86,6 +86,9 @@ def test_least_squares_jacobian_is_the_derivative_of_the_model(effect, value):
 def test_executor_progress_is_one_line_without_carriage_returns(monkeypatch):
     """With standard error not a terminal: no tqdm frames, one summary line for all batches of
     all open executors, written when the last one closes."""
+    import gc
+
+    gc.collect()          # executors other tests left open (never closed) drop out of the session
     buf = io.StringIO()
     monkeypatch.setattr(sys, "stderr", buf)
     a, b = Executor(1, desc="drive model"), Executor(1, desc="other")
