@@ -1,7 +1,8 @@
 """``beltid simulate``: run the planar ANCF belt models (static, modes, free, frf).
 
-The physics and the packaging of results live in :mod:`beltid.models.simulate`; this module only
-parses options, renders text and hands the result to :func:`beltid.cli.options.finish` (plot,
+The physics and the packaging of results live in :mod:`beltid.models.simulate`, the text
+renderings (table, JSON, CSV, --records) in :mod:`beltid.report.simulate_text`; this module only
+parses options, calls them and hands the result to :func:`beltid.cli.options.finish` (plot,
 store, print).
 """
 
