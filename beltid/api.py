@@ -21,13 +21,14 @@ Heavy modules are imported inside the functions, so that ``import beltid`` stays
 from __future__ import annotations
 
 import logging
+import os
 
 from beltid.errors import ConvergenceError, InputError
 
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
-           "load_config", "fit_rayleigh"]
+           "load_config", "fit_rayleigh", "fit_frf"]
 
 TWO_PI = 6.283185307179586
 
@@ -505,5 +506,45 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     result.extra["material_source"] = {p: {"value_per_rib": float(cfg["belt"][k]),
                                            "source": sources[p]} for p, k in _STORE_MATERIAL.items()}
     result.input_files = list(result.input_files) + prov
+    result.config_text = cfg.text
+    return result
+
+
+def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=()):
+    """EI (N m^2/rib), Rayleigh alpha (1/s) and beta (s) and the enabled effects' parameters by
+    least squares on the complex logarithm of measured receptance FRFs, over all tensions and
+    sensors at once (:mod:`beltid.identify.frf_fit`). ``frfs``: one or several FRF tables
+    (``frequency_Hz,re,im,tension_N,sensor[,coherence]``) or UFF 58 files, paths or
+    DataFrames, or :class:`~beltid.io.types.FRF` records; ``model``: ``span``.
+    ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
+    each candidate effect and rank them on the FRF misfit (``result.extra["diagnosis"]``)."""
+    from beltid.effects import resolve_effects
+    from beltid.identify.frf_fit import FRFSet, frf_lines, start_values
+    from beltid.identify.frf_fit import fit_frf as _fit
+    from beltid.io.types import FRF
+
+    cfg = load_config(config, set)
+    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    items = frfs if isinstance(frfs, list) and not all(isinstance(x, FRF) for x in frfs) else [frfs]
+    records, lines = [], []
+    for item in items:
+        got = _frfs(item)
+        ln = frf_lines(item) if isinstance(item, (str, os.PathLike)) else None
+        records += got
+        lines += ln if ln is not None and len(ln) == len(got) else [None] * len(got)
+    data = FRFSet(records, cfg, lines)
+    starts = start_values(data, cfg)
+
+    def refit(e):
+        return _fit(records, cfg, e, model=model, data=data, starts=starts)
+
+    _log.info("fit-frf: %d FRF(s), %d line(s), model %s, effects %s", len(records), data.n_lines,
+              model, ", ".join(eff) or "none")
+    result = refit(eff)
+    if diagnose:
+        from beltid.identify.diagnose import candidates_for, rank_effects
+
+        result.extra["diagnosis"] = rank_effects(refit, result, eff, candidates_for(model),
+                                                 result.n_points, pairs=False)
     result.config_text = cfg.text
     return result

@@ -26,43 +26,23 @@ def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_p
     reads standard input. The residual is the complex logarithm of H (every resonance weighs
     alike), lines weighted by the coherence where given; start values from circle fits.
     """
-    from beltid.effects import resolve_effects
+    from beltid import api
     from beltid.errors import InputError
-    from beltid.identify.frf_fit import FRFSet, fit_frf, frf_lines, start_values
-    from beltid.io import load_config, read_frf
     from beltid.store import utc_now
 
     started = utc_now()
     check_plot_path(plot_path)
     if sum(1 for p in frfs if p == "-") > 1:
         raise InputError("standard input '-' can be read only once", column="FRFS")
-    cfg = load_config(config_path, overrides)
-    eff = resolve_effects(model, effects, cfg.get("effects"))
-    all_frfs, lines = [], []
-    for path in frfs:
-        got = read_frf(path)
-        ln = frf_lines(path)
-        all_frfs += got
-        lines += ln if ln is not None and len(ln) == len(got) else [None] * len(got)
-    data = FRFSet(all_frfs, cfg, lines)
-    starts = start_values(data, cfg)
-
-    def refit(e):
-        return fit_frf(all_frfs, cfg, e, model=model, data=data, starts=starts)
-
-    result = refit(eff)
+    result = api.fit_frf(list(frfs), model=model, diagnose=diagnose, config=config_path,
+                         set=overrides, effects=effects)
     if diagnose:
-        from beltid.identify.diagnose import candidates_for, rank_effects
-
-        result.extra["diagnosis"] = rank_effects(refit, result, eff, candidates_for(model),
-                                                 result.n_points, pairs=False)
         click.echo("beltid: " + result.extra["diagnosis"]["summary"], err=True)
     for g in result.groups:
         click.echo(f"beltid: {g['name']}: RMS misfit {g['rms_dB']:.3g} dB, "
                    f"{g['rms_phase_deg']:.3g} deg over {g['n_lines']} lines", err=True)
-    result.config_text = cfg.text
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot,
-           argv=["beltid"] + sys.argv[1:], config_text=cfg.text, started_utc=started)
+           argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)
 
 
 def plot(result, path):
