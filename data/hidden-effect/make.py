@@ -16,8 +16,10 @@ Hidden in the frequencies (what the walkthrough in the README finds):
 * a force transducer that reads ``1 / TENSION_SCALE`` too high: the span force is
   ``TENSION_SCALE`` times the tension written in the table.
 
-The damping table (modal damping ratios of the same span) carries Rayleigh damping plus a
-frequency-independent loss factor ``ETA`` (zeta = alpha/(2 omega) + beta omega/2 + eta/2).
+The damping table stands alone: modal damping ratios of the plain pinned span (equation (11) at
+the written tension, no hidden frequency effect) with Rayleigh damping plus a hidden
+frequency-independent loss factor ``ETA``: zeta = alpha/(2 omega) + beta omega_b^2/(2 omega)
++ eta/2, beta acting on the bending stiffness only (omega_b^2 = EI/rho (i pi/L)^4; docs/model.md §4.4).
 Every value has the 1-sigma a measurement would carry, in its uncertainty column.
 """
 
@@ -40,7 +42,7 @@ TENSION_SCALE = 0.96    # span force / written tension (truth, hidden)
 TENSIONS = (198.0, 297.0, 396.0, 495.0, 594.0, 693.0)
 MODES = (1, 2, 3)
 SIGMA_REL = 2e-4        # 1-sigma of a frequency, relative (0.01 Hz at 50 Hz)
-ALPHA, BETA, ETA = 2.0, 2e-5, 0.01   # Rayleigh (1/s, s) and loss factor (truth)
+ALPHA, BETA, ETA = 2.0, 1e-3, 0.01   # Rayleigh (1/s, s; beta on the bending stiffness) and loss factor (truth)
 SIGMA_ZETA = 2e-4       # 1-sigma of a damping ratio
 SEED = 20261216
 
@@ -141,8 +143,12 @@ def main():
         fh.write("# Synthetic modal damping ratios, Rayleigh plus a hidden loss factor (make.py)\n")
         fh.write("tension_N,mode,damping_ratio,uncertainty\n")
         for F, m, f in rows:
-            w = 2 * np.pi * f
-            z = ALPHA / (2 * w) + BETA * w / 2 + ETA / 2
+            # the damping example stands alone: modes of the plain pinned span at the written
+            # tension (equation (11) in closed form), Rayleigh damping and the hidden loss factor
+            w = 2 * np.pi * np.sqrt(EI_PER_RIB * RIBS / RHO * (np.pi * m**2 / (2 * L_SPAN**2)) ** 2
+                                    + F / RHO * (m / (2 * L_SPAN)) ** 2)
+            wb2 = EI_PER_RIB * RIBS / RHO * (m * np.pi / L_SPAN) ** 4   # bending part of w^2
+            z = ALPHA / (2 * w) + BETA * wb2 / (2 * w) + ETA / 2
             fh.write(f"{F:g},{m},{z + SIGMA_ZETA * rng.standard_normal():.6f},{SIGMA_ZETA:g}\n")
 
 
