@@ -89,7 +89,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--frf-time", action="store_true")
     ap.add_argument("--skip-drive", action="store_true")
-    ap.add_argument("--drive-elements", type=int, default=48)
+    ap.add_argument("--drive-elements", type=int, default=64)
     a = ap.parse_args()
     cfg = load_config(None)
     table = read_damping(TABLE)
