@@ -130,19 +130,33 @@ def test_negative_rayleigh_coefficient_is_held_at_zero():
     assert any("bound" in w for w in r.warnings)
 
 
-def test_diagnose_finds_a_hysteretic_loss_factor():
+def hysteretic_table():
     a, b, eta, sd = 3.0, 2.5e-4, 0.006, 1e-4
     F, mode, sen = long_format(("quarter",))
     rng = np.random.default_rng(3)
     xi = closed_form(F, mode, a, b, eta) + sd * rng.standard_normal(F.size)
-    r = run_fit_rayleigh(table(F, mode, xi, sen), no_mass_config(), model="span", diagnose=True)
+    return table(F, mode, xi, sen), (a, b, eta)
+
+
+def test_hysteretic_effect_recovers_the_loss_factor_with_alpha_beta():
+    tb, (a, b, eta) = hysteretic_table()
+    r = run_fit_rayleigh(tb, no_mass_config(), model="span", effects={"hysteretic-damping": {}})
+    p = r.parameters
+    for name, true in (("alpha", a), ("beta", b), ("hysteretic-damping.eta", eta)):
+        assert abs(p[name].value - true) < 3.5 * p[name].std, (name, p[name], true)
+    # without the effect alpha and beta absorb it and the residuals are far above the noise
+    r0 = run_fit_rayleigh(tb, no_mass_config(), model="span")
+    assert r0.rms_residual > 3 * r.rms_residual
+
+
+@pytest.mark.slow
+def test_diagnose_finds_a_hysteretic_loss_factor():
+    tb, (a, b, eta) = hysteretic_table()
+    r = run_fit_rayleigh(tb, no_mass_config(), model="span", diagnose=True)
     d = r.extra["diagnosis"]
     best = d["candidates"][0]
     assert best["effect"] == "hysteretic-damping" and best["clearly_better"], d
     assert best["parameters"]["hysteretic-damping.eta"]["value"] == pytest.approx(eta, rel=0.15)
-    refit = run_fit_rayleigh(table(F, mode, xi, sen), no_mass_config(), model="span",
-                             effects={"hysteretic-damping": {}})
-    assert refit.parameters["alpha"].value == pytest.approx(a, abs=3.5 * refit.parameters["alpha"].std)
 
 
 def drive_truth(cfg, F, alpha, beta, n_el, transducer):
