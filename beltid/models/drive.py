@@ -109,6 +109,10 @@ class DriveFrequencySolver:
     """
 
     LATTICE_ORIGIN = 1e-3              # N m^2 (whole belt): EI of lattice node 0
+    #: continuation only from a solved EI within this distance in ln EI (~3 lattice steps):
+    #: from farther (the optimiser's first steps halve EI) the first-order start made Newton
+    #: wander -- measured 9-12 s CPU for such a node against 0.3 s for a cold solve
+    CONTINUATION_RANGE = 0.3
 
     def __init__(self, cfg, elements=None, jobs=1, lattice=0.1, executor=None):
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
@@ -148,8 +152,11 @@ class DriveFrequencySolver:
         tension (None before the first)."""
         done = self.states.get((F, masses))
         if done and EI > 0:
-            k = int(np.argmin([abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]))
-            return done[k][1]
+            dist = [abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]
+            k = int(np.argmin(dist))
+            if dist[k] <= self.CONTINUATION_RANGE:
+                return done[k][1]
+            return None      # far from every solved EI: a cold start is cheaper (see below)
         other = [(abs(np.log(Fo / F)), Fo) for Fo, m in self.states if m == masses]
         if not other:
             return None
