@@ -6,6 +6,13 @@ and fsync'ed, and ``os.replace`` swaps it in atomically. A writer killed at any 
 the old file or the new one, never a half-written store; a reader never sees a partial run. The
 cost is one copy of the store per run, which is small for the campaign-sized stores this is for.
 HDF5's own single-writer-multiple-reader mode does not protect against a killed writer, hence this.
+
+Refusals (StoreError, exit 2, nothing touched): a store this user may not write (os.access and the
+mode bits, which root's kernel privileges would ignore), a folder that is not writable, another
+user's store (the swap would change its owner; root keeps the owner), a damaged store (its
+structure is walked before a run is appended). The new copy keeps the old file's mode and group.
+SIGINT/SIGTERM are held back across the swap and the caller's ``on_commit`` so that an interrupted
+caller knows whether its run is in the store.
 """
 
 from __future__ import annotations
