@@ -139,11 +139,13 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         return predict(dict(zip(names, x)), F, mode)
 
     if specs:
+        scales = [s.typical if s.typical else (abs(s.start) if s.start else 1.0) for s in specs]
+        # the drive's analytic d f/d EI (eigenvalue sensitivities), when the solver offers it
+        jac = (drive_solver.least_squares_jacobian(pred_x, names, ribs, scales)
+               if model == "drive" and hasattr(drive_solver, "least_squares_jacobian") else None)
         res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
                       sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
-                      upper=[s.upper for s in specs],
-                      x_scale=[s.typical if s.typical else (abs(s.start) if s.start else 1.0)
-                               for s in specs])
+                      upper=[s.upper for s in specs], x_scale=scales, jac=jac)
         model_f, ok, msg = res.model, res.success, res.message
         if not np.all(np.isfinite(model_f)):
             ok, msg = False, "model frequencies became undefined (non-positive effective tension)"
