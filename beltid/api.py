@@ -417,7 +417,7 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
         if fr.coherence is not None:
             ser["coherence"] = fr.coherence
         r.series[f"frf_{fr.sensor or 'response'}"] = ser
-    r.artifacts["frfs"] = frfs
+    r.artifacts.update(frfs=frfs, welch=st)
     return r
 
 

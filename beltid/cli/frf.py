@@ -169,23 +169,13 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
                         fr.tension_N = tension_N
             click.echo(f"beltid: read {len(frfs)} FRF(s) from {source}", err=True)
         else:
-            from beltid.signal.h1 import frf_from_timeseries, welch_settings
-            from beltid.io import read_timeseries
+            from beltid import api
 
-            ts = read_timeseries(source, required=("time_s", "force_N"), tension_N=tension_N,
-                                 need_sensors=False)
-            try:
-                frfs = frf_from_timeseries(ts, sensors=list(sensors) or None,
-                                           estimator=estimator, segment_s=segment_s,
-                                           overlap=overlap, window=window, f_max_Hz=f_max_Hz)
-            except ValueError as exc:  # e.g. an unknown window name from scipy
-                if isinstance(exc, InputError):
-                    raise
-                raise InputError(f"cannot estimate the FRF: {exc}", path=ts.source) from exc
-            st = welch_settings(len(ts.time_s), ts.fs_Hz, segment_s=segment_s, overlap=overlap,
-                                window=window, source=ts.source)
-            info = st.to_dict()
-            info["estimator"] = estimator
+            est = api.frf(source, tension_N=tension_N, sensors=list(sensors) or None,
+                          estimator=estimator, segment_s=segment_s, overlap=overlap,
+                          window=window, f_max_Hz=f_max_Hz)
+            frfs, info = est.artifacts["frfs"], dict(est.extra["welch"])
+            st = est.artifacts["welch"]
             click.echo(f"beltid: {estimator.upper()} of {len(frfs)} sensor(s): {st.n_segments} "
                        f"segments of {st.segment_s:.4g} s ({window} window, "
                        f"{100 * st.overlap:.0f} % overlap), line spacing {st.df_Hz:.4g} Hz, "
