@@ -88,16 +88,16 @@ def _check_records_path(records_path, solution, options):
 
 def _run(solution, *, model, tension_N, elements, length_m, mass_kg, config_path, overrides, effects,
          fmt, store_path, plot_path, records_path=None, **options):
-    from beltid.io import load_config
-    from beltid.models.simulate import simulate
+    from beltid import api
     from beltid.store import utc_now
 
     started = utc_now()
     check_plot_path(plot_path)
     _check_records_path(records_path, solution, options)
-    cfg = load_config(config_path, overrides)
-    result = simulate(solution, cfg, model, tension_N=tension_N, elements=elements, effects=effects,
-                      length_m=length_m, mass_kg=mass_kg, **options)
+    cfg = api.load_config(config_path, overrides)
+    result = api.simulate(solution, model=model, config=cfg, tension_N=tension_N,
+                          elements=elements, effects=effects, length_m=length_m, mass_kg=mass_kg,
+                          **options)
     _finish(result, fmt, store_path, plot_path, cfg, started)
     if records_path is not None:   # after a successful run only (finish exits on a failed one)
         from beltid.report.simulate_text import records_csv
