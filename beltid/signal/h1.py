@@ -160,28 +160,42 @@ def random_error(coherence, n_effective: float):
 
 
 def resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1.5):
-    """Relative bias of the FRF magnitude at a resonance from the analysis bandwidth (Schmidt 1985):
+    """Relative bias of the FRF magnitude at a resonance from the analysis bandwidth:
 
-        eps_b ~= -(B_e / B_r)^2 / 3,   B_e = enbw_bins * df,  B_r = half-power bandwidth (Hz)
+        eps_b ~= -4 sigma_W^2 / B_r^2 = -(16/27) (B_e / B_r)^2,   B_e = enbw_bins * df
 
-    The peak is flattened. Valid for |eps_b| small (B_e < B_r). See :func:`damping_resolution_bias`
-    for what it does to a damping estimate.
+    with B_r the half-power bandwidth (Hz) and sigma_W^2 the second moment of the window's power
+    kernel |W(nu)|^2; for the Hann window sigma_W^2 = df^2/3 and B_e = 1.5 df, so
+    eps_b = -(4/3) (df/B_r)^2. The peak is flattened. Checked against the exact expected H1 of a
+    single mode (kernel summed by brute force, tests/signal/test_leakage_reference.py): within
+    15 % from 5 lines per half-power band on. (Schmidt's rectangular-window value
+    -(B_e/B_r)^2/3 is 1.5-1.8 times too small for the Hann window.) Valid for |eps_b| small. See
+    :func:`damping_resolution_bias` for what the smoothing does to a damping estimate.
     """
     be = enbw_bins * np.asarray(df_Hz, dtype=float)
-    return -((be / np.asarray(half_power_bandwidth_Hz, dtype=float)) ** 2) / 3.0
+    return -(16.0 / 27.0) * (be / np.asarray(half_power_bandwidth_Hz, dtype=float)) ** 2
+
+
+#: Damping overestimate per (B_e/B_r)^2 of a circle fit to a Welch-averaged FRF (see below).
+DAMPING_BIAS_COEFFICIENT = 0.8
 
 
 def damping_resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1.5):
-    """Relative overestimate of a damping ratio identified from a Welch-averaged FRF:
+    """Relative overestimate of a damping ratio identified by circle fit from a Welch-averaged FRF:
 
-        b_xi ~= (2/3) (B_e / B_r)^2   (twice the magnitude bias of :func:`resolution_bias`)
+        b_xi ~= 0.8 (B_e / B_r)^2 = 1.8 (df / B_r)^2 for the Hann window (B_e = 1.5 df)
 
-    Calibrated on H1 estimates of a simulated 2-DOF system (Hann window, 50 % overlap, circle fit):
-    n = B_r/df = 2.5, 3.3, 4.3, 5.3, 7.7, 10 lines per half-power band gave +26, +11, +7.7, +4.6,
-    +2.4, +1.0 % against (2/3)(1.5/n)^2 = 24, 14, 8.1, 5.3, 2.5, 1.5 %. Longer segments (finer
-    df) are the cure: b_xi < 5 % needs n > 5.5 lines with the Hann window.
+    It is not twice the magnitude bias of :func:`resolution_bias`: the smoothing widens the circle
+    as well as flattening the peak. Coefficient from the circle fit of the exact expected H1 of a
+    single mode (kernel summed by brute force): +7.0 % and +1.9 % at 5 and 10 lines per
+    half-power band, i.e. 1.75 and 1.9 (df/B_r)^2. Earlier calibration on H1 estimates of a
+    simulated 2-DOF system (Hann, 50 % overlap): n = B_r/df = 2.5, 3.3, 4.3, 5.3, 7.7, 10 lines
+    gave +26, +11, +7.7, +4.6, +2.4, +1.0 % (this formula: 29, 17, 9.7, 6.4, 3.0, 1.8 %: a
+    slightly conservative tolerance). Longer segments (finer df) are the cure: b_xi < 5 % needs
+    n > 6 lines with the Hann window.
     """
-    return -2.0 * resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins)
+    be = enbw_bins * np.asarray(df_Hz, dtype=float)
+    return DAMPING_BIAS_COEFFICIENT * (be / np.asarray(half_power_bandwidth_Hz, dtype=float)) ** 2
 
 
 def estimate_frf(force, response, fs_Hz: float, *, segment_s: float | None = None,

@@ -15,7 +15,7 @@ Tolerances, and where they come from:
   pair's eta by about delta/sin(theta); averaged over the n points the std of eta/eta is about
   1.5 delta/sqrt(n) (Monte Carlo, 100 runs); the test allows 4 x 2 delta/sqrt(n) around the
   noise-free estimate.
-* H1 FRFs: leakage bias b = (2/3)(1.5 df / B_r)^2 (beltid.signal.h1.damping_resolution_bias)
+* H1 FRFs: leakage bias b = 0.8 (1.5 df / B_r)^2 (beltid.signal.h1.damping_resolution_bias)
   plus the random error.
 """
 

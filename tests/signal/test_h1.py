@@ -14,8 +14,8 @@ import scipy.linalg
 import scipy.signal
 
 from beltid.errors import InputError
-from beltid.signal.h1 import (damping_resolution_bias, estimate_frf, frf_from_timeseries,
-                                random_error, welch_settings)
+from beltid.signal.h1 import (estimate_frf, frf_from_timeseries, random_error, resolution_bias,
+                              welch_settings)
 from beltid.io.types import TimeSeries
 
 
@@ -102,10 +102,10 @@ def test_h1_near_resonance_within_bias_and_variance(sim):
     _, h = scipy.signal.freqz(*tfs[0], worN=frf.frequency_Hz, fs=FS)
     for fn, xi in zip(s["fn"], s["xi"]):
         k = int(np.argmin(np.abs(frf.frequency_Hz - fn)))
-        bias = damping_resolution_bias(2 * xi * fn, st.df_Hz) / 2  # magnitude bias, Schmidt
+        bias = -float(resolution_bias(2 * xi * fn, st.df_Hz))  # magnitude bias of the Hann kernel
         eps = random_error(frf.coherence[k], st.n_effective)
         rel = abs(frf.H[k]) / abs(h[k]) - 1
-        assert -1.5 * bias - 4 * eps < rel < 4 * eps, (fn, rel, bias, eps)
+        assert -1.25 * bias - 4 * eps < rel < 4 * eps, (fn, rel, bias, eps)
 
 
 def test_h1_h2_coherence_identity_and_noise_bias():

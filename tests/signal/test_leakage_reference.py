@@ -8,12 +8,11 @@ and compared with the library's bias formulas:
 
 * ``damping_resolution_bias`` (the circle fit's tolerance) against the damping ratio that the
   circle fit recovers from the exact expected H1: brute force +7.0 % and +1.9 % at 5 and 10 lines
-  per half-power band, formula +6.0 % and +1.5 % — the formula is 10-20 % low, which is its
-  stated accuracy as a calibrated tolerance; half of it would be 60 % low.
-* ``resolution_bias`` (Schmidt's magnitude bias, derived for an ideal rectangular spectral window of
-  width B_e = 1.5 df) against the exact peak-magnitude bias of the Hann kernel: the exact value is
-  1.5-1.7 times larger (-1.28 % against -0.75 % at 10 lines; second-moment limit
-  -4 sigma^2 / B_r^2 with sigma^2 = df^2/3 for Hann, i.e. -(4/3)(df/B_r)^2). Asserted as such.
+  per half-power band, formula +7.2 % and +1.8 %.
+* ``resolution_bias`` against the exact peak-magnitude bias of the Hann kernel (second-moment
+  limit -4 sigma^2 / B_r^2 with sigma^2 = df^2/3 for Hann, i.e. -(4/3)(df/B_r)^2). The earlier
+  formula, Schmidt's for an ideal rectangular window, was 1.5-1.8 times too small
+  (-0.75 % against the exact -1.28 % at 10 lines); this test found it.
 """
 
 import numpy as np
@@ -61,7 +60,7 @@ def test_damping_resolution_bias_against_circle_fit_of_expected_h1(lines):
     brute = fits[0].damping_ratio / xi - 1
     lib = float(damping_resolution_bias(2 * xi * FN, DF))
     assert brute > 0
-    assert 0.75 * brute < lib < 1.1 * brute, (lines, brute, lib)
+    assert 0.85 * brute < lib < 1.15 * brute, (lines, brute, lib)
 
 
 @pytest.mark.parametrize("lines", [5.0, 10.0, 20.0])
@@ -72,5 +71,5 @@ def test_resolution_bias_against_exact_peak_magnitude_bias(lines):
     lib = float(resolution_bias(2 * xi * FN, DF))
     # second-moment limit of the Hann kernel, approached as the band widens
     assert brute == pytest.approx(-4.0 / 3.0 / lines**2, rel=0.15)
-    # Schmidt's rectangular-window formula: 1.5-1.8 x smaller than the Hann window's exact bias
-    assert 1.4 < brute / lib < 1.85, (lines, brute, lib)
+    # the library's formula is that limit: within 15 % of the exact bias from 5 lines on
+    assert lib == pytest.approx(brute, rel=0.15), (lines, brute, lib)
