@@ -339,6 +339,27 @@ class EffectSet:
         self.values = values
         self.ctx = ctx or {}
 
+    @classmethod
+    def from_values(cls, values: dict, ctx: dict | None = None) -> "EffectSet":
+        """The effects whose parameters appear in ``values`` (full JSON names
+        ``<effect>.<parameter>``), each parameter not given taken from the effect's ``defaults``
+        hook for ``ctx`` (e.g. the added mass at the excitation point), else neutral. For models
+        that receive one dict of fitted and fixed values (the damping models)."""
+        ctx = ctx or {}
+        names = [n for n in dict.fromkeys(k.split(".", 1)[0] for k in values if "." in k)
+                 if n in EFFECTS]
+        full = dict(values)
+        for n in names:
+            e = get_effect(n)
+            if e.defaults is not None:
+                for short, val in (e.defaults(ctx) or {}).items():
+                    full.setdefault(e.json_name(short), val)
+        return cls(names, full, ctx)
+
+    def places_masses(self) -> bool:
+        """True when an enabled effect places point masses (it then owns them, whatever it puts)."""
+        return any(e.point_masses is not None for e in self.effects)
+
     def _p(self, eff):
         return eff.own_values(self.values)
 

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from beltid.effects import EffectSet
+
 from beltid.errors import InputError
 from beltid.executor import Executor
 from beltid.models.drive import drive_options
@@ -147,9 +149,17 @@ class DriveDampingModel:
         self.n_solves = 0
         self.worst_mac = 1.0
 
-    def masses(self, v):
-        m = float(v.get("added-mass.mass_kg", self.transducer[0]))
-        x = float(v.get("added-mass.position_m", self.transducer[1]))
+    def _effects(self, v):
+        """The enabled effects of ``v``, applied through the effect interface (no effect is named
+        here): an effect that places masses replaces the rig's transducer mass."""
+        return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
+                                         "transducer_mass_kg": self.transducer[0]})
+
+    def masses(self, v, es=None):
+        es = self._effects(v) if es is None else es
+        if es.places_masses():
+            return tuple((float(m), float(x)) for m, x in es.point_masses())
+        m, x = self.transducer
         return ((m, x),) if m else ()
 
     def prepare(self, tensions, masses, n_orders):
@@ -166,19 +176,17 @@ class DriveDampingModel:
             self.states.setdefault(F, prep.state)
 
     def __call__(self, values, tension_N, mode):
-        from beltid.effects.hysteretic_damping import loss_factor
-        from beltid.effects.tension_offset import effective_tension
-
         v = dict(values)
+        es = self._effects(v)
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
-        Feff = effective_tension(F, v.get("tension-offset.dF_N", 0.0), v.get("tension-offset.scale", 1.0))
+        Feff = es.effective_tension(F)
         if np.any(Feff <= 0):
             return np.full(F.shape, np.nan)
-        masses = self.masses(v)
+        masses = self.masses(v, es)
         n = max(self.n_orders, int(mode.max()))
         self.prepare(np.unique(Feff), masses, n)
-        a, b, eta = float(v["alpha"]), float(v["beta"]), loss_factor(v)
+        a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
         out = np.empty(F.shape)
         for Fk in np.unique(Feff):
             xi, _, worst = order_damping(self.prepared[(float(Fk), masses, n)], a, b, eta, n)

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from beltid.effects import EffectSet
+
 from beltid.models import span as span_model
 from beltid.models.modal_damping import (DampingMatrices, complex_modes_newton, damping_ratio,
                                          undamped_modes)
@@ -55,9 +57,10 @@ class SpanDampingModel:
     """Callable ``(values, tension_N, mode) -> damping ratios`` of the span (module docstring).
 
     ``values`` holds ``alpha``, ``beta`` and effect parameters by their JSON names
-    (``hysteretic-damping.eta``, ``added-mass.mass_kg``/``position_m``,
-    ``tension-offset.dF_N``/``scale``, ``end-restraint.k_theta_Nm_per_rad``). Without an
-    ``added-mass`` value the transducer ``transducer`` = (mass kg, position m) is attached.
+    (``<effect>.<parameter>``), applied through the effect interface
+    (:class:`beltid.effects.EffectSet`: effective tension, end springs, point masses, extra
+    damping). Unless an effect places point masses, the rig's transducer ``transducer`` =
+    (mass kg, position m) is attached.
     Matrices are cached per (tension, mass, spring); the damping parameters only recombine them.
     """
 
@@ -68,24 +71,30 @@ class SpanDampingModel:
         self._mats: dict = {}
         self.n_solves = 0
 
-    def masses(self, v):
-        m = float(v.get("added-mass.mass_kg", self.transducer[0]))
-        x = float(v.get("added-mass.position_m", self.transducer[1]))
+    def _effects(self, v):
+        """The enabled effects of ``v``, applied through the effect interface (no effect is named
+        here): an effect that places masses replaces the rig's transducer mass."""
+        return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
+                                         "transducer_mass_kg": self.transducer[0]})
+
+    def masses(self, v, es=None):
+        es = self._effects(v) if es is None else es
+        if es.places_masses():
+            return tuple((float(m), float(x)) for m, x in es.point_masses())
+        m, x = self.transducer
         return ((m, x),) if m else ()
 
     def __call__(self, values, tension_N, mode):
-        from beltid.effects.hysteretic_damping import loss_factor
-        from beltid.effects.tension_offset import effective_tension
-
         v = dict(values)
+        es = self._effects(v)
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
-        Feff = effective_tension(F, v.get("tension-offset.dF_N", 0.0), v.get("tension-offset.scale", 1.0))
+        Feff = es.effective_tension(F)
         if np.any(Feff <= 0):
             return np.full(F.shape, np.nan)
-        k = float(v.get("end-restraint.k_theta_Nm_per_rad", 0.0))
-        masses = self.masses(v)
-        a, b, eta = float(v["alpha"]), float(v["beta"]), loss_factor(v)
+        k = es.end_springs()
+        masses = self.masses(v, es)
+        a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
         nmax = int(mode.max())
         out = np.empty(F.shape)
         for Fk in np.unique(Feff):
