@@ -86,5 +86,3 @@ DEFAULT_LINES_LINEAR = 3000
 #: Time-domain FRF: Welch averages (50 % overlap, Hann) and RMS of the random force (N).
 DEFAULT_AVERAGES = 8
 DEFAULT_FORCE_RMS_N = 0.1
-#: Simulator effects that a simulation can include (the others belong to other models).
-SIM_EFFECTS = ("added-mass", "hysteretic-damping", "tension-offset")

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from beltid.defaults import (DEFAULT_FORCE_FRACTION, DEFAULT_SPECIMEN_LENGTH_M,  # noqa: F401
-                             DEFAULT_SPECIMEN_MASS_KG, DEFAULT_TENSION_N, END_ZONE_FRACTION, MODELS,
-                             SIM_EFFECTS)
+                             DEFAULT_SPECIMEN_MASS_KG, DEFAULT_TENSION_N, END_ZONE_FRACTION, MODELS)
 from beltid.errors import InputError
 from beltid.io.config import drive_rig_options, flag, material, number
+from beltid.effects import EffectSet, get_effect
 from beltid.result import FitResult
 
 _log = logging.getLogger(__name__)
@@ -170,19 +170,49 @@ def _resolve_effects(cfg, model, cli_effects, warnings):
                 raise InputError(f"effect {name}: {k} = {v!r}: a simulation takes the effect's "
                                  "values, not fitted ones; give a number (or leave it out for "
                                  "the default)")
-    for name in eff:
-        if name not in SIM_EFFECTS:
-            raise InputError(f"effect '{name}' is not available in simulate (the ANCF models take "
-                             f"{', '.join(SIM_EFFECTS)}); the end-restraint of the span models is "
+    for name, vals in eff.items():
+        e = get_effect(name)
+        if not simulable(e):
+            raise InputError(f"effect '{name}' is not available in simulate: the ANCF models take "
+                             "effects that change the span force, place point masses or add "
+                             f"damping ({', '.join(simulable_effects())}); an end spring is "
                              "physical in --model drive (the belt wrap)")
-    ho = eff.get("hysteretic-damping")
-    if ho is not None and not ho.get("eta"):
-        warnings.append("hysteretic-damping with eta = 0 changes nothing; set it, e.g. --set "
-                        "\"effects.hysteretic-damping={eta=0.01}\"")
-    to = eff.get("tension-offset")
-    if to is not None and "dF_N" in to and "scale" in to:
-        raise InputError("effect tension-offset: give dF_N or scale, not both")
+        both = [q for q in e.exclusive if q in (vals or {})]
+        if len(both) > 1:
+            raise InputError(f"effect {name}: give {' or '.join(both)}, not both")
     return eff
+
+
+def simulable(effect) -> bool:
+    """Whether an effect acts on the ANCF models through the hooks they apply (effective tension,
+    point masses, extra damping); end springs and effective lengths belong to other models."""
+    return (any(h is not None for h in (effect.effective_tension, effect.point_masses,
+                                         effect.extra_damping))
+            and effect.end_springs is None and effect.effective_length is None)
+
+
+def simulable_effects() -> list:
+    """Names of the registered effects that a simulation can include."""
+    from beltid.effects import EFFECTS, get_effect
+
+    return [n for n in EFFECTS if simulable(get_effect(n))]
+
+
+def effect_values(eff: dict, ctx: dict) -> dict:
+    """Full-JSON-name values of the enabled effects of a simulation: each parameter as given,
+    else from the effect's ``defaults`` hook, else its ``starts`` hook (e.g. the transducer mass
+    at the excitation point), else its start value."""
+    from beltid.effects import get_effect
+
+    out = {}
+    for name, given in eff.items():
+        e = get_effect(name)
+        fill = {**({p.name: p.start for p in e.params}),
+                **((e.starts(ctx) or {}) if e.starts is not None else {}),
+                **((e.defaults(ctx) or {}) if e.defaults is not None else {}),
+                **(given or {})}
+        out.update({e.json_name(k): float(v) for k, v in fill.items()})
+    return out
 
 
 def default_force_point(cfg, span_length_m, warnings, force_at_m=None, model="drive"):
@@ -224,7 +254,7 @@ def at_pin(x, span_length_m) -> bool:
 
 
 def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=(), length_m=None,
-                mass_kg=None, force_at_m=None, need_force_point=False) -> SimModel:
+                mass_kg=None, force_at_m=None, need_force_point=False, point_masses=()) -> SimModel:
     """Build ``model`` from config ``cfg`` and bring it to static equilibrium.
 
     ``tension_N``: span force F (N, default ``DEFAULT_TENSION_N``; not for belt-weight).
@@ -232,7 +262,10 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
     ``--effect`` (added to the config's ``[effects]``). ``length_m``/``mass_kg``: belt-weight
     specimen. ``force_at_m``: excitation point (m from the left tangent point; see
     :func:`default_force_point`), resolved when given or when ``need_force_point`` (FRFs) or an
-    added mass needs it. Raises InputError / ConvergenceError (static solve).
+    effect places point masses (they default to the excitation point). Raises InputError / ConvergenceError (static solve).
+    ``point_masses``: rig parts [(kg, m from the left tangent point)] placed directly
+    (e.g. the transducer of a fit's virtual shaker). Effects act through their hooks
+    (:class:`beltid.effects.EffectSet`); none is named here.
     """
     from beltid.ancf import build_belt_weight, build_drive, build_span, solve_static
 
@@ -247,39 +280,50 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
     eff = _resolve_effects(cfg, model, effects, warnings)
     settings = {"elements": n_el, "material_whole_belt": dict(mat), "gravity": gravity}
 
-    F = F_req
-    to = eff.get("tension-offset")
-    if to is not None and F is not None:
-        F = F * float(to.get("scale", 1.0)) + float(to.get("dF_N", 0.0))
-        if not F > 0:
-            raise InputError(f"tension-offset makes the span force {F:g} N, not positive")
-    eta = float(eff.get("hysteretic-damping", {}).get("eta", 0.0))
-    if not eta >= 0:
-        raise InputError(f"effect hysteretic-damping: eta must be >= 0, got {eta!r}")
-
     span_L = None
     x_force = None
     masses = []
+    F = F_req
+    ctx = {"transducer_mass_kg": number(cfg, "rig.transducer_mass_kg", nonneg=True)}
+    probe = EffectSet(list(eff), {}, ctx)
     if model != "belt-weight":
         span_L = number(cfg, "rig.center_distance_m", positive=True)
-        am = eff.get("added-mass")
-        if force_at_m is not None or need_force_point or (am is not None and "position_m" not in am):
+        ctx["span_m"] = span_L
+        if force_at_m is not None or need_force_point or probe.places_masses():
             x_force = default_force_point(cfg, span_L, warnings, force_at_m, model)
-        if am is not None:
-            m_p = float(am.get("mass_kg", number(cfg, "rig.transducer_mass_kg", nonneg=True)))
-            x_p = float(am.get("position_m", x_force))
+            ctx["excitation_m"] = x_force
+    values = effect_values(eff, ctx)
+    es = EffectSet(list(eff), values, ctx)
+    for e in es.effects:
+        own = e.own_values(values)
+        if all(own[q.name] == q.neutral for q in e.params):
+            warnings.append(f"effect {e.name} with "
+                            f"{', '.join(f'{k} = {v:g}' for k, v in own.items())} changes "
+                            f"nothing; set its values, e.g. --set \"effects.{e.name}={{...}}\"")
+        for q in e.params:
+            if not q.lower <= own[q.name] <= q.upper:
+                raise InputError(f"effect {e.name}: {q.name} = {own[q.name]:g} {q.unit} is outside "
+                                 f"[{q.lower:g}, {q.upper:g}]")
+    if F is not None:
+        F = float(es.effective_tension(F))
+        if not F > 0:
+            raise InputError(f"the enabled effects make the span force {F:g} N, not positive")
+    eta = es.extra_damping()
+    if not eta >= 0:
+        raise InputError(f"the enabled effects give a negative loss factor {eta!r}")
+    settings["effects"] = {e.name: e.own_values(values) for e in es.effects}
+    if model != "belt-weight":
+        for m_p, x_p in es.point_masses():
             if not (0.0 <= x_p <= span_L):
-                raise InputError(f"effect added-mass: position_m = {x_p:g} m is outside the upper "
-                                 f"span [0, {span_L:.6g}] m")
-            if not m_p >= 0:
-                raise InputError(f"effect added-mass: mass_kg must be >= 0, got {m_p!r}")
-            if "position_m" in am and not (END_ZONE_FRACTION * span_L <= x_p
-                                           <= (1 - END_ZONE_FRACTION) * span_L):
-                warnings.append(f"effect added-mass: position_m = {x_p:g} m sits at a support "
-                                "(a pulley tangent point) of the span: it barely moves there and "
-                                "hardly changes the modes")
+                raise InputError(f"a point mass of the enabled effects at {x_p:g} m is outside "
+                                 f"the upper span [0, {span_L:.6g}] m")
             masses.append((x_p, m_p))
-            settings["added_mass"] = {"mass_kg": m_p, "position_m": x_p}
+        for m_p, x_p in point_masses:   # rig parts given directly (kg, m from the left end)
+            if not (0.0 <= x_p <= span_L and m_p >= 0):
+                raise InputError(f"point mass {m_p:g} kg at {x_p:g} m: outside the upper span "
+                                 f"[0, {span_L:.6g}] m or negative")
+            masses.append((float(x_p), float(m_p)))
+        warnings += es.warnings()
         pairs = cfg["simulator"].get("mode_pairs", "weighted")
         if pairs not in ("weighted", "dominant"):
             raise InputError(f"config simulator.mode_pairs must be 'weighted' or 'dominant', got {pairs!r}")

@@ -43,22 +43,26 @@ SEARCH_FRACTION = 0.3
 SEARCH_SNR = 5.0
 
 
-def _config_with(cfg_data: dict, values: dict, transducer) -> dict:
-    """A config dict with alpha, beta and the effect values of a fit applied."""
+def _config_with(cfg_data: dict, values: dict, transducer) -> tuple[dict, tuple]:
+    """(config dict with alpha, beta and the fit's effect values as its ``[effects]``, extra point
+    masses [(kg, m)]): the rig's transducer unless an effect places the masses itself. Effects
+    act through their hooks in :func:`beltid.models.build.build_model`; a loss factor
+    (``extra_damping``) is left out, as the time integration cannot include it."""
+    from beltid.effects import EffectSet, get_effect
+
     c = copy.deepcopy(cfg_data)
     c["belt"]["alpha_1_s"] = float(values["alpha"])
     c["belt"]["beta_s"] = float(values["beta"])
-    eff = c.setdefault("effects", {})
-    eff.pop("hysteretic-damping", None)
-    m = float(values.get("added-mass.mass_kg", transducer[0]))
-    x = float(values.get("added-mass.position_m", transducer[1]))
-    eff["added-mass"] = {"mass_kg": m, "position_m": x}
-    to = {k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("tension-offset.")}
-    if to:
-        eff["tension-offset"] = to
-    else:
-        eff.pop("tension-offset", None)
-    return c
+    eff: dict = {}
+    for k, v in values.items():
+        if "." in k:
+            name, q = k.split(".", 1)
+            eff.setdefault(name, {})[q] = float(v)
+    eff = {n: d for n, d in eff.items() if get_effect(n).extra_damping is None}
+    c["effects"] = eff
+    places = EffectSet(list(eff), {}).places_masses()
+    extra = () if places or not transducer[0] else ((float(transducer[0]), float(transducer[1])),)
+    return c, extra
 
 
 def _run_tension(task):
@@ -72,10 +76,12 @@ def _run_tension(task):
     from beltid.signal.circle_fit import circle_fit_mode, find_mode_bands
     from beltid.signal.h1 import frf_from_timeseries
 
-    (cfg_data, model, F, elements, n_modes, xi_min, segment_s, averages, seed, integrator) = task
+    (cfg_data, extra, model, F, elements, n_modes, xi_min, segment_s, averages, seed,
+     integrator) = task
     t0 = time.perf_counter()
     cfg = Config(cfg_data)
-    sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True)
+    sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True,
+                     point_masses=extra)
     lin = sm.linear()
     if model == "drive":
         f_model = np.asarray(upper_span_frequencies(lin, n_modes, method="dominant"))
@@ -155,9 +161,9 @@ class ShakerDampingSolver:
         Fs = [float(x) for x in dict.fromkeys(F.tolist())]
         todo = [x for x in Fs if (key, x) not in self.cache]
         if todo:
-            cdata = _config_with(self.cfg_data, values, self.transducer)
+            cdata, extra = _config_with(self.cfg_data, values, self.transducer)
             n = int(mode.max())
-            tasks = [(cdata, self.model, x, self.elements, n, self.xi_min.get(x, 1e-3),
+            tasks = [(cdata, extra, self.model, x, self.elements, n, self.xi_min.get(x, 1e-3),
                       self.segment_s, self.averages, self.seed + i, self.integrator)
                      for i, x in enumerate(todo)]
             for x, out in zip(todo, self.executor.map(_run_tension, tasks)):

@@ -23,11 +23,9 @@ def free_response_frequencies(cfg, tension_N, EI_Nm2, masses=(), n_modes=3, t_en
     uncertainty is taken; a mode no sensor shows is NaN (the fit then reports failure)."""
     c = Config(copy.deepcopy(dict(cfg)), getattr(cfg, "text", ""))
     c["belt"]["EI_Nm2_per_rib"] = units.to_per_rib(float(EI_Nm2), c["belt"]["ribs"])
-    c["effects"] = {}
-    if masses:
-        (m, x), = masses  # the added-mass effect places one mass
-        c["effects"]["added-mass"] = {"mass_kg": float(m), "position_m": float(x)}
-    r = run_free(c, "drive", tension_N=float(tension_N), n_modes=int(n_modes), t_end=float(t_end))
+    c["effects"] = {}   # the fit's effects arrive applied: span force and point masses
+    r = run_free(c, "drive", tension_N=float(tension_N), n_modes=int(n_modes), t_end=float(t_end),
+                 point_masses=tuple((float(m), float(x)) for m, x in masses))
     t = r.tables["frequencies"]
     u = np.asarray(r.extra["frequency_uncertainty_Hz"], dtype=float)
     out = np.full(int(n_modes), np.nan)

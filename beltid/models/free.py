@@ -168,8 +168,8 @@ def run_free(cfg, model="drive", *, integrator="generalized-alpha", dt=None, t_e
     sm = build_model(cfg, model, **build)
     warnings = sm.warnings
     if sm.eta:
-        warnings.append("hysteretic-damping acts on the linearised model only; the time "
-                        "integration does not include it")
+        warnings.append("the loss factor of the enabled effects acts on the linearised model "
+                         "only; the time integration does not include it")
     rho_inf = number(cfg, "simulator.rho_inf")
     if not 0.0 <= rho_inf <= 1.0:
         raise InputError(f"config simulator.rho_inf must be in [0, 1], got {rho_inf:g}")

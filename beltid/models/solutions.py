@@ -201,8 +201,8 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
         from beltid.signal.h1 import estimate_frf, welch_settings
 
         if sm.eta:
-            warnings.append("hysteretic-damping acts on the linearised model only; the time "
-                            "integration does not include it")
+            warnings.append("the loss factor of the enabled effects acts on the linearised model "
+                         "only; the time integration does not include it")
         if not (isinstance(force_rms_N, (int, float)) and math.isfinite(force_rms_N) and force_rms_N > 0):
             raise InputError(f"--force-rms-N must be positive, got {force_rms_N!r}")
         df = (float(fmax) - float(fmin)) / (lines - 1)

@@ -305,7 +305,7 @@ def test_excitation_point_one_rule_and_support_warnings():
     x0 = cfg["rig"]["excitation_position_m"]
     assert x0 == pytest.approx(SPAN / 20, abs=1e-4)
     sm = build_model(cfg, "span", elements=4, effects=("added-mass",))
-    assert sm.settings["added_mass"]["position_m"] == x0 == default_force_point(cfg, SPAN, [])
+    assert sm.settings["effects"]["added-mass"]["position_m"] == x0 == default_force_point(cfg, SPAN, [])
     assert not sm.warnings
     d = json.loads(ok(run("frf", "--model", "span", "--elements", "4", "--lines", "20",
                           "--format", "json")).stdout)
