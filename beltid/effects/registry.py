@@ -296,12 +296,12 @@ def effect_parameters(effects: dict, ctx: dict, quantity: str):
     member is fitted (the first not given, and only if no member is given as a number), the others
     stay neutral; a value from the effect's ``defaults(ctx)`` is held; everything else is fitted
     from the effect's start (``starts(ctx)`` where it has one). An effect that does not change
-    ``quantity`` is an InputError.
+    ``quantity`` is an InputError (``quantity=None``: the caller has checked the effects).
     """
     specs, fixed = [], {}
     for name, given in effects.items():
         eff = get_effect(name)
-        if quantity not in eff.quantities:
+        if quantity is not None and quantity not in eff.quantities:
             raise InputError(f"effect '{name}' does not change the {quantity} of this fit (it "
                              f"changes: {', '.join(eff.quantities)}); use it with another fit",
                              column="--effect")

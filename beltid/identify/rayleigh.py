@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import optimize
 
-from beltid.effects import EFFECTS
+from beltid.effects import EFFECTS, effect_parameters, get_effect
 from beltid.errors import InputError
 from beltid.identify import lsq
 from beltid.identify.span_ei import ParamSpec
@@ -34,9 +34,19 @@ from beltid.result import FitResult, Parameter, Table
 
 MODELS = ("span", "drive")
 METHODS = ("modal", "frf-time")
-#: Effects that act on a damping fit, per model.
-DAMPING_EFFECTS = {"span": ("hysteretic-damping", "added-mass", "tension-offset", "end-restraint"),
-                   "drive": ("hysteretic-damping", "added-mass", "tension-offset")}
+
+
+def damping_effects(model: str) -> tuple:
+    """Names of the registered effects that act on the damping ratios of ``model``: those the
+    damping models apply through their hooks (a loss factor, point masses, the span force, and
+    for the span also end springs), from the registry, so that plugins take part."""
+
+    hooks = ("extra_damping", "point_masses", "effective_tension") + (
+        ("end_springs",) if model == "span" else ())
+    return tuple(n for n in EFFECTS if model in get_effect(n).models
+                 and any(getattr(get_effect(n), h) is not None for h in hooks))
+
+
 #: Scales of alpha and beta (used when a start value is 0).
 ALPHA_SCALE, BETA_SCALE = 1.0, 1e-4
 #: Upper bounds of alpha (1/s) and beta (s).
@@ -92,28 +102,14 @@ def parameter_specs(model: str, effects: dict, cfg, excitation_m: float,
     a0 = float(cfg["belt"].get("alpha_1_s", 0.0) or 0.0)
     b0 = float(cfg["belt"].get("beta_s", 0.0) or 0.0)
     specs = [ParamSpec("alpha", a0, 0.0, ALPHA_MAX, "1/s"), ParamSpec("beta", b0, 0.0, BETA_MAX, "s")]
-    fixed = {}
-    for name, given in effects.items():
-        if name not in DAMPING_EFFECTS[model]:
+    allowed = damping_effects(model)
+    for name in effects:
+        if name not in allowed:
             raise InputError(f"effect '{name}' does not act on the damping of the {model} model "
-                             f"(fit-rayleigh takes: {', '.join(DAMPING_EFFECTS[model])})",
-                             column="--effect")
-        eff = EFFECTS[name]
-        open_ex = [q for q in eff.exclusive if q not in given or given[q] == "free"]
-        fit_ex = open_ex[0] if open_ex else None
-        for p in eff.params:
-            full = f"{name}.{p.name}"
-            g = given.get(p.name)
-            if g is not None and g != "free":
-                fixed[full] = float(g)
-            elif g is None and name == "added-mass" and p.name == "position_m":
-                fixed[full] = float(excitation_m)
-            elif p.name in eff.exclusive and p.name != fit_ex:
-                continue
-            else:
-                start = {"added-mass.mass_kg": transducer_kg,
-                         "added-mass.position_m": excitation_m}.get(full, p.start)
-                specs.append(ParamSpec(full, start, p.lower, p.upper, p.unit))
+                             f"(fit-rayleigh takes: {', '.join(allowed)})", column="--effect")
+    ctx = {"excitation_m": float(excitation_m), "transducer_mass_kg": float(transducer_kg)}
+    free, fixed = effect_parameters(effects, ctx, None)
+    specs += [ParamSpec(f.name, f.start, f.lower, f.upper, f.unit, typical=f.typical) for f in free]
     return specs, fixed
 
 
@@ -391,9 +387,10 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
         else:
             from beltid.models.damping_time import DEFAULT_AVERAGES, ShakerDampingSolver
 
-            if "hysteretic-damping" in effects:
-                warns.append("hysteretic-damping acts in the frequency domain only: the frf-time "
-                             "route's time integration does not include it (its Jacobian does)")
+            for name in effects:
+                if get_effect(name).extra_damping is not None:
+                    warns.append(f"{name} acts in the frequency domain only: the frf-time route's "
+                                 "time integration does not include it (its Jacobian does)")
             xi_min = {}
             for F, xi in zip(np.asarray(table.tension_N, float), table.damping_ratio):
                 xi_min[float(F)] = min(xi_min.get(float(F), np.inf), float(xi))
@@ -407,7 +404,7 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
             result.warnings += [w for w in ts.warnings if w not in result.warnings]
         fit_s = time.perf_counter() - t0
         if diagnose:
-            allowed = DAMPING_EFFECTS[model]
+            allowed = damping_effects(model)
             cands = [c for c in candidates_for(model) if (c[0] if isinstance(c, tuple) else c)
                      in allowed]
             base = result if method == "modal" else run_modal(effects)
@@ -430,6 +427,6 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
     return result
 
 
-__all__ = ["MODELS", "METHODS", "DAMPING_EFFECTS", "check_table", "parameter_specs",
+__all__ = ["MODELS", "METHODS", "damping_effects", "check_table", "parameter_specs",
            "fit_rayleigh", "fit_rayleigh_time_route", "linear_start", "rig_context", "modal_model",
            "run_fit_rayleigh"]
