@@ -2,6 +2,7 @@
 third-party effects come in through the entry-point group, old-style modules still work."""
 
 import re
+import sys
 from importlib.metadata import EntryPoint
 from pathlib import Path
 
@@ -27,14 +28,40 @@ def test_builtins_are_registered_with_hooks():
     assert hooks["hysteretic-damping"] == ["extra_damping"]
 
 
-@pytest.mark.parametrize("path", ["beltid/identify/span_ei.py", "beltid/identify/longitudinal.py",
-                                  "beltid/identify/lsq.py", "beltid/identify/diagnose.py",
-                                  "beltid/models/beam_fe.py", "beltid/models/span.py",
-                                  "beltid/models/string.py", "beltid/models/belt_weight.py"])
+def _code_strings(path):
+    """String constants of a module's code (f-string parts included), docstrings left out."""
+    import ast
+
+    tree = ast.parse((ROOT / path).read_text())
+    docs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                docs.add(id(body[0].value))
+    return [n.value for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs]
+
+
+FITS_AND_MODELS = sorted(str(p.relative_to(ROOT)) for d in ("identify", "models")
+                         for p in (ROOT / "beltid" / d).glob("*.py"))
+
+
+@pytest.mark.parametrize("path", FITS_AND_MODELS)
 def test_no_effect_is_named_in_fits_and_models(path):
-    text = (ROOT / path).read_text()
-    for name in BUILTIN:
-        assert not re.search(re.escape(name), text), f"{path} names effect {name}"
+    """Fits and models apply effects through the registry's hooks only: no built-in effect's name
+    stands in their code (docstrings may describe them)."""
+    for text in _code_strings(path):
+        for name in BUILTIN:
+            assert name not in text, f"{path} names effect {name} in code: {text!r}"
+
+
+def test_the_name_check_can_fail(tmp_path, monkeypatch):
+    bad = tmp_path / "bad.py"
+    bad.write_text('"""added-mass in a docstring is fine"""\nX = {"added-mass.mass_kg": 1}\n')
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert any("added-mass" in t for t in _code_strings("bad.py"))
+    assert not any("docstring" in t for t in _code_strings("bad.py"))
 
 
 def test_effect_set_applies_the_hooks_together():
