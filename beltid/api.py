@@ -363,12 +363,9 @@ def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coher
         frfs = _frfs(frf, kind=kind, tension_N=tension_N)
     read_warnings = [str(w.message) for w in caught]
     fits = _fit(frfs, band_list, n_modes, damping=damping, min_coherence=min_coherence)
-    provenance = []
-    for fr in frfs:
-        p = dict(getattr(fr, "provenance", {}) or {})
-        p.pop("dataset", None)
-        if p and p not in provenance:
-            provenance.append(p)
+    from beltid.io.types import frf_provenance
+
+    provenance = frf_provenance(frfs)
     settings = {"damping": damping, "bands_Hz": [list(b) for b in band_list or []],
                 "modes": n_modes, "min_coherence": min_coherence}
     result = circle_fit_result(fits, input_files=provenance, warnings=read_warnings,

@@ -181,12 +181,9 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
                        f"{100 * st.overlap:.0f} % overlap), line spacing {st.df_Hz:.4g} Hz, "
                        f"{st.n_effective:.1f} effective averages", err=True)
     frfs = [_as_receptance(fr) for fr in frfs]
-    provenance = []
-    for fr in frfs:
-        p = dict(getattr(fr, "provenance", {}) or {})
-        p.pop("dataset", None)
-        if p and p not in provenance:
-            provenance.append(p)
+    from beltid.io.types import frf_provenance
+
+    provenance = frf_provenance(frfs)
     result = frf_result(frfs, source=source, settings=info,
                         warnings=[str(w.message) for w in caught], input_files=provenance)
 

@@ -137,3 +137,15 @@ class Specimen:
     mass_kg: float | None = None
     tension_N: float | None = None
     extra: dict = field(default_factory=dict)
+
+
+def frf_provenance(frfs) -> list:
+    """The distinct input-file provenances (path, sha256, rows) of a list of FRFs, in order (a
+    UFF file's per-dataset index left out), for a result's ``input_files``."""
+    out = []
+    for fr in frfs:
+        p = dict(getattr(fr, "provenance", {}) or {})
+        p.pop("dataset", None)
+        if p and p not in out:
+            out.append(p)
+    return out

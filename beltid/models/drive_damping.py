@@ -28,13 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from beltid.effects import EffectSet
 
 from beltid.errors import InputError
 from beltid.executor import Executor
 from beltid.models.drive import drive_options
-from beltid.models.modal_damping import (DampingMatrices, complex_modes_near, complex_modes_newton,
-                                         damping_ratio, mac)
+from beltid.models.modal_damping import (DampingMatrices, TransducerEffects, complex_modes_near,
+                                         complex_modes_newton, damping_ratio, mac)
 
 #: Undamped modes searched for the upper-span orders (as the frequency route).
 N_SEARCH = 40
@@ -128,7 +127,7 @@ def order_damping(prep: PreparedDrive, alpha, beta, eta=0.0, n_orders=None):
     return xi, fr, worst
 
 
-class DriveDampingModel:
+class DriveDampingModel(TransducerEffects):
     """Callable ``(values, tension_N, mode) -> damping ratios`` of the drive (module docstring).
 
     ``values`` as for :class:`beltid.models.span_damping.SpanDampingModel`; ``EI`` is whole-belt
@@ -149,18 +148,6 @@ class DriveDampingModel:
         self.n_solves = 0
         self.worst_mac = 1.0
 
-    def _effects(self, v):
-        """The enabled effects of ``v``, applied through the effect interface (no effect is named
-        here): an effect that places masses replaces the rig's transducer mass."""
-        return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
-                                         "transducer_mass_kg": self.transducer[0]})
-
-    def masses(self, v, es=None):
-        es = self._effects(v) if es is None else es
-        if es.places_masses():
-            return tuple((float(m), float(x)) for m, x in es.point_masses())
-        m, x = self.transducer
-        return ((m, x),) if m else ()
 
     def prepare(self, tensions, masses, n_orders):
         """Build and linearise the drive at every tension not prepared yet (in parallel)."""

@@ -187,6 +187,29 @@ def complex_modes_near(mats: DampingMatrices, alpha, beta, eta, sigma_Hz: float,
     return lam[keep], Z[:n, keep]
 
 
+
+class TransducerEffects:
+    """Mixin of the damping models: the enabled effects of a values dict, applied through the
+    effect interface (no effect is named here), with the rig's transducer ``self.transducer`` =
+    (kg, m from the left end) attached unless an effect places the point masses itself."""
+
+    transducer = (0.0, 0.0)
+
+    def _effects(self, v):
+        from beltid.effects import EffectSet
+
+        return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
+                                         "transducer_mass_kg": self.transducer[0]})
+
+    def masses(self, v, es=None):
+        """((kg, m), ...) of the point masses for the values ``v``."""
+        es = self._effects(v) if es is None else es
+        if es.places_masses():
+            return tuple((float(m), float(x)) for m, x in es.point_masses())
+        m, x = self.transducer
+        return ((m, x),) if m else ()
+
+
 def damping_ratio(lam) -> np.ndarray:
     lam = np.asarray(lam)
     return -lam.real / np.abs(lam)

@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from beltid.effects import EffectSet
 
 from beltid.models import span as span_model
-from beltid.models.modal_damping import (DampingMatrices, complex_modes_newton, damping_ratio,
-                                         undamped_modes)
+from beltid.models.modal_damping import (DampingMatrices, TransducerEffects, complex_modes_newton,
+                                         damping_ratio, undamped_modes)
 
 #: Elements of the FE span. The damping ratios converge as h^4: against the closed form of the
 #: pinned span (docs/model.md §4.4) 16 elements are 1.3e-4 (mode 3) off, 24 elements 2.5e-5, far
@@ -53,7 +52,7 @@ def span_damping(F, n_modes, *, span_m, rho, EI, alpha, beta, eta=0.0, k_theta=0
     return damping_ratio(lam), np.abs(lam) / (2 * np.pi)
 
 
-class SpanDampingModel:
+class SpanDampingModel(TransducerEffects):
     """Callable ``(values, tension_N, mode) -> damping ratios`` of the span (module docstring).
 
     ``values`` holds ``alpha``, ``beta`` and effect parameters by their JSON names
@@ -71,18 +70,6 @@ class SpanDampingModel:
         self._mats: dict = {}
         self.n_solves = 0
 
-    def _effects(self, v):
-        """The enabled effects of ``v``, applied through the effect interface (no effect is named
-        here): an effect that places masses replaces the rig's transducer mass."""
-        return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
-                                         "transducer_mass_kg": self.transducer[0]})
-
-    def masses(self, v, es=None):
-        es = self._effects(v) if es is None else es
-        if es.places_masses():
-            return tuple((float(m), float(x)) for m, x in es.point_masses())
-        m, x = self.transducer
-        return ((m, x),) if m else ()
 
     def __call__(self, values, tension_N, mode):
         v = dict(values)
