@@ -1,5 +1,11 @@
 """Modal damping by circle fit of FRFs (docs/model.md §4.3, equation (12)).
 
+Why one module of this length: it is one method, the circle fit of a mode, from its input (the
+FRF form and the trusted lines) through the peak search, the circle, the natural-frequency sweep
+and the damping surface of equation (12) to the uncertainty and the result. The steps share the
+per-mode state and its warnings; split apart, each part would need the others' internals. The
+generic pieces it builds on (Welch H1 and its bias, spectra) live in their own modules.
+
 For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in Hz given per mode):
 
 1. **FRF form.** Near an isolated mode with *hysteretic* (structural) damping the receptance

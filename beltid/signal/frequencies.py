@@ -36,6 +36,12 @@ Pipeline of :func:`extract_frequencies`, per sensor:
    (no leakage skirts of the other modes left in it): modes below the threshold are dropped, and the
    residual is searched for peaks the first pass missed; repeat until nothing changes.
 
+Why one module of this length: it is the one pipeline above, per sensor and then per record
+(mode numbering across sensors, the consensus of sensors, the result table of ``beltid
+frequencies``). Its building blocks, the spectrum, ESPRIT and the damped-sinusoid fit, are
+modules of their own (:mod:`~beltid.signal.spectrum`, :mod:`~beltid.signal.esprit`,
+:mod:`~beltid.signal.damped_sinusoids`); what is left here is the orchestration that ties them.
+
 Accuracy (tests/signal/test_sinusoids.py): frequency and damping errors are at the Cramer-Rao
 bound of white noise and the reported 1-sigma matches it (coverage ~68 %), from 0.1 s records
 (4.5 periods of mode 1) to 2 s ones.
