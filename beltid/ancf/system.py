@@ -29,7 +29,7 @@ from . import kernels
 from .assembly import Triplets, assemble_vector
 from .contact import Contact, ContactParameters, Pulley
 from .element import ElementSet, S_matrix, shape_functions
-from .mesh import NODE_DOF, BeltMesh
+from .mesh import BeltMesh
 
 
 def triplets_to_csr(tri: Triplets, free_index: np.ndarray, n_free: int, dense: bool = False):

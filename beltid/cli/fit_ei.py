@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
 
 
 @click.command("fit-ei")
@@ -37,8 +37,6 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     result = api.fit_ei(freqs, model=model, method=method, elements=elements, jobs=jobs,
                         diagnose=diagnose, config=config_path, set=overrides, effects=effects)
     if diagnose:
-        for note in result.extra["residual_structure"]["notes"]:
-            click.echo("beltid: " + note, err=True)
-        click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
+        echo_diagnosis(result)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_ei,
            argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)

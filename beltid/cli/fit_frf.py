@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
 
 
 @click.command("fit-frf")
@@ -37,7 +37,7 @@ def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_p
     result = api.fit_frf(list(frfs), model=model, diagnose=diagnose, config=config_path,
                          set=overrides, effects=effects)
     if diagnose:
-        click.echo("beltid: " + result.extra["diagnosis"]["summary"], err=True)
+        echo_diagnosis(result, notes=False)
     for g in result.groups:
         click.echo(f"beltid: {g['name']}: RMS misfit {g['rms_dB']:.3g} dB, "
                    f"{g['rms_phase_deg']:.3g} deg over {g['n_lines']} lines", err=True)

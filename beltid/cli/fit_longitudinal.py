@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
 
 
 @click.command("fit-longitudinal")
@@ -40,7 +40,7 @@ def command(files, manifest, length_m, mass_kg, diagnose, ribs, config_path, ove
                                   ribs=ribs, config=config_path, set=overrides, effects=effects,
                                   diagnose=diagnose)
     if diagnose:
-        click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
+        echo_diagnosis(result, notes=False)
     cfg_text, provenance = result.config_text, result.input_files
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_longitudinal,
            argv=["beltid"] + sys.argv[1:], config_text=cfg_text, input_files=provenance,

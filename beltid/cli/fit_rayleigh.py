@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
 
 
 @click.command("fit-rayleigh")
@@ -58,8 +58,6 @@ def command(damping, model, method, from_store, elements, jobs, segment_s, avera
             click.echo(f"beltid: {p} = {src['value_per_rib']:.6g} per rib from {src['source']}",
                        err=True)
     if diagnose:
-        for note in result.extra["residual_structure"]["notes"]:
-            click.echo("beltid: " + note, err=True)
-        click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
+        echo_diagnosis(result)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_rayleigh,
            argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)

@@ -18,6 +18,8 @@ still ends the command with 130 rather than 0. The store records a committed run
 
 from __future__ import annotations
 
+from typing import NoReturn
+
 import os
 import signal
 import sys

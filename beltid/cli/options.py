@@ -6,6 +6,8 @@ Data goes to standard output; logs, warnings and progress go to standard error.
 
 from __future__ import annotations
 
+from typing import NoReturn
+
 import contextvars
 import functools
 import logging
@@ -249,6 +251,15 @@ def _check_determined(result):
                         "and their uncertainty", path=src))
     fail(ConvergenceError(f"parameter(s) {', '.join(bad)} not determined by the data (value or "
                           "uncertainty not finite)"))
+
+
+def echo_diagnosis(result, *, notes=True):
+    """On stderr: the residual-structure notes of a fit (``notes``) and the one-line summary of its
+    ``--diagnose`` (the full ranking is in the fit's table/JSON output)."""
+    if notes:
+        for note in result.extra.get("residual_structure", {}).get("notes", []):
+            click.echo("beltid: " + note, err=True)
+    click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
 
 
 def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None, argv=None,

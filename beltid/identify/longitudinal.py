@@ -94,7 +94,6 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
     EA0 = float(np.mean([g["parameters"]["EA"].whole_belt for g in groups]))
     cA0 = float(np.mean([g["parameters"]["cA"].whole_belt for g in groups]))
     x0 = [EA0, cA0] + [q.start for q in eff_specs]
-    names = ["EA", "cA"] + eff_names
     p_f = 1 + len(eff_specs)  # parameters the frequencies determine
     dof_f, dof_z = n - p_f, n - 1
     if eff_specs and n < 2 + len(eff_specs):

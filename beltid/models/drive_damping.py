@@ -163,13 +163,10 @@ class DriveDampingModel(TransducerEffects):
             self.states.setdefault(F, prep.state)
 
     def __call__(self, values, tension_N, mode):
-        v = dict(values)
-        es = self._effects(v)
-        F = np.asarray(tension_N, dtype=float)
-        mode = np.asarray(mode, dtype=int)
-        Feff = es.effective_tension(F)
-        if np.any(Feff <= 0):
-            return np.full(F.shape, np.nan)
+        inputs = self._inputs(values, tension_N, mode)
+        if inputs is None:
+            return np.full(np.shape(tension_N), np.nan)
+        v, es, F, mode, Feff = inputs
         masses = self.masses(v, es)
         n = max(self.n_orders, int(mode.max()))
         self.prepare(np.unique(Feff), masses, n)

@@ -201,6 +201,17 @@ class TransducerEffects:
         return EffectSet.from_values(v, {"excitation_m": self.transducer[1],
                                          "transducer_mass_kg": self.transducer[0]})
 
+    def _inputs(self, values, tension_N, mode):
+        """(values dict, EffectSet, tensions F (N), modes, effective span forces) of a call, or
+        None when the effects make a span force non-positive (the model is then undefined)."""
+        v = dict(values)
+        es = self._effects(v)
+        F = np.asarray(tension_N, dtype=float)
+        Feff = es.effective_tension(F)
+        if np.any(Feff <= 0):
+            return None
+        return v, es, F, np.asarray(mode, dtype=int), Feff
+
     def masses(self, v, es=None):
         """((kg, m), ...) of the point masses for the values ``v``."""
         es = self._effects(v) if es is None else es

@@ -72,13 +72,10 @@ class SpanDampingModel(TransducerEffects):
 
 
     def __call__(self, values, tension_N, mode):
-        v = dict(values)
-        es = self._effects(v)
-        F = np.asarray(tension_N, dtype=float)
-        mode = np.asarray(mode, dtype=int)
-        Feff = es.effective_tension(F)
-        if np.any(Feff <= 0):
-            return np.full(F.shape, np.nan)
+        inputs = self._inputs(values, tension_N, mode)
+        if inputs is None:
+            return np.full(np.shape(tension_N), np.nan)
+        v, es, F, mode, Feff = inputs
         k = es.end_springs()
         masses = self.masses(v, es)
         a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()

@@ -17,7 +17,6 @@ every frequency line through the span's complex modes (:func:`complex_modes`).
 from __future__ import annotations
 
 import numpy as np
-from scipy import linalg
 
 from beltid.models.beam_fe import hermite
 from beltid.models.span import beam
