@@ -40,37 +40,6 @@ def default_pair(store):
                      "RUN_B", path=store)
 
 
-def points(a, b) -> dict:
-    """Residuals of the main table of both runs at their common points (matched by key columns)."""
-    ta, tb = next(iter(a["residuals"])), next(iter(b["residuals"]))
-    if ta != tb:
-        raise InputError(f"runs {a['run_id']} and {b['run_id']} have different residual tables "
-                         f"('{ta}', '{tb}')")
-    A, B, MA = a["residuals"][ta], b["residuals"][tb], a["measured"][ta]
-    cols = [c for c in A if not c.startswith("_")]
-    q = next((c for c in reversed(cols) if np.issubdtype(np.asarray(A[c]).dtype, np.floating)
-              and c in MA and c not in ("tension_N", "length_m", "mass_kg")), cols[-1])
-    keys = [c for c in cols if c != q]
-
-    def lab(T, i):
-        return tuple(str(T[k][i]) for k in keys)
-
-    ib = {lab(B, i): i for i in range(len(B[q]))}
-    out = {k: [] for k in keys}
-    out.update(measured=[], residual_a=[], residual_b=[])
-    for i in range(len(A[q])):
-        j = ib.get(lab(A, i))
-        if j is None:
-            continue
-        for k in keys:
-            v = A[k][i]
-            out[k].append(v.item() if isinstance(v, np.generic) else v)
-        out["measured"].append(float(MA[q][i]))
-        out["residual_a"].append(float(A[q][i]))
-        out["residual_b"].append(float(B[q][j]))
-    return {"table": ta, "quantity": q, "unit": A.get("_unit", ""), "points": out}
-
-
 @click.command("compare")
 @click.argument("store", type=click.Path(dir_okay=False))
 @click.argument("run_a", required=False)
@@ -82,13 +51,14 @@ def points(a, b) -> dict:
 def command(store, run_a, run_b, fmt, plot_path):
     """Compare RUN_A and RUN_B of STORE (default: the last two runs of the same command on the
     same data): parameters, RMS, residuals per point."""
+    from beltid.report.stored_run import residual_points
     from beltid.store import read_run
 
     check_plot_path(plot_path)
     if (run_a is None) != (run_b is None):
         raise InputError("give both RUN_A and RUN_B, or neither", column="RUN_B")
     a, b = (read_run(store, run_a), read_run(store, run_b)) if run_a else default_pair(store)
-    pts = points(a, b)
+    pts = residual_points(a, b)
     names = list(dict.fromkeys(list(a["parameters"]) + list(b["parameters"])))
     params = {n: {"a": a["parameters"].get(n), "b": b["parameters"].get(n)} for n in names}
     cmp = {"runs": [_summary(a), _summary(b)], "parameters": params, **pts}

@@ -149,3 +149,29 @@ def show_table(run: dict) -> str:
 
 
 __all__ = ["result_from_run", "show_json", "show_table", "provenance", "header_lines"]
+
+
+def residual_points(a: dict, b: dict) -> dict:
+    """The main residual tables of two stored runs at their common points (matched by the key
+    columns), for ``beltid compare``: ``{"table", "quantity", "unit", "points": {<key columns>,
+    "measured", "residual_a", "residual_b"}}``. The quantity column is the one the store records
+    for the table (:func:`result_from_run`), not guessed from the column types."""
+    from beltid.errors import InputError
+
+    ta, tb = result_from_run(a).main_table, result_from_run(b).main_table
+    if ta is None or tb is None or ta.name != tb.name:
+        raise InputError(f"runs {a['run_id']} and {b['run_id']} have different residual tables "
+                         f"('{getattr(ta, 'name', None)}', '{getattr(tb, 'name', None)}')")
+    keys = list(ta.keys)
+
+    def lab(t, i):
+        return tuple(str(t.keys[k][i]) for k in keys)
+
+    ib = {lab(tb, i): i for i in range(len(tb.measured))}
+    rb = tb.residual
+    common = [(i, ib[lab(ta, i)]) for i in range(len(ta.measured)) if lab(ta, i) in ib]
+    out = {k: [_scalar(ta.keys[k][i]) for i, _ in common] for k in keys}
+    out.update(measured=[float(ta.measured[i]) for i, _ in common],
+               residual_a=[float(ta.residual[i]) for i, _ in common],
+               residual_b=[float(rb[j]) for _, j in common])
+    return {"table": ta.name, "quantity": ta.quantity, "unit": ta.unit, "points": out}
