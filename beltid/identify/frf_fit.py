@@ -1,10 +1,14 @@
 """EI, Rayleigh alpha and beta (and enabled effects) fitted directly to complex FRFs.
 
 Every measured receptance H_m (docs/data.md §3: one FRF per tension and sensor) is compared with
-the damped span model H of :mod:`beltid.models.span_frf` (force at the excitation point
-``rig.excitation_position_m``, response at the sensor's position ``rig.sensor_positions_m``,
-measured from the right end), over all tensions and sensors at once, by least squares on the
-complex logarithm
+a model receptance H (force at the excitation point ``rig.excitation_position_m`` from the left
+tangent point, response at the sensor's position ``rig.sensor_positions_m``, measured from the
+right end), over all tensions and sensors at once, by least squares on the complex logarithm.
+The models: ``span``, the damped FE span of :mod:`beltid.models.span_frf` (exact derivatives in
+EI, alpha, beta); ``drive``, the two-pulley ANCF drive linearised about its static equilibrium,
+:mod:`beltid.models.drive_frf` (exact derivatives in alpha, beta, eta; EI by a forward difference
+of two static equilibria, the drives of every tension prepared and evaluated in parallel through
+the executor seam). The residual
 
     r = w * log(H_m / H) = w * (ln|H_m/H| + i angle(H_m/H))          (real and imaginary parts)
 
@@ -18,7 +22,9 @@ correlations follow from the Jacobian (:mod:`beltid.identify.lsq`).
 Start values come from circle fits of every FRF (:mod:`beltid.signal.circle_fit`): EI by linear
 least squares of equation (11) on the circle-fit natural frequencies, alpha and beta by
 non-negative least squares of xi = alpha/(2 omega) + beta omega_b^2/(2 omega) on their damping
-ratios (docs/model.md §4.4); the config's values where no circle fit succeeds.
+ratios (docs/model.md §4.4); the config's values where no circle fit succeeds. For the drive these
+are the same span estimates (equation (11) is only close to the drive, so the fit moves further);
+``starts`` may instead come from stored fit-ei / fit-rayleigh runs (:func:`beltid.api.fit_frf`).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from beltid.identify.span_ei import ParamSpec, effect_context
 from beltid.models.span_frf import span_receptance, span_receptance_derivatives
 from beltid.result import FitResult, Parameter, Table
 
-MODELS = ("span",)
+MODELS = ("span", "drive")
 DB = 20.0 / np.log(10.0)          # dB per neper
 MAX_COHERENCE = 0.999             # coherence clipped below 1 for the weight
 BOUNDS = {"alpha": 1e3, "beta": 1e-2}   # upper bounds (1/s, s)
@@ -43,7 +49,7 @@ TOL = 1e-8                        # xtol = ftol = gtol: parameters to ~1e-8, far
 class FRFSet:
     """Validated FRFs of one fit: receptances, sensor positions, line weights and file lines."""
 
-    def __init__(self, frfs, cfg, lines=None):
+    def __init__(self, frfs, cfg, lines=None, model="span"):
         from beltid.io.config import positions
         from beltid.signal.circle_fit import convert_frf
 
@@ -52,7 +58,7 @@ class FRFSet:
             raise InputError("no FRF to fit")
         lines = list(lines) if lines is not None else [None] * len(frfs)
         self.ctx_warnings = []
-        self.ctx = effect_context(cfg, "span", self.ctx_warnings)
+        self.ctx = effect_context(cfg, model, self.ctx_warnings)
         L = self.ctx["span_m"]
         xf = self.ctx["excitation_m"]
         if _at_pin(xf, L):
@@ -61,6 +67,7 @@ class FRFSet:
                              "give the shaker's position, e.g. --set rig.excitation_position_m=0.03",
                              column="rig.excitation_position_m")
         sensors = positions(cfg, "rig.sensor_positions_m")
+        self.sensor_positions_m = {str(k): float(v) for k, v in sensors.items()}  # from the right
         self.frfs, self.x_s, self.w, self.lines = [], [], [], []
         for fr, ln in zip(frfs, lines):
             row0 = int(ln[0]) if ln is not None and len(ln) else None
@@ -171,10 +178,13 @@ def parameter_specs(effects: dict, cfg, ctx, starts: dict) -> tuple[list[ParamSp
     return specs, fixed
 
 
-def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=False):
-    """Model receptance of every FRF of ``data`` for parameter ``values`` (per-rib EI, alpha,
-    beta, effect parameters by JSON name); NaN arrays where the model is undefined. With
-    ``derivatives``: also {"EI" (per rib), "alpha", "beta": list of dH per FRF} (exact)."""
+def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=False,
+               drive=None):
+    """Model receptance (m/N) of every FRF of ``data`` for parameter ``values`` (per-rib EI,
+    alpha, beta, effect parameters by JSON name); NaN arrays where the model is undefined. With
+    ``derivatives``: also {"EI" (per rib), "alpha", "beta": list of dH per FRF} (span: exact;
+    drive: EI by forward difference). ``n_elements``: FE elements of the span model; ``drive``: a
+    :class:`beltid.models.drive_frf.DriveFRFModel` to use the linearised drive instead."""
     ctx = data.ctx
     es = EffectSet(list(effects), values, ctx)
     EI = units.to_whole_belt(values["EI"], ctx["ribs"])
@@ -182,6 +192,8 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
     k, masses, eta = es.end_springs(), es.point_masses(), es.extra_damping()
     out = [None] * len(data.frfs)
     der = {n: [None] * len(data.frfs) for n in ("EI", "alpha", "beta")}
+    if drive is not None:
+        return _drive_frfs(data, values, es, drive, EI, dEI, derivatives)
     for F, f_all, ks, idx in data.groups:
         Feff = float(np.asarray(es.effective_tension(np.array([F])))[0])
         if not Feff > 0:
@@ -198,6 +210,37 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
             H, dH = span_receptance_derivatives(f_all, **kw)
         else:
             H, dH = span_receptance(f_all, **kw), None
+        for j, (kk, ii) in enumerate(zip(ks, idx)):
+            out[kk] = H[j, ii]
+            if dH is not None:
+                der["EI"][kk] = dEI * dH["EI"][j, ii]
+                der["alpha"][kk] = dH["alpha"][j, ii]
+                der["beta"][kk] = dH["beta"][j, ii]
+    return (out, der) if derivatives else out
+
+
+def _drive_frfs(data, values, es, drive, EI, dEI, derivatives):
+    """:func:`model_frfs` with the linearised drive: one request per tension (its FRFs' lines and
+    sensors), all tensions at once through ``drive``."""
+    n = len(data.frfs)
+    out = [None] * n
+    der = {nm: [None] * n for nm in ("EI", "alpha", "beta")}
+    Feff = np.asarray(es.effective_tension(np.array([g[0] for g in data.groups])), dtype=float)
+    requests, live = [], []
+    for (F, f_all, ks, idx), Fe in zip(data.groups, Feff):
+        if not Fe > 0:
+            for kk in ks:
+                out[kk] = np.full(len(data.frfs[kk].H), np.nan + 0j)
+                for nm in der:
+                    der[nm][kk] = np.zeros(len(data.frfs[kk].H), complex)
+            continue
+        requests.append((float(Fe), f_all, [str(data.frfs[kk].sensor) for kk in ks]))
+        live.append((ks, idx))
+    got = drive.receptances(requests, EI_Nm2=EI, alpha_1_s=values["alpha"],
+                            beta_s=values["beta"], eta=es.extra_damping(),
+                            masses=es.point_masses(), derivatives=derivatives) if requests else []
+    for (ks, idx), g in zip(live, got):
+        H, dH = g if derivatives else (g, None)
         for j, (kk, ii) in enumerate(zip(ks, idx)):
             out[kk] = H[j, ii]
             if dH is not None:
@@ -281,40 +324,77 @@ def noise_estimate(data: FRFSet) -> np.ndarray:
 
 def fit_frf(frfs, cfg, effects: dict | None = None, *, model: str = "span", lines=None,
             n_elements: int = 24, data: FRFSet | None = None, starts: dict | None = None,
-            command: str = "fit-frf") -> FitResult:
+            command: str = "fit-frf", elements: int | None = None, jobs: int = 1,
+            drive=None) -> FitResult:
     """Least-squares fit of EI, alpha, beta and the enabled effects to complex FRFs (module
-    docstring). ``lines``: per FRF the file line numbers of its rows (error messages).
+    docstring). ``lines``: per FRF the file line numbers of its rows (error messages);
+    ``n_elements``: FE elements of the span model; ``elements``: belt elements of the drive
+    (default ``simulator.elements``); ``jobs``: drive tensions in parallel processes; ``drive``:
+    a :class:`beltid.models.drive_frf.DriveFRFModel` to reuse (its cache of static equilibria,
+    e.g. over the refits of a diagnosis; the caller closes it).
 
     Runs with single-threaded BLAS: the span's matrices are small (96 x 96 state space), where
     threads only cost (on a loaded 2-core machine, 20x)."""
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(1):
-        return _fit_frf(frfs, cfg, effects, model=model, lines=lines, n_elements=n_elements,
-                        data=data, starts=starts, command=command)
+    own = None
+    if model == "drive" and drive is None:
+        data = FRFSet(frfs, cfg, lines, model) if data is None else data
+        drive = own = drive_model(data, cfg, elements=elements, jobs=jobs)
+    try:
+        with threadpool_limits(1):
+            return _fit_frf(frfs, cfg, effects, model=model, lines=lines, n_elements=n_elements,
+                            data=data, starts=starts, command=command, drive=drive)
+    finally:
+        if own is not None:
+            own.close()
 
 
-def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, command):
+def drive_model(data: FRFSet, cfg, *, elements=None, jobs=1):
+    """The linearised drive of a fit: force at ``data``'s excitation point, its sensors;
+    ``elements`` belt elements (default ``simulator.elements``), ``jobs`` processes."""
+    from beltid.models.drive_frf import DriveFRFModel
+
+    return DriveFRFModel(cfg, force_at_m=data.excitation_m, sensors=data.sensor_positions_m,
+                         elements=elements, jobs=jobs)
+
+
+def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, command, drive):
     if model not in MODELS:
         raise InputError(f"unknown model '{model}' for fit-frf (known: {', '.join(MODELS)})",
                          column="--model")
     effects = dict(effects or {})
-    data = FRFSet(frfs, cfg, lines) if data is None else data
+    data = FRFSet(frfs, cfg, lines, model) if data is None else data
     starts = start_values(data, cfg) if starts is None else starts
     specs, fixed = parameter_specs(effects, cfg, data.ctx, starts)
     names = [s.name for s in specs]
     ribs = data.ctx["ribs"]
     n_res = 2 * data.n_lines
+    drive = drive if model == "drive" else None
+    last = {}      # the drive's last evaluation with derivatives, reused by the Jacobian
 
-    def neg_residual(x):
-        r = log_residual(data, model_frfs(data, {**fixed, **dict(zip(names, x))}, effects,
-                                          n_elements))
+    def evaluate(x, derivatives):
+        values = {**fixed, **dict(zip(names, x))}
+        key = tuple(np.asarray(x, dtype=float).tolist())
+        if last.get("key") == key:
+            return last["value"] if derivatives else last["value"][0]
+        got = model_frfs(data, values, effects, n_elements, derivatives=derivatives, drive=drive)
+        if derivatives:
+            last.update(key=key, value=got)
+        return got
+
+    def neg_residual(x, for_jacobian=False):
+        # the drive: the derivatives (alpha, beta exact; EI two statics) come with the residual
+        # of an accepted point anyway, so they are computed with it and reused by jacobian()
+        want = drive is not None and not for_jacobian
+        got = evaluate(x, want)
+        r = log_residual(data, got[0] if want else got)
         return np.where(np.isfinite(r), -r, 1e6)
 
     def jacobian(x):
-        """d(-r)/dx: exact for EI, alpha, beta; forward differences for effect parameters."""
-        values = {**fixed, **dict(zip(names, x))}
-        H, dH = model_frfs(data, values, effects, n_elements, derivatives=True)
+        """d(-r)/dx: exact for alpha, beta (and EI on the span); forward differences for EI on
+        the drive (two static equilibria) and for effect parameters."""
+        H, dH = evaluate(x, True)
         base = -log_residual(data, H)
         J = np.empty((n_res, len(names)))
         for j, (name, sp) in enumerate(zip(names, specs)):
@@ -330,7 +410,7 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
                     h = -h
                 xp = np.array(x, dtype=float)
                 xp[j] += h
-                J[:, j] = (neg_residual(xp) - base) / h
+                J[:, j] = (neg_residual(xp, for_jacobian=True) - base) / h
         return np.where(np.isfinite(J), J, 0.0)
 
     x0 = np.clip([s.start for s in specs], [s.lower for s in specs], [s.upper for s in specs])
@@ -338,7 +418,7 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
                   lower=[s.lower for s in specs], upper=[s.upper for s in specs],
                   x_scale=[s.typical for s in specs], jac=jacobian, tol=TOL)
     values = {**fixed, **dict(zip(names, res.x))}
-    model_H = model_frfs(data, values, effects, n_elements)
+    model_H = evaluate(res.x, False)
     ok, msg = res.success, res.message
     if not all(np.all(np.isfinite(h)) for h in model_H):
         ok, msg = False, "model FRF became undefined (non-positive effective tension)"
@@ -381,6 +461,14 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
     warnings += EffectSet(list(effects), values, data.ctx).warnings()
     if starts.get("note"):
         warnings.append(starts["note"])
+    extra_model = {"model": "FE span", "elements": int(n_elements)}
+    if drive is not None:
+        from beltid.models.drive_frf import EI_STEP
+
+        extra_model = {"model": "linearised ANCF drive", "elements": drive.n_elements,
+                       "statics": drive.n_statics, "statics_s": round(drive.statics_s, 3),
+                       "evaluations": drive.n_evaluations, "EI_step_relative": EI_STEP,
+                       "jobs": drive.executor.jobs}
     return FitResult(
         command=command, model=model, effects=list(effects), parameters=params,
         tables={"magnitude": t_mag, "phase": t_ph}, groups=groups, series=series,
@@ -390,7 +478,7 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
         warnings=warnings,
         extra={"fit": {"chi2": res.chi2, "dof": res.dof, "aicc": res.aic(), "bic": res.bic(),
                        "nfev": res.nfev, "n_free": len(specs), "at_bound": at_bound,
-                       "residual": "complex log of H, coherence-weighted"},
+                       "residual": "complex log of H, coherence-weighted", **extra_model},
                "correlation": {"names": names, "matrix": np.round(corr, 6).tolist()},
                "frf_rms_dB": [{"tension_N": g["tension_N"], "sensor": g["sensor"],
                                "rms_dB": g["rms_dB"]} for g in groups],
@@ -411,5 +499,5 @@ def _provenance(data) -> list:
     return list(out.values())
 
 
-__all__ = ["FRFSet", "fit_frf", "frf_lines", "model_frfs", "log_residual", "start_values",
-           "noise_estimate", "MODELS"]
+__all__ = ["FRFSet", "fit_frf", "drive_model", "frf_lines", "model_frfs", "log_residual",
+           "start_values", "noise_estimate", "MODELS"]

@@ -1,0 +1,224 @@
+"""Damped receptance of the two-pulley ANCF drive, linearised about its static equilibrium
+(docs/model.md §1-§3, damping (7), §4.4): the drive counterpart of :mod:`beltid.models.span_frf`.
+
+Per span force F and bending stiffness EI the drive is built and brought to static equilibrium
+once, linearised with alpha = beta = 0 and kept as
+:class:`~beltid.models.modal_damping.DampingMatrices` (M, K, C_0, M_B, K_M; C_0 = Kelvin-Voigt cA
+and contact damping, M_B and K_M the belt elements' mass and bending matrices of (7)), together
+with the generalised force b of a unit transverse force at the excitation point and the
+response rows c_s of the transverse displacement at the sensors -- the same points, by the same
+rule, as ``beltid simulate frf --model drive`` (:func:`beltid.models.solutions.run_frf`): the
+force ``force_at_m`` from the left tangent point, each sensor ``L_up - p_s`` from it with p_s its
+``rig.sensor_positions_m`` (from the right end) and L_up the drive's upper-span length, both along
+the belt's normal at equilibrium. Then, for e^{+i omega t},
+
+    H_s(omega) = c_s^T [K (1 + i eta) + i omega (C_0 + alpha M_B + beta K_M) - omega^2 M]^-1 b   (m/N)
+
+alpha, beta and eta change only the damping and stiffness factors, so a new (alpha, beta, eta)
+needs no new statics; a new EI (or a new tension or point mass) does.
+
+H is evaluated as in :func:`beltid.ancf.frf_vectors` (``method="modal"``): one dense
+eigendecomposition of the state-space matrix A = [[0, I], [-M^-1 K~, -M^-1 C]] = V diag(lambda)
+V^-1 and, for all lines at once, D(s)^-1 = V_u diag(1/(s - lambda)) U with V_u the displacement
+half of V and U = (V^-1)[:, n:] M^-1 (exact: every mode kept). The exact derivatives follow from
+dH/dtheta = -(c^T D^-1) (dD/dtheta) (D^-1 b): dD/dalpha = i omega M_B, dD/dbeta = i omega K_M,
+dD/deta = i K. EI enters through the statics; its derivative is a forward difference of two
+prepared drives (:class:`DriveFRFModel`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from beltid.executor import Executor
+from beltid.models.drive import drive_options
+from beltid.models.modal_damping import DampingMatrices
+
+#: Relative step of the forward difference d H/d EI (two static equilibria): large against the
+#: static solve's round-off (relative ~1e-10), small against EI's curvature (error ~1e-4 relative).
+EI_STEP = 1e-4
+
+
+@dataclass
+class PreparedDriveFRF:
+    """One (tension, EI, point masses) linearised drive with its force and sensor vectors
+    (picklable: no system object). ``EI_Nm2`` whole belt; ``b`` (n_dof,), ``c`` (n_s, n_dof) in
+    the order of ``sensors`` (names)."""
+
+    tension_N: float
+    EI_Nm2: float
+    mats: DampingMatrices
+    b: np.ndarray
+    c: np.ndarray
+    sensors: tuple
+    upper_span_m: float
+    state: object = None
+    build_s: float = 0.0
+
+
+def drive_frf_options(cfg, elements=None) -> dict:
+    """Keyword arguments of :func:`beltid.ancf.build_drive` for the FRF model: those of
+    :func:`beltid.models.drive.drive_options` and ``simulator.gravity`` (as ``beltid simulate``)."""
+    from beltid.io.config import flag
+
+    return {**drive_options(cfg, elements), "gravity": flag(cfg, "simulator.gravity")}
+
+
+def prepare_drive_frf(task) -> PreparedDriveFRF:
+    """(F (N), EI (N m^2, whole belt), masses ((kg, m from the left tangent point), ...),
+    force_at_m (m from the left tangent point), sensors ((name, m from the right end), ...),
+    options, start) -> :class:`PreparedDriveFRF`. Module-level so that a process pool can pickle
+    it; ``start``: a static state of the same tension to continue from (or None)."""
+    import time
+
+    import scipy.sparse as sp
+
+    from beltid.ancf import StaticState, build_drive, linearise, point_vectors, span_point
+
+    F, EI, masses, force_at_m, sensors, opts, start = task
+    t0 = time.perf_counter()
+    system = build_drive(F, EI=EI, alpha=0.0, beta=0.0, point_masses=[(x, m) for m, x in masses],
+                         initial_state=start, **opts)
+    lin = linearise(system)
+    nd = system.free.size
+    MB = system._M_belt.to_csr(system.free_index, nd)
+    KM = system._tKM.to_csr(system.free_index, nd)
+    mats = DampingMatrices(sp.csr_matrix(lin.M), sp.csr_matrix(lin.K), MB, KM,
+                           sp.csr_matrix(lin.C))
+    L_up = float(system.info["upper_span"]["length_m"])
+    X_f = span_point(system, min(float(force_at_m), L_up))
+    X_s = [span_point(system, L_up - float(p)) for _, p in sensors]
+    b = point_vectors(lin, [X_f], "transverse")[0]
+    c = point_vectors(lin, X_s, "transverse")
+    st = system.info["static_state"]
+    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
+                        {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
+    return PreparedDriveFRF(float(F), float(EI), mats, b, c, tuple(n for n, _ in sensors), L_up,
+                            light, time.perf_counter() - t0)
+
+
+def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s, eta=0.0,
+                     sensors=None, derivatives=False):
+    """Receptance (m/N) of a prepared drive at ``frequency_Hz`` (n_f,) for the sensors named in
+    ``sensors`` (default: all of ``prep``): array (n_s, n_f), complex (module docstring).
+    With ``derivatives``: (H, {"alpha": dH (m/N per 1/s), "beta": dH (m/N per s), "eta": dH}),
+    exact, each (n_s, n_f)."""
+    import scipy.linalg as sla
+    from threadpoolctl import threadpool_limits
+
+    m = prep.mats
+    M = m.M.toarray()
+    K = m.stiffness(eta).toarray()
+    C = m.damping(alpha_1_s, beta_s).toarray()
+    rows = (np.arange(len(prep.sensors)) if sensors is None
+            else np.array([prep.sensors.index(str(s)) for s in sensors], dtype=int))
+    c = prep.c[rows]
+    n = M.shape[0]
+    s = 2j * np.pi * np.asarray(frequency_Hz, dtype=float)
+    with threadpool_limits(1):
+        L = sla.cho_factor(M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)],
+                      [-sla.cho_solve(L, K), -sla.cho_solve(L, C)]])
+        lam, V = sla.eig(A, check_finite=False)
+        Vi = sla.inv(V, check_finite=False)
+        U = sla.cho_solve(L, Vi[:, n:].T).T                      # (2n, n) = V^-1[:, n:] M^-1
+        G = 1.0 / (s[:, None] - lam[None, :])                    # (n_f, 2n)
+        cs = c @ V[:n]                                           # (n_s, 2n)
+        ub = U @ prep.b                                          # (2n,)
+        H = (cs[:, None, :] * (G * ub[None, :])[None]).sum(-1)   # (n_s, n_f)
+        if not derivatives:
+            return H
+        x = (G * ub[None, :]) @ V[:n].T                          # D^-1 b: (n_f, n)
+        y = (cs[:, None, :] * G[None]) @ U                       # c^T D^-1: (n_s, n_f, n)
+
+    def bilinear(P, factor):
+        return -factor[None, :] * np.einsum("sfn,fn->sf", y, (P @ x.T).T)
+
+    d = {"alpha": bilinear(m.MB, s), "beta": bilinear(m.KM, s),
+         "eta": bilinear(m.K, np.full(len(s), 1j))}
+    return H, d
+
+
+def _evaluate(task):
+    """(prep, frequency_Hz, sensors, alpha, beta, eta, derivatives) -> drive_receptance(...)."""
+    prep, f, sensors, a, b, eta, der = task
+    return drive_receptance(prep, f, alpha_1_s=a, beta_s=b, eta=eta, sensors=sensors,
+                            derivatives=der)
+
+
+class DriveFRFModel:
+    """Receptances of the linearised drive over several tensions, with a cache of prepared
+    drives keyed by (F, EI, masses) and the tensions prepared and evaluated in parallel through
+    the executor seam (``jobs``).
+
+    ``cfg``: the config (EA, cA, rho, rig and simulator settings); ``force_at_m``: excitation
+    point (m from the left tangent point); ``sensors``: {name: m from the right end};
+    ``elements``: belt elements (default ``simulator.elements``)."""
+
+    def __init__(self, cfg, *, force_at_m, sensors, elements=None, jobs=1):
+        self.options = drive_frf_options(cfg, elements)
+        self.force_at_m = float(force_at_m)
+        self.sensors = tuple((str(k), float(v)) for k, v in sensors.items())
+        self.executor = Executor(jobs, desc="drive FRF")
+        self.prepared: dict = {}
+        self.states: dict = {}
+        self.n_statics = 0
+        self.statics_s = 0.0
+        self.n_evaluations = 0
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.options["n_elements"])
+
+    @staticmethod
+    def _key(F, EI, masses):
+        return (float(F), float(f"{float(EI):.12g}"), tuple(masses))
+
+    def prepare(self, keys):
+        """Statics of every (F, EI (whole belt, N m^2), masses) key not prepared yet, in parallel;
+        each continues from the last static state of its tension."""
+        todo = [k for k in dict.fromkeys(keys) if k not in self.prepared]
+        if not todo:
+            return
+        tasks = [(F, EI, masses, self.force_at_m, self.sensors, self.options, self.states.get(F))
+                 for F, EI, masses in todo]
+        for k, prep in zip(todo, self.executor.map(prepare_drive_frf, tasks)):
+            self.prepared[k] = prep
+            self.states[k[0]] = prep.state
+            self.n_statics += 1
+            self.statics_s += prep.build_s
+
+    def receptances(self, requests, *, EI_Nm2, alpha_1_s, beta_s, eta=0.0, masses=(),
+                    derivatives=False):
+        """For ``requests`` [(F (N), frequency_Hz (n_f,), sensor names)]: the list of H (n_s, n_f)
+        (m/N) at whole-belt EI (N m^2), alpha (1/s), beta (s), loss factor eta and point masses
+        ((kg, m), ...); with ``derivatives`` the list of (H, dH) with dH for alpha, beta, eta
+        (exact) and "EI" (per N m^2 whole belt, forward difference with step ``EI_STEP`` EI)."""
+        masses = tuple((float(mk), float(xk)) for mk, xk in masses)
+        keys = [self._key(F, EI_Nm2, masses) for F, _, _ in requests]
+        h = EI_STEP * EI_Nm2
+        keys_h = [self._key(F, EI_Nm2 + h, masses) for F, _, _ in requests] if derivatives else []
+        self.prepare(keys + keys_h)
+        tasks = [(self.prepared[k], f, list(sn), alpha_1_s, beta_s, eta, derivatives)
+                 for k, (_, f, sn) in zip(keys, requests)]
+        tasks += [(self.prepared[k], f, list(sn), alpha_1_s, beta_s, eta, False)
+                  for k, (_, f, sn) in zip(keys_h, requests)]
+        out = self.executor.map(_evaluate, tasks)
+        self.n_evaluations += 1
+        if not derivatives:
+            return out
+        n = len(requests)
+        res = []
+        for (H, d), Hh, k, kh in zip(out[:n], out[n:], keys, keys_h):
+            d["EI"] = (Hh - H) / (kh[1] - k[1])
+            res.append((H, d))
+        return res
+
+    def close(self):
+        self.executor.close()
+
+
+__all__ = ["DriveFRFModel", "PreparedDriveFRF", "prepare_drive_frf", "drive_receptance",
+           "drive_frf_options", "EI_STEP"]
