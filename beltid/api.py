@@ -512,16 +512,94 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     return result
 
 
-def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=()):
+#: What ``fit-frf --start-from`` takes from a stored run: command -> its parameters.
+_START_FROM = {"fit-ei": ("EI",), "fit-rayleigh": ("alpha", "beta")}
+
+
+def _starts_from_store(specs):
+    """Start values of fit-frf from result stores: each of ``specs`` (``STORE[:RUN]``) gives EI
+    (per rib) of a fit-ei run and alpha (1/s), beta (s) of a fit-rayleigh run -- those of RUN,
+    or of the latest successful runs of the store. Returns ({param: value}, {param: source
+    text}, provenance list). A missing store or run, a run of another command, a missing
+    parameter or a parameter given twice is an InputError naming store and run."""
+    from pathlib import Path
+
+    from beltid.errors import StoreError
+    from beltid.store import list_runs, read_run
+
+    values, sources, prov = {}, {}, []
+    for spec in specs:
+        path, run = str(spec), None
+        if not Path(path).exists() and ":" in path:
+            path, run = path.rsplit(":", 1)
+        if not Path(path).is_file():
+            raise InputError(f"--start-from {spec}: store '{path}' does not exist",
+                             path=path, column="--start-from")
+        chosen = []           # (run_id, command, model, {param: value})
+        try:
+            if run:
+                r = read_run(path, run)
+                cmd, ok = str(r["attrs"].get("command", "")), bool(r["attrs"].get("success", True))
+                if cmd not in _START_FROM:
+                    raise InputError(f"--start-from {spec}: run {r['run_id']} of store '{path}' "
+                                     f"is a {cmd or 'unknown'} run; EI comes from a fit-ei run, "
+                                     "alpha and beta from a fit-rayleigh run",
+                                     path=path, column="--start-from")
+                if not ok:
+                    raise InputError(f"--start-from {spec}: run {r['run_id']} of store '{path}' "
+                                     f"({cmd}) did not succeed", path=path, column="--start-from")
+                missing = [p for p in _START_FROM[cmd] if p not in r["parameters"]]
+                if missing:
+                    raise InputError(f"--start-from {spec}: run {r['run_id']} of store '{path}' "
+                                     f"({cmd}) has no {', '.join(missing)}",
+                                     path=path, column="--start-from")
+                chosen.append((r["run_id"], cmd, str(r["attrs"].get("model", "")),
+                               {p: r["parameters"][p]["value"] for p in _START_FROM[cmd]}))
+            else:
+                runs = [r for r in list_runs(path) if r["success"]]
+                for cmd, params in _START_FROM.items():
+                    last = next((r for r in reversed(runs) if r["command"] == cmd
+                                 and all(p in r["parameters"] for p in params)), None)
+                    if last is not None:
+                        chosen.append((last["run_id"], cmd, last["model"],
+                                       {p: last["parameters"][p]["value"] for p in params}))
+                if not chosen:
+                    raise InputError(f"--start-from {spec}: store '{path}' holds no successful "
+                                     "fit-ei or fit-rayleigh run", path=path,
+                                     column="--start-from")
+        except StoreError as exc:
+            raise InputError(f"--start-from {spec}: {exc}", path=path,
+                             column="--start-from") from exc
+        for rid, cmd, mdl, got in chosen:
+            for p, v in got.items():
+                if p in values:
+                    raise InputError(f"--start-from {spec}: {p} is given twice ({sources[p]} "
+                                     f"and store {path} run {rid})", path=path,
+                                     column="--start-from")
+                values[p] = float(v)
+                sources[p] = f"store {path} run {rid} ({cmd} --model {mdl})"
+                prov.append({"store": str(path), "run_id": rid, "command": cmd, "model": mdl,
+                             "parameter": p, "start_value": float(v)})
+    return values, sources, prov
+
+
+def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=(),
+            elements=None, jobs=1, start_from=()):
     """EI (N m^2/rib), Rayleigh alpha (1/s) and beta (s) and the enabled effects' parameters by
     least squares on the complex logarithm of measured receptance FRFs, over all tensions and
     sensors at once (:mod:`beltid.identify.frf_fit`). ``frfs``: one or several FRF tables
     (``frequency_Hz,re,im,tension_N,sensor[,coherence]``) or UFF 58 files, paths or
-    DataFrames, or :class:`~beltid.io.types.FRF` records; ``model``: ``span``.
+    DataFrames, or :class:`~beltid.io.types.FRF` records; ``model``: ``span`` (FE span) |
+    ``drive`` (two-pulley ANCF drive linearised about its static equilibrium).
     ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
-    each candidate effect and rank them on the FRF misfit (``result.extra["diagnosis"]``)."""
+    each candidate effect and rank them on the FRF misfit (``result.extra["diagnosis"]``);
+    ``elements``: drive belt elements (default ``simulator.elements``); ``jobs``: drive tensions
+    prepared and evaluated in parallel processes (the span fit runs in one); ``start_from``:
+    result stores ``STORE[:RUN]`` whose fit-ei run gives the start of EI and whose fit-rayleigh
+    run those of alpha and beta, instead of the circle-fit estimates
+    (``result.extra["start"]["sources"]``)."""
     from beltid.effects import resolve_effects
-    from beltid.identify.frf_fit import FRFSet, frf_lines, start_values
+    from beltid.identify.frf_fit import FRFSet, drive_model, frf_lines, start_values
     from beltid.identify.frf_fit import fit_frf as _fit
     from beltid.io.types import FRF
 
@@ -534,19 +612,35 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
         ln = frf_lines(item) if isinstance(item, (str, os.PathLike)) else None
         records += got
         lines += ln if ln is not None and len(ln) == len(got) else [None] * len(got)
-    data = FRFSet(records, cfg, lines)
+    data = FRFSet(records, cfg, lines, model)
+    stored, stored_src, prov = _starts_from_store(tuple(start_from or ()))
     starts = start_values(data, cfg)
+    starts["sources"] = {p: starts["source"] for p in ("EI", "alpha", "beta")}
+    for p, v in stored.items():
+        starts[p] = v
+        starts["sources"][p] = stored_src[p]
+    if len(stored) == 3:
+        starts.pop("note", None)          # a failed circle fit no longer matters
+    if stored:
+        starts["source"] = ("store" if len(stored) == 3
+                            else f"store ({', '.join(stored)}), {starts['source']} (the others)")
+    drive = drive_model(data, cfg, elements=elements, jobs=jobs) if model == "drive" else None
 
     def refit(e):
-        return _fit(records, cfg, e, model=model, data=data, starts=starts)
+        return _fit(records, cfg, e, model=model, data=data, starts=starts, drive=drive)
 
     _log.info("fit-frf: %d FRF(s), %d line(s), model %s, effects %s", len(records), data.n_lines,
               model, ", ".join(eff) or "none")
-    result = refit(eff)
-    if diagnose:
-        from beltid.identify.diagnose import candidates_for, rank_effects
+    try:
+        result = refit(eff)
+        if diagnose:
+            from beltid.identify.diagnose import candidates_for, rank_effects
 
-        result.extra["diagnosis"] = rank_effects(refit, result, eff, candidates_for(model),
-                                                 result.n_points, pairs=False)
+            result.extra["diagnosis"] = rank_effects(refit, result, eff, candidates_for(model),
+                                                     result.n_points, pairs=False)
+    finally:
+        if drive is not None:
+            drive.close()
+    result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
     return result

@@ -11,20 +11,33 @@ from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, 
 
 @click.command("fit-frf")
 @click.argument("frfs", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("--model", type=click.Choice(["span"]), default="span", show_default=True,
+@click.option("--model", type=click.Choice(["span", "drive"]), default="span", show_default=True,
               help="span: the tensioned FE span with Rayleigh damping (beta on the bending "
-                   "stiffness), force at rig.excitation_position_m, sensors at "
-                   "rig.sensor_positions_m.")
+                   "stiffness); drive: the two-pulley ANCF drive linearised about its static "
+                   "equilibrium (as simulate frf --model drive). Force at "
+                   "rig.excitation_position_m, sensors at rig.sensor_positions_m.")
+@click.option("--elements", type=int, default=None,
+              help="Belt elements of the drive (default simulator.elements; each static "
+                   "equilibrium costs ~0.3 s at 96). The span model always uses 24 FE elements.")
+@click.option("--jobs", type=int, default=1, show_default=True,
+              help="Drive: tensions prepared and evaluated in parallel processes. The span fit "
+                   "runs in one process (more jobs change nothing).")
+@click.option("--start-from", "start_from", metavar="STORE[:RUN]", multiple=True,
+              help="Start EI from a stored fit-ei run and alpha, beta from a stored fit-rayleigh "
+                   "run (RUN, or the latest successful ones of STORE) instead of the circle-fit "
+                   "estimates; repeatable (e.g. one fit-ei and one fit-rayleigh run).")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them on the FRF misfit.")
 @common_options
 @guarded
-def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_path, plot_path):
+def command(frfs, model, elements, jobs, start_from, diagnose, config_path, overrides, effects,
+            fmt, store_path, plot_path):
     """Fit EI (N m^2/rib), alpha (1/s), beta (s) to receptance FRFs over all tensions and sensors.
 
     FRFS are FRF tables (frequency_Hz,re,im,tension_N,sensor[,coherence]) or UFF 58 files; '-'
     reads standard input. The residual is the complex logarithm of H (every resonance weighs
-    alike), lines weighted by the coherence where given; start values from circle fits.
+    alike), lines weighted by the coherence where given; start values from circle fits or from
+    stored fit-ei / fit-rayleigh runs (--start-from).
     """
     from beltid import api
     from beltid.errors import InputError
@@ -35,7 +48,10 @@ def command(frfs, model, diagnose, config_path, overrides, effects, fmt, store_p
     if sum(1 for p in frfs if p == "-") > 1:
         raise InputError("standard input '-' can be read only once", column="FRFS")
     result = api.fit_frf(list(frfs), model=model, diagnose=diagnose, config=config_path,
-                         set=overrides, effects=effects)
+                         set=overrides, effects=effects, elements=elements, jobs=jobs,
+                         start_from=start_from)
+    for p, src in (result.extra["start"].get("sources", {}) if start_from else {}).items():
+        click.echo(f"beltid: start of {p} from {src}", err=True)
     if diagnose:
         echo_diagnosis(result, notes=False)
     for g in result.groups:
