@@ -185,5 +185,5 @@ def test_bad_inputs_exit_2(tmp_path):
     # an effect that does not apply, an unknown option value
     r = _run(p, "--set", CFG[0], "--effect", "clamp-compliance")
     assert r.exit_code == 2
-    r = _run(p, "--model", "drive")
-    assert r.exit_code == 2
+    r = _run(p, "--model", "string")        # not an FRF model
+    assert r.exit_code == 2 and "--model" in r.stderr
