@@ -100,11 +100,17 @@ def prepare_drive_frf(task) -> PreparedDriveFRF:
 
 
 def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s, eta=0.0,
-                     sensors=None, derivatives=False):
+                     sensors=None, derivatives=False, EI_neighbour=None):
     """Receptance (m/N) of a prepared drive at ``frequency_Hz`` (n_f,) for the sensors named in
     ``sensors`` (default: all of ``prep``): array (n_s, n_f), complex (module docstring).
     With ``derivatives``: (H, {"alpha": dH (m/N per 1/s), "beta": dH (m/N per s), "eta": dH}),
-    exact, each (n_s, n_f)."""
+    exact, each (n_s, n_f); with ``EI_neighbour`` (the same drive prepared at a nearby EI) also
+    "EI" (m/N per N m^2): the product rule on H = c^T D^-1 b,
+
+        dH/dEI = dc^T (D^-1 b) + (c^T D^-1) db - (c^T D^-1) dD (D^-1 b),
+
+    with dc, db, dD the forward differences of the two drives' vectors and matrices (the same
+    first-order difference as of H itself, without a second eigendecomposition)."""
     import scipy.linalg as sla
     from threadpoolctl import threadpool_limits
 
@@ -138,14 +144,26 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
 
     d = {"alpha": bilinear(m.MB, s), "beta": bilinear(m.KM, s),
          "eta": bilinear(m.K, np.full(len(s), 1j))}
+    if EI_neighbour is not None:
+        o = EI_neighbour
+        h = o.EI_Nm2 - prep.EI_Nm2
+        dK = (o.mats.stiffness(eta) - m.stiffness(eta)) / h
+        dC = (o.mats.damping(alpha_1_s, beta_s) - m.damping(alpha_1_s, beta_s)) / h
+        dM = (o.mats.M - m.M) / h
+        xt = x.T                                                 # (n, n_f)
+        dDx = dK @ xt + s[None, :] * (dC @ xt) + (s * s)[None, :] * (dM @ xt)
+        db = (o.b - prep.b) / h
+        dc = (o.c[rows] - c) / h
+        d["EI"] = dc @ xt + y @ db - np.einsum("sfn,nf->sf", y, dDx)
     return H, d
 
 
 def _evaluate(task):
-    """(prep, frequency_Hz, sensors, alpha, beta, eta, derivatives) -> drive_receptance(...)."""
-    prep, f, sensors, a, b, eta, der = task
+    """(prep, frequency_Hz, sensors, alpha, beta, eta, derivatives, EI neighbour or None) ->
+    drive_receptance(...)."""
+    prep, f, sensors, a, b, eta, der, other = task
     return drive_receptance(prep, f, alpha_1_s=a, beta_s=b, eta=eta, sensors=sensors,
-                            derivatives=der)
+                            derivatives=der, EI_neighbour=other)
 
 
 class DriveFRFModel:
@@ -195,26 +213,31 @@ class DriveFRFModel:
         """For ``requests`` [(F (N), frequency_Hz (n_f,), sensor names)]: the list of H (n_s, n_f)
         (m/N) at whole-belt EI (N m^2), alpha (1/s), beta (s), loss factor eta and point masses
         ((kg, m), ...); with ``derivatives`` the list of (H, dH) with dH for alpha, beta, eta
-        (exact) and "EI" (per N m^2 whole belt, forward difference with step ``EI_STEP`` EI)."""
+        (exact) and "EI" (per N m^2 whole belt: product rule with the forward differences of the
+        drive at EI and at (1 + ``EI_STEP``) EI, :func:`drive_receptance`)."""
         masses = tuple((float(mk), float(xk)) for mk, xk in masses)
         keys = [self._key(F, EI_Nm2, masses) for F, _, _ in requests]
         h = EI_STEP * EI_Nm2
         keys_h = [self._key(F, EI_Nm2 + h, masses) for F, _, _ in requests] if derivatives else []
         self.prepare(keys + keys_h)
-        tasks = [(self.prepared[k], f, list(sn), alpha_1_s, beta_s, eta, derivatives)
-                 for k, (_, f, sn) in zip(keys, requests)]
-        tasks += [(self.prepared[k], f, list(sn), alpha_1_s, beta_s, eta, False)
-                  for k, (_, f, sn) in zip(keys_h, requests)]
+        tasks = [(self.prepared[k], f, list(sn), alpha_1_s, beta_s, eta, derivatives,
+                  self._neighbour(k, kh) if derivatives else None)
+                 for k, kh, (_, f, sn) in zip(keys, keys_h or keys, requests)]
         out = self.executor.map(_evaluate, tasks)
         self.n_evaluations += 1
-        if not derivatives:
-            return out
-        n = len(requests)
-        res = []
-        for (H, d), Hh, k, kh in zip(out[:n], out[n:], keys, keys_h):
-            d["EI"] = (Hh - H) / (kh[1] - k[1])
-            res.append((H, d))
-        return res
+        return out
+
+    def _neighbour(self, k, kh):
+        """The drive at the EI step of ``k``: same degrees of freedom (else a ConvergenceError:
+        the two equilibria are not neighbours)."""
+        from beltid.errors import ConvergenceError
+
+        a, b = self.prepared[k], self.prepared[kh]
+        if a.mats.n_dof != b.mats.n_dof:
+            raise ConvergenceError(f"the drive at {k[0]:g} N has {a.mats.n_dof} degrees of "
+                                   f"freedom at EI = {k[1]:g} but {b.mats.n_dof} at {kh[1]:g} "
+                                   "N m^2: no derivative in EI")
+        return b
 
     def close(self):
         self.executor.close()

@@ -23,12 +23,13 @@ TRUTH = [f"simulator.elements={ELEMENTS}", f"belt.EI_Nm2_per_rib={EI_TRUE}",
 DATA = "data/paper-5pk1200"
 
 
-def simulated(lines=100, noise=0.0, seed=2, tensions=TENSIONS):
+def simulated(lines=100, noise=0.0, seed=2, tensions=TENSIONS, elements=ELEMENTS):
     """Drive FRFs of ``beltid simulate frf --model drive`` at the true parameters (first three
-    upper-span modes), with complex-log noise of ``noise`` per part."""
+    upper-span modes) with ``elements`` belt elements, with complex-log noise of ``noise`` per
+    part."""
     from beltid.models.solutions import run_frf
 
-    cfg = load_config(None, TRUTH)
+    cfg = load_config(None, TRUTH + [f"simulator.elements={elements}"])
     rng = np.random.default_rng(seed)
     out = []
     for F in tensions:
