@@ -20,7 +20,10 @@ needs no new statics; a new EI (or a new tension or point mass) does.
 H is evaluated as in :func:`beltid.ancf.frf_vectors` (``method="modal"``): one dense
 eigendecomposition of the state-space matrix A = [[0, I], [-M^-1 K~, -M^-1 C]] = V diag(lambda)
 V^-1 and, for all lines at once, D(s)^-1 = V_u diag(1/(s - lambda)) U with V_u the displacement
-half of V and U = (V^-1)[:, n:] M^-1 (exact: every mode kept). The exact derivatives follow from
+half of V and U = (V^-1)[:, n:] M^-1 (exact: every mode kept). Where K, C and M are symmetric (the
+penalty-stick drive at rest) the left eigenvectors are the right ones and U = diag(1/a) V_u^T
+with a_r = phi_r^T C phi_r + 2 lambda_r phi_r^T M phi_r (as :func:`beltid.models.span_frf.
+complex_modes`), which saves the inverse of V. The exact derivatives follow from
 dH/dtheta = -(c^T D^-1) (dD/dtheta) (D^-1 b): dD/dalpha = i omega M_B, dD/dbeta = i omega K_M,
 dD/deta = i K. EI enters through the statics; its derivative is a forward difference of two
 prepared drives (:class:`DriveFRFModel`).
@@ -128,8 +131,13 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
         A = np.block([[np.zeros((n, n)), np.eye(n)],
                       [-sla.cho_solve(L, K), -sla.cho_solve(L, C)]])
         lam, V = sla.eig(A, check_finite=False)
-        Vi = sla.inv(V, check_finite=False)
-        U = sla.cho_solve(L, Vi[:, n:].T).T                      # (2n, n) = V^-1[:, n:] M^-1
+        if _symmetric(m.M) and _symmetric(m.K) and _symmetric(m.damping(alpha_1_s, beta_s)):
+            P = V[:n]
+            a = (P * (C @ P)).sum(0) + 2 * lam * (P * (M @ P)).sum(0)
+            U = P.T / a[:, None]                                 # (2n, n) = diag(1/a) V_u^T
+        else:
+            Vi = sla.inv(V, check_finite=False)
+            U = sla.cho_solve(L, Vi[:, n:].T).T                  # (2n, n) = V^-1[:, n:] M^-1
         G = 1.0 / (s[:, None] - lam[None, :])                    # (n_f, 2n)
         cs = c @ V[:n]                                           # (n_s, 2n)
         ub = U @ prep.b                                          # (2n,)
@@ -156,6 +164,12 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
         dc = (o.c[rows] - c) / h
         d["EI"] = dc @ xt + y @ db - np.einsum("sfn,nf->sf", y, dDx)
     return H, d
+
+
+def _symmetric(A, rtol=1e-12) -> bool:
+    """Whether the sparse matrix ``A`` is symmetric to ``rtol`` of its largest entry."""
+    big = abs(A).max()
+    return bool(big == 0 or abs(A - A.T).max() <= rtol * big)
 
 
 def _evaluate(task):
