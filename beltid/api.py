@@ -641,6 +641,9 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     finally:
         if drive is not None:
             drive.close()
+    if model != "drive" and elements is not None:
+        result.warnings.append("--elements applies to --model drive only (the span model uses "
+                               "24 FE elements); ignored")
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
     return result
