@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
+from .lcp import single_threaded_blas
 from .linearise import LinearModel, linearise
 
 KINDS = ("upper-span-transverse", "lower-span-transverse", "longitudinal", "pulley", "other")
@@ -110,7 +110,7 @@ def modes(obj, n: int = 10, *, damped: bool = False, eta: float = 0.0, rayleigh:
     lin = _lin(obj, eta=eta, rayleigh=rayleigh)
     sysm = lin.system
     n = min(int(n), lin.n_dof)
-    with threadpool_limits(1):
+    with single_threaded_blas():
         if not damped:
             K = lin.K
             asym = np.abs(K - K.T).max() / max(np.abs(K).max(), 1e-300)
@@ -127,8 +127,9 @@ def modes(obj, n: int = 10, *, damped: bool = False, eta: float = 0.0, rayleigh:
                 o = np.argsort(w2.real)[:n]
                 w2, V = w2[o].real, V[:, o].real
             omega = np.sqrt(np.maximum(w2, 0.0))
-            mC = np.einsum("ij,ik,kj->j", V, lin.C, V)
-            mM = np.einsum("ij,ik,kj->j", V, lin.M, V)
+            # (one product then a column dot: the three-operand einsum ran unoptimised, ~25 ms)
+            mC = np.einsum("ij,ij->j", V, lin.C @ V)
+            mM = np.einsum("ij,ij->j", V, lin.M @ V)
             with np.errstate(divide="ignore", invalid="ignore"):
                 zeta = np.where(omega > 0, mC / (2 * omega * mM), np.nan)
             shares, kinds = classify(sysm, lin.q_full, V)

@@ -8,7 +8,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, output_options
+from beltid.cli.options import check_plot_path, guarded, lazy_plotter, output_options
 
 #: Columns of ``--format csv``: one row per (tension, sensor, mode); a damping table (docs/data.md §4)
 #: that is also a frequencies table (docs/data.md §2).
@@ -79,7 +79,7 @@ def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, f
     """
     from beltid import api
     from beltid.cli.options import finish
-    from beltid.report.plot_frf import plot_circle_fits
+    plot_circle_fits = lazy_plotter("beltid.report.plot_frf", "plot_circle_fits")
     from beltid.store import utc_now
 
     started = utc_now()

@@ -6,7 +6,8 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
+from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis, finish,
+                                guarded, lazy_plotter)
 
 
 @click.command("fit-ei")
@@ -29,7 +30,7 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     FREQS may be '-' (standard input), e.g. the CSV of `beltid frequencies` or `beltid circle-fit`.
     """
     from beltid import api
-    from beltid.report.plot_ei import plot_ei
+    plot_ei = lazy_plotter("beltid.report.plot_ei", "plot_ei")
     from beltid.store import utc_now
 
     started = utc_now()

@@ -6,7 +6,8 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
+from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis, finish,
+                                guarded, lazy_plotter)
 
 
 @click.command("fit-longitudinal")
@@ -31,7 +32,7 @@ def command(files, manifest, length_m, mass_kg, diagnose, ribs, config_path, ove
     or modal tables (length_m,mass_kg,frequency_Hz,damping_ratio[,ribs]); '-' reads stdin.
     """
     from beltid import api
-    from beltid.report.plot_longitudinal import plot_longitudinal
+    plot_longitudinal = lazy_plotter("beltid.report.plot_longitudinal", "plot_longitudinal")
     from beltid.store import utc_now
 
     started = utc_now()

@@ -6,7 +6,8 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, finish, guarded
+from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis, finish,
+                                guarded, lazy_plotter)
 
 
 @click.command("fit-rayleigh")
@@ -41,7 +42,7 @@ def command(damping, model, method, from_store, elements, jobs, segment_s, avera
     Sensors are matched by name to rig.sensor_positions_m of the config.
     """
     from beltid import api
-    from beltid.report.plot_rayleigh import plot_rayleigh
+    plot_rayleigh = lazy_plotter("beltid.report.plot_rayleigh", "plot_rayleigh")
     from beltid.store import utc_now
 
     started = utc_now()

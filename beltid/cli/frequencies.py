@@ -8,7 +8,7 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, output_options
+from beltid.cli.options import check_plot_path, guarded, lazy_plotter, output_options
 
 #: Columns of ``--format csv``: a frequencies table (docs/data.md §2) that ``beltid fit-ei -`` reads.
 CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz")
@@ -75,7 +75,7 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
     """
     from beltid import api
     from beltid.cli.options import finish
-    from beltid.report.plot_spectrum import plot_spectrum
+    plot_spectrum = lazy_plotter("beltid.report.plot_spectrum", "plot_spectrum")
     from beltid.store import utc_now
 
     started = utc_now()

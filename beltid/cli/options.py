@@ -262,6 +262,21 @@ def echo_diagnosis(result, *, notes=True):
     click.echo("beltid: diagnosis: " + result.extra["diagnosis"]["summary"], err=True)
 
 
+class lazy_plotter:
+    """The plotting function ``module.name``, imported only when a figure is asked for: the
+    report modules import matplotlib (~1 s), which a run without ``--plot`` never needs. A
+    module-level class, so that ``beltid batch`` can send it to worker processes (pickle)."""
+
+    def __init__(self, module: str, name: str):
+        self.module, self.name = module, name
+        self.__name__ = name
+
+    def __call__(self, *args, **kwargs):
+        import importlib
+
+        return getattr(importlib.import_module(self.module), self.name)(*args, **kwargs)
+
+
 def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None, argv=None,
            config_text="", input_files=None, started_utc=None, stdout_data=None):
     """Plot, store and print ``result`` in that order; a failed fit is printed but never stored.

@@ -14,7 +14,7 @@ import click
 
 from beltid import defaults
 
-from beltid.cli.options import check_plot_path, common_options, finish, guarded
+from beltid.cli.options import check_plot_path, common_options, finish, guarded, lazy_plotter
 from beltid.errors import InputError
 
 _MODELS = ("drive", "span", "belt-weight")
@@ -59,7 +59,7 @@ def time_options(f):
 def _finish(result, fmt, store_path, plot_path, cfg, started):
     """Plot, store (both by :func:`finish`), then print the rendering (after the store, so that
     the table shows the run_id)."""
-    from beltid.report.plot_simulate import plot_simulate
+    plot_simulate = lazy_plotter("beltid.report.plot_simulate", "plot_simulate")
     from beltid.report.simulate_text import render_simulate
 
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_simulate,

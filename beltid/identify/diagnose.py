@@ -40,7 +40,7 @@ from __future__ import annotations
 from itertools import combinations
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from beltid.effects import EFFECTS, FREE
 from beltid.effects.registry import PATTERNS
@@ -235,7 +235,9 @@ def consistency(result, noise: dict) -> dict:
             chi2 += float(np.sum((r / sig) ** 2))
             n += len(r)
         dof = max(n - p, 1)
-        pv = float(stats.chi2.sf(chi2, dof))
+        # chi2.sf(x; k) = Q(k/2, x/2), the regularised upper incomplete gamma function: scipy.stats
+        # costs ~1 s of import on every fit, scipy.special nothing
+        pv = float(special.gammaincc(dof / 2, chi2 / 2))
         return {"test": "chi-square", "chi2": chi2, "dof": dof, "reduced_chi2": chi2 / dof,
                 "p_value": pv, "consistent": bool(pv > ALPHA)}
     if noise["method"] in ("replicates", "smooth-surrogate"):
@@ -249,7 +251,8 @@ def consistency(result, noise: dict) -> dict:
         else:
             d1 = dof_m
             Fst = rss / dof_m / (ss / dof_s)
-        pv = float(stats.f.sf(Fst, d1, dof_s))
+        # F.sf(x; d1, d2) = I_{d2/(d2 + d1 x)}(d2/2, d1/2), the regularised incomplete beta function
+        pv = float(special.betainc(dof_s / 2, d1 / 2, dof_s / (dof_s + d1 * Fst)))
         return {"test": "lack-of-fit F", "F": float(Fst), "dof": [int(d1), int(dof_s)],
                 "p_value": pv, "consistent": bool(pv > ALPHA)}
     return {"test": None, "p_value": None, "consistent": None}

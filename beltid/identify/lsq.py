@@ -56,6 +56,15 @@ class LsqResult:
         return float(n * np.log(max(self.rss, 1e-300) / n) + k * np.log(n))
 
 
+def _tolerances(tol) -> dict:
+    if isinstance(tol, dict):
+        unknown = set(tol) - {"xtol", "ftol", "gtol"}
+        if unknown:
+            raise ValueError(f"unknown tolerance(s) {sorted(unknown)}")
+        return {k: float(tol.get(k, 1e-12)) for k in ("xtol", "ftol", "gtol")}
+    return {"xtol": tol, "ftol": tol, "gtol": tol}
+
+
 def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale=None,
         max_nfev=200, diff_step=None, jac=None, tol=1e-12) -> LsqResult:
     """Minimise sum(((data - predict(x)) / sigma)^2) over x within [lower, upper].
@@ -64,7 +73,8 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     uncertainties (None: unknown, estimated from the residuals). Returns an :class:`LsqResult`;
     success is False if the optimiser stopped without meeting its tolerances. ``jac``: optional
     x -> d predict/dx (n_points, n_params), e.g. analytic sensitivities (default: differences).
-    ``tol``: xtol = ftol = gtol of :func:`scipy.optimize.least_squares`.
+    ``tol``: xtol = ftol = gtol of :func:`scipy.optimize.least_squares`, or a dict of them
+    (``{"xtol": ..., "ftol": ..., "gtol": ...}``; missing ones 1e-12).
     """
     data = np.asarray(data, dtype=float)
     x0 = np.asarray(x0, dtype=float)
@@ -78,7 +88,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
 
     res = optimize.least_squares(fun, x0, bounds=(lower, upper),
                                  x_scale=x_scale if x_scale is not None else "jac",
-                                 xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev,
+                                 **_tolerances(tol), max_nfev=max_nfev,
                                  diff_step=diff_step,
                                  jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
     J = res.jac

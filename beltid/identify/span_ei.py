@@ -13,6 +13,7 @@ Uncertainties: 1-sigma from the Jacobian (see :mod:`beltid.identify.lsq`).
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,13 +124,48 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
     return predict
 
 
+def drive_starts(table, cfg, effects: dict, ei_ratio: float | None = None) -> dict:
+    """Start values of a drive fit: the optimum of the same fit with the span model (equation
+    (11) or the span FE: milliseconds), EI times ``ei_ratio`` when given (the drive/span ratio
+    of EI at a baseline fit, for the diagnosis' refits). Why: every exact drive solve costs
+    ~0.1-0.3 s per tension, and from the config's EI (4.8x the optimum on the published table)
+    least squares walked 9 lattice nodes (54 solves); from the span optimum it needs 2-3.
+    {} when the span fit fails (the config's starts then)."""
+    try:
+        span = fit_ei(table, "span", cfg, effects)
+    except (InputError, ConvergenceError, FloatingPointError, ValueError):
+        return {}
+    if not span.success:
+        return {}
+    out = {k: p.value for k, p in span.parameters.items() if np.isfinite(p.value)}
+    if "EI" in out and ei_ratio is not None and np.isfinite(ei_ratio) and ei_ratio > 0:
+        out["EI"] *= ei_ratio
+    if not out.get("EI", 1.0) > 0:
+        out.pop("EI", None)
+    return out
+
+
 def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=None,
-           command="fit-ei") -> FitResult:
-    """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`."""
+           command="fit-ei", starts: dict | None = None) -> FitResult:
+    """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`.
+
+    ``starts``: start values by parameter name (per rib for EI) instead of the config's; for
+    the drive model the default is :func:`drive_starts`, and EI starts on the drive solver's
+    nearest exact-solve node (``drive_solver.snap``, one node fewer to solve)."""
     effects = dict(effects or {})
     ctx_warnings = []
     ctx = effect_context(cfg, model, ctx_warnings)
     specs, fixed = parameter_specs(model, effects, cfg, ctx)
+    if starts is None and model == "drive":
+        starts = drive_starts(table, cfg, effects)
+    extra_names = any(s.name != "EI" for s in specs)
+    for s in specs:
+        if starts and s.name in starts and s.lower <= starts[s.name] <= s.upper:
+            s.start = float(starts[s.name])
+        if (s.name == "EI" and model == "drive" and hasattr(drive_solver, "snap") and s.start > 0
+                and not extra_names):
+            s.start = units.to_per_rib(drive_solver.snap(units.to_whole_belt(s.start, ctx["ribs"])),
+                                         ctx["ribs"])
     predict = make_predictor(model, cfg, fixed, drive_solver, effects, ctx)
     F, mode, f = table.tension_N, table.mode, table.frequency_Hz
     names = [s.name for s in specs]
@@ -143,9 +179,14 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         # the drive's analytic d f/d EI (eigenvalue sensitivities), when the solver offers it
         jac = (drive_solver.least_squares_jacobian(pred_x, names, ribs, scales)
                if model == "drive" and hasattr(drive_solver, "least_squares_jacobian") else None)
-        res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
-                      sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
-                      upper=[s.upper for s in specs], x_scale=scales, jac=jac)
+        # drive fits with parameters besides EI: exact solves at every iterate (see
+        # DriveFrequencySolver.exact_solves), stopped at their round-off
+        exact = jac is not None and any(nm != "EI" for nm in names) and hasattr(drive_solver, "exact_solves")
+        with drive_solver.exact_solves(exact) if exact else nullcontext():
+            res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
+                          sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
+                          upper=[s.upper for s in specs], x_scale=scales, jac=jac,
+                          **({"tol": drive_solver.EXACT_TOL} if exact else {}))
         model_f, ok, msg = res.model, res.success, res.message
         if not np.all(np.isfinite(model_f)):
             ok, msg = False, "model frequencies became undefined (non-positive effective tension)"

@@ -16,6 +16,8 @@ finite-difference derivatives are free of that round-off noise.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from beltid.errors import InputError
@@ -113,8 +115,14 @@ class DriveFrequencySolver:
     #: from farther (the optimiser's first steps halve EI) the first-order start made Newton
     #: wander -- measured 9-12 s CPU for such a node against 0.3 s for a cold solve
     CONTINUATION_RANGE = 0.3
+    #: tolerances of least squares on exact solves: their frequencies carry ~5e-9 relative
+    #: round-off, ~1e-6 relative in EI and ~1e-5 relative in chi^2 (the residuals are ~5e-4 of
+    #: the frequencies), so 1e-12 is never met and the optimiser wandered in the noise (21
+    #: evaluations, 126 solves for an added-mass refit); steps of 1e-4 relative are far below
+    #: every 1-sigma of such fits (EI to ~50-150 % with a nuisance parameter beside it)
+    EXACT_TOL = {"xtol": 1e-4, "ftol": 1e-4, "gtol": 1e-10}
 
-    def __init__(self, cfg, elements=None, jobs=1, lattice=0.1, executor=None):
+    def __init__(self, cfg, elements=None, jobs=1, lattice=0.2, executor=None):
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
             raise InputError(f"drive lattice ratio must be 0 (off) or in [1e-4, 0.5], got {lattice!r}")
         self.options = drive_options(cfg, elements)
@@ -126,6 +134,8 @@ class DriveFrequencySolver:
         self.dfdF: dict = {}             # (F, masses, n_modes, EI solved) -> d f/d F or None
         self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
         self.states: dict = {}           # (tension, masses) -> [(EI, StaticState)] for continuation
+        self.exact_cache: dict = {}      # (F, EI, masses, n_modes) -> (f, df/dEI), exact solves
+        self.exact = False               # every EI solved exactly (see exact_solves)
         self.n_solves = 0
         self.last_call = None
         self.want_tension = False        # nodes also carry d f/d F (tension-offset fits)
@@ -170,12 +180,34 @@ class DriveFrequencySolver:
     def _node_EI(self, k):
         return self.LATTICE_ORIGIN * np.exp(k * np.log1p(self.lattice))
 
+    @contextmanager
+    def exact_solves(self, on=True):
+        """Within the block every call is solved exactly at its EI (no lattice), with the analytic
+        derivatives of that solve. For fits with parameters besides EI (tension offsets, point
+        masses): each of their iterates moves the effective tension or the masses, so the EI
+        lattice would cost two nodes per tension per iterate where an exact solve costs one;
+        least squares then stops at the solves' round-off (``EXACT_TOL``)."""
+        was, self.exact = self.exact, bool(on)
+        try:
+            yield self
+        finally:
+            self.exact = was
+
+    def snap(self, EI):
+        """The lattice node nearest EI (N m^2, whole belt) in ln EI: a fit started there solves
+        one node (with its derivative) for its first step instead of the two around EI. EI
+        itself without a lattice."""
+        if not self.lattice or not EI > 0:
+            return float(EI)
+        return float(self._node_EI(round(np.log(EI / self.LATTICE_ORIGIN) / np.log1p(self.lattice))))
+
     # ---- public --------------------------------------------------------------------------------
     def _evaluate(self, tensions, EI, masses, n_modes):
         masses = tuple((float(m), float(x)) for m, x in masses)
         EI = float(EI)
         Fs = list(dict.fromkeys(float(F) for F in tensions))
-        todo = [F for F in Fs if (F, EI, masses, n_modes) not in self.cache]
+        cache = self.exact_cache if self.exact else self.cache
+        todo = [F for F in Fs if (F, EI, masses, n_modes) not in cache]
         if todo:
             if not EI > 0:
                 # EI = 0 (the lower bound): no bending stiffness to differentiate; a forward
@@ -184,13 +216,13 @@ class DriveFrequencySolver:
                 res = self._solve([(F, E) for F in todo for E in (EI, h)], masses, n_modes)
                 for i, F in enumerate(todo):
                     f0, f1 = res[2 * i][0], res[2 * i + 1][0]
-                    self.cache[(F, EI, masses, n_modes)] = (f0, (f1 - f0) / h)
-            elif not self.lattice:
+                    cache[(F, EI, masses, n_modes)] = (f0, (f1 - f0) / h)
+            elif not self.lattice or self.exact:
                 for F, fd in zip(todo, self._solve([(F, EI) for F in todo], masses, n_modes)):
-                    self.cache[(F, EI, masses, n_modes)] = fd
+                    cache[(F, EI, masses, n_modes)] = fd
             else:
                 self._interpolate(todo, EI, masses, n_modes)
-        return {float(F): self.cache[(float(F), EI, masses, n_modes)] for F in tensions}
+        return {float(F): cache[(float(F), EI, masses, n_modes)] for F in tensions}
 
     def frequencies(self, tensions, EI, masses=(), n_modes=3) -> dict:
         """{tension: array of the first n_modes upper-span frequencies (Hz)}."""
@@ -287,7 +319,7 @@ class DriveFrequencySolver:
 
     def _support(self, EI):
         """The exact solves behind the value at EI and their linear weights in ln EI."""
-        if not self.lattice or not EI > 0:
+        if not self.lattice or self.exact or not EI > 0:
             return ([EI, 1e-4 * self.LATTICE_ORIGIN], [1.0, 0.0]) if not EI > 0 else ([EI], [1.0])
         du = np.log1p(self.lattice)
         x = np.log(EI / self.LATTICE_ORIGIN) / du

@@ -96,12 +96,13 @@ def test_segment_integrals_are_continuous_with_consistent_derivatives():
 
 
 def test_fit_solver_lattice_interpolation_is_accurate_and_differentiable():
-    """DriveFrequencySolver (the fit's drive model) interpolates between exact solves on a 10 %
-    lattice in EI with the nodes' analytic derivatives (cubic Hermite in ln EI): within 1e-5 of
-    the exact frequencies at 32 elements (measured 2.7e-6; 4e-8 at 96 elements, whose curves are
-    smoother), its derivative (``jacobian_EI``) is the derivative of the interpolant (difference
-    quotient at the least-squares step ~1.5e-8 N m^2/rib), free of the exact solves' ~5e-9
-    round-off noise, and close to the exact model's derivative."""
+    """DriveFrequencySolver (the fit's drive model) interpolates between exact solves on a 20 %
+    lattice in EI with the nodes' analytic derivatives (cubic Hermite in ln EI): within 5e-5 of
+    the exact frequencies at 32 elements (measured 1.6e-5, 2.7e-6 with a 10 % lattice: the h^4
+    law; at 96 elements, whose curves are smoother, 5e-8 against 4e-8, the round-off floor), its
+    derivative (``jacobian_EI``) is the derivative of the interpolant (difference quotient at
+    the least-squares step ~1.5e-8 N m^2/rib), free of the exact solves' ~5e-9 round-off noise,
+    and close to the exact model's derivative."""
     from beltid.io import load_config
     from beltid.models.drive import DriveFrequencySolver
 
@@ -110,7 +111,7 @@ def test_fit_solver_lattice_interpolation_is_accurate_and_differentiable():
     exact = DriveFrequencySolver(cfg, elements=32, lattice=0)
     F, mode = np.array([198.0, 198.0, 693.0]), np.array([1, 3, 1])
     EI = 0.0113
-    assert np.abs(lat(F, mode, EI) / exact(F, mode, EI) - 1).max() < 1e-5
+    assert np.abs(lat(F, mode, EI) / exact(F, mode, EI) - 1).max() < 5e-5
     h = 5 * 1.49e-8
     d_small = (lat(F, mode, EI + h) - lat(F, mode, EI - h)) / (2 * h)
     assert np.allclose(lat.jacobian_EI(F, mode, EI), d_small, rtol=1e-4)
