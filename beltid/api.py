@@ -201,10 +201,10 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
 
             time_solver = FreeResponseSolver(cfg, elements=elements, jobs=jobs)
 
-    def run_fit(e):
+    def run_fit(e, starts=None):
         if time_solver is not None:
             return fit_ei_time_route(table, cfg, e, solver, time_solver)
-        return _fit(table, model, cfg, e, drive_solver=solver)
+        return _fit(table, model, cfg, e, drive_solver=solver, starts=starts)
 
     _log.info("fit-ei: %d point(s) from %s, model %s%s, effects %s", len(table), table.source,
               model, f" ({method}, {jobs} job(s))" if model == "drive" else "",
@@ -213,7 +213,28 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
         result = run_fit(eff)
         if diagnose:
             cands = candidates_for(model, exclude=("hysteretic-damping",))
-            result.extra["diagnosis"] = rank_effects(run_fit, result, eff, cands, len(table))
+            refit = run_fit
+            if model == "drive" and result.success:
+                # a drive refit starts at the span model's optimum of the same effects (as every
+                # drive fit); if it ends above the baseline's chi^2 -- a nested model cannot be
+                # worse, so that is a local minimum (measured: a tension offset with EI at its
+                # bound 0) -- it is repeated from the baseline's optimum and the better kept
+                base = {k: p.value for k, p in result.parameters.items()
+                        if k not in result.extra.get("fixed", {})}
+                chi2_base = result.extra["fit"]["chi2"]
+
+                def refit(e):
+                    first = run_fit(e)
+                    if first.success and first.extra["fit"]["chi2"] <= chi2_base:
+                        return first
+                    again = run_fit(e, starts=base)
+                    if not first.success or (again.success and again.extra["fit"]["chi2"]
+                                             < first.extra["fit"]["chi2"]):
+                        again.warnings.append("refit from the baseline's optimum: from the span "
+                                              "model's optimum least squares ended above it")
+                        return again
+                    return first
+            result.extra["diagnosis"] = rank_effects(refit, result, eff, cands, len(table))
     finally:
         for sv in (solver, time_solver):
             if sv is not None:

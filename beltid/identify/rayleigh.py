@@ -130,12 +130,26 @@ def _weights(table):
         if n_bad else ""))
 
 
-def linear_start(pred_x, x0, names, data, sigma):
+def linear_start(pred_x, x0, names, data, sigma, columns=None):
     """Start values of alpha and beta by non-negative linear least squares: the damping ratios
     are close to linear in alpha and beta (exactly, for proportional damping), so three model
-    evaluations give a start at which the nonlinear fit needs one or two iterations."""
+    evaluations give a start at which the nonlinear fit needs one or two iterations. With
+    ``columns(x) -> {"alpha": d xi/d alpha, "beta": d xi/d beta}`` (analytic, e.g. the drive's)
+    one evaluation and its derivatives at x0 instead: xi ~ xi(x0) + A (ab - ab_0)."""
     x0 = np.array(x0, float)
     ia, ib = names.index("alpha"), names.index("beta")
+    w = 1.0 / sigma if sigma is not None else np.ones_like(data)
+    if columns is not None:
+        m0 = pred_x(x0)
+        cols = columns(x0)
+        if "alpha" in cols and "beta" in cols:
+            A = np.column_stack([cols["alpha"] * ALPHA_SCALE, cols["beta"] * BETA_SCALE])
+            b = data - m0 + A @ np.array([x0[ia] / ALPHA_SCALE, x0[ib] / BETA_SCALE])
+            if np.all(np.isfinite(A)) and np.all(np.isfinite(b)):
+                coef, _ = optimize.nnls(A * w[:, None], b * w)
+                x = x0.copy()
+                x[ia], x[ib] = coef[0] * ALPHA_SCALE, coef[1] * BETA_SCALE
+                return x
     base = x0.copy()
     base[ia] = base[ib] = 0.0
     xa, xb = base.copy(), base.copy()
@@ -144,7 +158,6 @@ def linear_start(pred_x, x0, names, data, sigma):
     A = np.column_stack([pred_x(xa) - m0, pred_x(xb) - m0])
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(m0))):
         return x0
-    w = 1.0 / sigma if sigma is not None else np.ones_like(data)
     coef, _ = optimize.nnls(A * w[:, None], (data - m0) * w)
     x = base.copy()
     x[ia], x[ib] = coef[0] * ALPHA_SCALE, coef[1] * BETA_SCALE
@@ -177,10 +190,12 @@ def _keys(table):
 
 def fit_rayleigh(table, predict, cfg, effects: dict | None = None, *, model: str,
                  excitation_m: float, transducer_kg: float, method="modal",
-                 command="fit-rayleigh", warnings=()) -> FitResult:
+                 command="fit-rayleigh", warnings=(), jacobian=None) -> FitResult:
     """Least-squares fit of alpha, beta (and enabled effects' parameters) to a damping table.
 
     ``predict(values, tension_N, mode, sensor) -> damping ratios`` (module docstring).
+    ``jacobian(values, tension_N, mode) -> {name: d xi/d name}``: analytic columns where the
+    model has them (the drive's alpha and beta); other columns by central differences.
     """
     from beltid.identify.diagnose import residual_structure
 
@@ -194,12 +209,37 @@ def fit_rayleigh(table, predict, cfg, effects: dict | None = None, *, model: str
     def pred_x(x):
         return np.asarray(predict({**fixed, **dict(zip(names, x))}, F, mode, sensor), float)
 
-    x0 = linear_start(pred_x, [s.start for s in specs], names, xi, sigma)
+    columns = None
+    if jacobian is not None:
+        def columns(x):
+            return jacobian({**fixed, **dict(zip(names, x))}, F, mode)
+    x0 = linear_start(pred_x, [s.start for s in specs], names, xi, sigma, columns)
     scale = [max(abs(v), ALPHA_SCALE if s.name == "alpha" else BETA_SCALE if s.name == "beta"
                  else (abs(s.start) or 1.0) * 1e-3 + 1e-12) for s, v in zip(specs, x0)]
     x0 = np.clip(x0, [s.lower for s in specs], [s.upper for s in specs])
+    jac = None
+    if jacobian is not None:
+        def jac(x):
+            # the drive's damping ratios: every evaluation solves complex modes per tension
+            # (~0.05 s each), so differences of alpha and beta cost 4 of them per Jacobian
+            v = {**fixed, **dict(zip(names, x))}
+            cols = jacobian(v, F, mode)
+            J = np.empty((len(xi), len(x)))
+            for j, nm in enumerate(names):
+                if nm in cols:
+                    J[:, j] = cols[nm]
+                    continue
+                h = 1e-3 * scale[j]
+                xp, xm = np.array(x, float), np.array(x, float)
+                xp[j] += h
+                xm[j] -= h
+                J[:, j] = (pred_x(xp) - pred_x(xm)) / (2 * h)
+            return J
+    # with an analytic Jacobian the parameters are found to 1e-10 relative (far below their
+    # 1-sigma; the model's complex-mode Newton converges to ~1e-13)
     res = lsq.fit(pred_x, x0, xi, names=names, sigma=sigma, lower=[s.lower for s in specs],
-                  upper=[s.upper for s in specs], x_scale=scale)
+                  upper=[s.upper for s in specs], x_scale=scale, jac=jac,
+                  **({"tol": 1e-10} if jac is not None else {}))
     ok, msg = res.success, res.message
     if not np.all(np.isfinite(res.model)):
         ok, msg = False, "model damping ratios became undefined (non-positive effective tension)"
@@ -380,7 +420,8 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
     t0 = time.perf_counter()
     try:
         def run_modal(e):
-            return fit_rayleigh(table, modal_predict, cfg, e, warnings=warns, **kw)
+            return fit_rayleigh(table, modal_predict, cfg, e, warnings=warns,
+                                jacobian=getattr(mm, "jacobian", None), **kw)
 
         if method == "modal":
             result = run_modal(effects)

@@ -56,6 +56,7 @@ class PreparedDrive:
     n_dof: int
     state: object = None
     warm: dict | None = None        # (order, members) -> last Newton roots and shapes (warm start)
+    solved: dict | None = None      # (order, members) -> (alpha, beta, eta, roots, shapes) last solved
 
 
 def _prepare(task):
@@ -114,7 +115,9 @@ def order_damping(prep: PreparedDrive, alpha, beta, eta=0.0, n_orders=None):
             A = mac(prep.mats.M, prep.shapes[:, members], X)          # (members, found)
             best = np.argmax(A, axis=1)
             worst = min(worst, float(np.min(A[np.arange(members.size), best])))
-            lam = lam_all[best]
+            lam, X1 = lam_all[best], X[:, best]
+        if prep.solved is not None:     # the Jacobian at this point reuses the roots
+            prep.solved[key] = (float(alpha), float(beta), float(eta), lam, X1)
         z = damping_ratio(lam)
         f = np.abs(lam) / (2 * np.pi)
         w = W[members, k]
@@ -158,7 +161,7 @@ class DriveDampingModel(TransducerEffects):
         tasks = [(F, self.EI, masses, n_orders, self.options, self.pairs, self.states.get(F))
                  for F in todo]
         for F, prep in zip(todo, self.executor.map(_prepare, tasks)):
-            prep.warm = {}
+            prep.warm, prep.solved = {}, {}
             self.prepared[(F, masses, n_orders)] = prep
             self.states.setdefault(F, prep.state)
 
@@ -178,6 +181,29 @@ class DriveDampingModel(TransducerEffects):
             self.n_solves += 1
             sel = Feff == Fk
             out[sel] = xi[mode[sel] - 1]
+        return out
+
+    def jacobian(self, values, tension_N, mode) -> dict:
+        """{"alpha": d xi/d alpha (s), "beta": d xi/d beta (1/s)} at the points (tension_N, mode)
+        by complex-eigenvalue sensitivities (:func:`beltid.models.drive_sensitivity.
+        order_damping_sensitivities`: exact, the statics and K, M do not depend on alpha, beta);
+        the fit differences any other parameter. {} where the effects make the model undefined."""
+        from beltid.models.drive_sensitivity import order_damping_sensitivities
+
+        inputs = self._inputs(values, tension_N, mode)
+        if inputs is None:
+            return {}
+        v, es, F, mode, Feff = inputs
+        masses = self.masses(v, es)
+        n = max(self.n_orders, int(mode.max()))
+        self.prepare(np.unique(Feff), masses, n)
+        a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
+        out = {"alpha": np.empty(F.shape), "beta": np.empty(F.shape)}
+        for Fk in np.unique(Feff):
+            d = order_damping_sensitivities(self.prepared[(float(Fk), masses, n)], a, b, eta, n)
+            sel = Feff == Fk
+            out["alpha"][sel] = d["dxi_dalpha"][mode[sel] - 1]
+            out["beta"][sel] = d["dxi_dbeta"][mode[sel] - 1]
         return out
 
     def close(self):

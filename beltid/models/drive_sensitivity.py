@@ -292,12 +292,13 @@ def complex_eigenvalue_derivatives(M, C, K, lam, X, Y, dM=None, dC=None, dK=None
     of (lambda^2 M + lambda C + K) x = 0: -y^T (lambda^2 dM + lambda dC + dK) x / y^T (2 lambda M
     + C) x (missing matrices: no change). For symmetric M, C, K the left shapes are the right ones
     (``Y = X``)."""
-    M, C = _dense(M), _dense(C)
+    # sparse or dense matrices alike: only products with the shapes (no dense copies)
     num = np.zeros(lam.shape, complex)
     for coef, D in ((lam**2, dM), (lam, dC), (1.0, dK)):
         if D is not None:
-            num += coef * np.einsum("ij,ij->j", Y, _dense(D) @ X)
-    den = 2 * lam * np.einsum("ij,ij->j", Y, M @ X) + np.einsum("ij,ij->j", Y, C @ X)
+            num += coef * np.einsum("ij,ij->j", Y, np.asarray(D @ X))
+    den = (2 * lam * np.einsum("ij,ij->j", Y, np.asarray(M @ X))
+           + np.einsum("ij,ij->j", Y, np.asarray(C @ X)))
     return -num / den
 
 
@@ -323,9 +324,9 @@ def damping_sensitivities(mats, alpha, beta, lam, X, eta=0.0, Y=None):
     lam = np.asarray(lam, complex)
     X = np.asarray(X, complex)
     Y = X if Y is None else np.asarray(Y, complex)
-    C = _dense(mats.damping(alpha, beta))
-    K = _dense(mats.stiffness(eta))
-    M = _dense(mats.M)
+    C = mats.damping(alpha, beta)
+    K = mats.stiffness(eta)
+    M = mats.M
     out = {"xi": -lam.real / np.abs(lam)}
     for name, dC in (("alpha", mats.MB), ("beta", mats.KM)):
         dl = complex_eigenvalue_derivatives(M, C, K, lam, X, Y, dC=dC)
@@ -351,13 +352,18 @@ def order_damping_sensitivities(prep, alpha, beta, eta=0.0, n_orders=None):
         if members.size == 0:
             raise InputError(f"no upper-span transverse mode of order {k + 1} at "
                              f"{prep.tension_N:g} N")
-        sigma = float(np.mean(prep.frequency_Hz[members]))
-        lam, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
-        best = np.argmax(mac(prep.mats.M, prep.shapes[:, members], X), axis=1)
-        sens = damping_sensitivities(prep.mats, alpha, beta, lam[best], X[:, best], eta)
+        if prep.method != "weighted":      # the member of largest weight only
+            members = members[[int(np.argmax(W[members, k]))]]
         w = W[members, k]
-        if prep.method != "weighted":
-            w = (np.arange(w.size) == int(np.argmax(w))).astype(float)
+        hit = (prep.solved or {}).get((k, tuple(members.tolist())))
+        if hit is not None and hit[:3] == (float(alpha), float(beta), float(eta)):
+            lam, X = hit[3], hit[4]        # the roots order_damping found at this point
+        else:
+            sigma = float(np.mean(prep.frequency_Hz[members]))
+            lam, X = complex_modes_near(prep.mats, alpha, beta, eta, sigma, members.size + 4)
+            best = np.argmax(mac(prep.mats.M, prep.shapes[:, members], X), axis=1)
+            lam, X = lam[best], X[:, best]
+        sens = damping_sensitivities(prep.mats, alpha, beta, lam, X, eta)
         for key in out:
             out[key][k] = float(np.sum(w * sens[key]) / np.sum(w))
     return out
