@@ -9,9 +9,10 @@ Runs at different tensions are independent: they go through the executor seam
 static equilibria it has solved: a new EI starts from the one at the nearest EI (continuation,
 ``build_drive(initial_state=...)``: 1-3 Newton iterations per static solve instead of 8-15).
 The frequencies do not depend on the start beyond ~1e-8 relative (the round-off floor of the
-absolute-coordinate statics). With the linearised method the fit sees a C^1 interpolant between
-exact solves on a 2 % lattice in EI (see :class:`DriveFrequencySolver`), so that its
-finite-difference derivatives are free of that round-off noise.
+absolute-coordinate statics). With the linearised method a fit of EI sees a C^1 interpolant between
+exact solves on a 20 % lattice in EI (see :class:`DriveFrequencySolver`), so that its derivatives
+are free of that round-off noise; a fit with further parameters solves every iterate exactly
+(:meth:`DriveFrequencySolver.exact_solves`).
 """
 
 from __future__ import annotations
@@ -92,17 +93,21 @@ class DriveFrequencySolver:
     """Callable (tension_N, mode, EI_Nm2 whole belt, masses [(kg, m)]) -> frequencies (Hz), with
     analytic derivatives d f/d EI (:meth:`jacobian_EI`, :meth:`least_squares_jacobian`).
 
-    ``lattice`` (default 0.1; 0 or None: off, every EI solved exactly): the drive is solved
+    ``lattice`` (default 0.2; 0 or None: off, every EI solved exactly): the drive is solved
     exactly at EI on the geometric lattice EI_k = 1e-3 (1 + lattice)^k N m^2, *with* the
     derivative of its frequencies by eigenvalue sensitivities
     (:mod:`beltid.models.drive_sensitivity`), and in between the frequencies are the cubic
     Hermite interpolant in ln EI of the two neighbouring nodes' values and slopes (C^1, exact at
-    the nodes; error ~h^4: measured 4e-8 relative with the 10 % lattice at 96 elements, NOTES.md). Why an
-    interpolant: the exact frequencies carry ~5e-9 relative round-off noise (absolute-coordinate
-    statics, amplified at the contact edge); least squares would see it near the optimum. The
-    interpolant is smooth, its derivative is the exact derivative of what the fit sees, and
-    revisited intervals cost nothing. (Before the sensitivities: Catmull-Rom on a 2 % lattice,
-    four exact solves per interval, slopes by differences.)
+    the nodes; error ~h^4: measured at 96 elements against exact solves at random EI in
+    0.006-0.05 N m^2, 198 and 693 N: 5.0e-8 relative with the 20 % lattice, 3.9e-8 with 10 %,
+    i.e. the round-off floor; slopes within 9e-4). Why an interpolant: the exact frequencies
+    carry ~5e-9 relative round-off noise (absolute-coordinate statics, amplified at the contact
+    edge); least squares would see it near the optimum. The interpolant is smooth, its
+    derivative is the exact derivative of what the fit sees, and revisited intervals cost
+    nothing. Why 20 %: a fit started at the span model's optimum (within ~15 % of the drive's on
+    the published table) then needs the two nodes of one interval per tension, 12 solves (the
+    10 % lattice needed three, 18; before the span start, from the config's EI, nine, 54). EI
+    on the published table: 2.00731e-3 N m^2/rib (20 %) against 2.00737e-3 (10 %).
 
     Every tension keeps the equilibria it has solved; a new EI starts from the nearest one with
     the first-order predictor of its sensitivity (1-2 Newton corrections), a new tension from the
