@@ -66,7 +66,7 @@ def _tolerances(tol) -> dict:
 
 
 def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale=None,
-        max_nfev=200, diff_step=None, jac=None, tol=1e-12) -> LsqResult:
+        max_nfev=200, diff_step=None, jac=None, tol=1e-12, method="trf") -> LsqResult:
     """Minimise sum(((data - predict(x)) / sigma)^2) over x within [lower, upper].
 
     ``predict(x)`` returns the model at the data points. ``sigma`` the 1-sigma measurement
@@ -74,7 +74,8 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     success is False if the optimiser stopped without meeting its tolerances. ``jac``: optional
     x -> d predict/dx (n_points, n_params), e.g. analytic sensitivities (default: differences).
     ``tol``: xtol = ftol = gtol of :func:`scipy.optimize.least_squares`, or a dict of them
-    (``{"xtol": ..., "ftol": ..., "gtol": ...}``; missing ones 1e-12).
+    (``{"xtol": ..., "ftol": ..., "gtol": ...}``; missing ones 1e-12). ``method``: ``trf``
+    (default) or ``dogbox`` of :func:`scipy.optimize.least_squares`.
     """
     data = np.asarray(data, dtype=float)
     x0 = np.asarray(x0, dtype=float)
@@ -89,7 +90,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     res = optimize.least_squares(fun, x0, bounds=(lower, upper),
                                  x_scale=x_scale if x_scale is not None else "jac",
                                  **_tolerances(tol), max_nfev=max_nfev,
-                                 diff_step=diff_step,
+                                 diff_step=diff_step, method=method,
                                  jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
     J = res.jac
     r_w = res.fun

@@ -177,16 +177,20 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     if specs:
         scales = [s.typical if s.typical else (abs(s.start) if s.start else 1.0) for s in specs]
         # the drive's analytic d f/d EI (eigenvalue sensitivities), when the solver offers it
-        jac = (drive_solver.least_squares_jacobian(pred_x, names, ribs, scales)
+        jac = (drive_solver.least_squares_jacobian(pred_x, names, ribs, scales,
+                                                   x0=[s.start for s in specs])
                if model == "drive" and hasattr(drive_solver, "least_squares_jacobian") else None)
         # drive fits with parameters besides EI: exact solves at every iterate (see
-        # DriveFrequencySolver.exact_solves), stopped at their round-off
+        # DriveFrequencySolver.exact_solves), stopped at their round-off; dogbox, whose
+        # active set lands on a bound in one step (EI -> 0 with a tension offset) where trf
+        # approaches it geometrically, one exact evaluation per step (measured on the published
+        # table's diagnosis candidates: 354 exact solves against 534)
         exact = jac is not None and any(nm != "EI" for nm in names) and hasattr(drive_solver, "exact_solves")
         with drive_solver.exact_solves(exact) if exact else nullcontext():
             res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
                           sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
                           upper=[s.upper for s in specs], x_scale=scales, jac=jac,
-                          **({"tol": drive_solver.EXACT_TOL} if exact else {}))
+                          **({"tol": drive_solver.EXACT_TOL, "method": "dogbox"} if exact else {}))
         model_f, ok, msg = res.model, res.success, res.message
         if not np.all(np.isfinite(model_f)):
             ok, msg = False, "model frequencies became undefined (non-positive effective tension)"

@@ -41,8 +41,9 @@ def drive_options(cfg, elements=None) -> dict:
 def _solve_linear(task):
     """(F, EI, masses, n_modes, options, pairs, start[, derivative]) -> (upper-span frequencies
     (Hz) by linearised modes, their derivatives d f/d EI (Hz per N m^2, whole belt; None without
-    ``derivative``), the static state to continue from; with ``derivative="tension"`` the state's
-    ``info["df_dF"]`` holds d f/d F (Hz/N) too).
+    ``derivative``), the static state to continue from; with ``derivative`` a dict of flags
+    the state's ``info`` holds ``df_dF`` (Hz/N), ``df_dm`` (Hz/kg), ``df_dx`` (Hz/m) where asked,
+    None where not).
 
     ``start``: a StaticState of the same tension (continuation), optionally carrying a
     first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
@@ -52,7 +53,9 @@ def _solve_linear(task):
     from beltid.ancf import StaticState, build_drive, upper_span_frequencies
 
     F, EI, masses, n, opts, pairs, start = task[:7]
-    derivative = task[7] if len(task) > 7 else False     # True, or "tension": d f/d F too
+    # True (d f/d EI), or a dict of flags for more: {"tension": d f/d F, "masses": d f/d m,
+    # "positions": d f/d x of the point masses}
+    derivative = task[7] if len(task) > 7 else False
     start = _predicted_start(start, EI)
     # build_drive restarts cold itself if the continuation fails or ends implausibly
     system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses], initial_state=start,
@@ -64,12 +67,16 @@ def _solve_linear(task):
     if derivative and EI > 0:
         from beltid.models.drive_sensitivity import upper_span_sensitivity
 
+        flags = derivative if isinstance(derivative, dict) else {}
         f, df, extra = upper_span_sensitivity(system, n, method=method, full_output=True,
-                                              tension=derivative == "tension")
+                                              tension=bool(flags.get("tension")),
+                                              masses=bool(flags.get("masses")) and bool(masses),
+                                              positions=bool(flags.get("positions")) and bool(masses))
         info["predictor"] = (float(EI), extra["dq"], float(extra["dL"]))
-        if "df_dF" in extra:
-            info["df_dF"] = np.asarray(extra["df_dF"])
-            info["df_dm"] = [np.asarray(d) for d in extra["df_dm"]]
+        if flags:
+            info["df_dF"] = None if extra["df_dF"] is None else np.asarray(extra["df_dF"])
+            for key in ("df_dm", "df_dx"):
+                info[key] = (None if extra[key] is None else [np.asarray(d) for d in extra[key]])
     else:
         f = upper_span_frequencies(system, n, method=method)
     light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
@@ -143,21 +150,27 @@ class DriveFrequencySolver:
         self.exact = False               # every EI solved exactly (see exact_solves)
         self.n_solves = 0
         self.last_call = None
-        self.want_tension = False        # nodes also carry d f/d F (tension-offset fits)
+        # which further derivatives the solves carry (set by least_squares_jacobian's probe,
+        # or on the first Jacobian call that needs one): d f/d F, d f/d m, d f/d x
+        self.want_tension = False
+        self.want_masses = False
+        self.want_positions = False
+        self._probe = None
         self._tangent = None             # linear expansion answering the Jacobian's calls
 
     # ---- exact solves --------------------------------------------------------------------------
     def _solve(self, jobs, masses, n_modes):
         """Exact solves (with derivatives) of [(F, EI)], with continuation; returns [(f, df/dEI)]."""
-        mode = "tension" if self.want_tension else True
+        flags = {"tension": self.want_tension, "masses": self.want_masses,
+                 "positions": self.want_positions}
+        mode = flags if any(flags.values()) else True
         tasks = [(F, EI, masses, n_modes, self.options, self.pairs, self._start(F, EI, masses), mode)
                  for F, EI in jobs]
         out = []
         for (F, EI), (f, df, state) in zip(jobs, self.executor.map(_solve_linear, tasks)):
             self.states.setdefault((F, masses), []).append((EI, state))
-            self.dfdF[(F, masses, n_modes, float(EI))] = (
-                None if state.info.get("df_dF") is None
-                else (state.info["df_dF"], state.info["df_dm"]))
+            d = tuple(state.info.get(k) for k in ("df_dF", "df_dm", "df_dx"))
+            self.dfdF[(F, masses, n_modes, float(EI))] = None if all(x is None for x in d) else d
             out.append((np.asarray(f), None if df is None else np.asarray(df)))
         self.n_solves += len(jobs)
         return out
@@ -274,14 +287,30 @@ class DriveFrequencySolver:
         mode = np.asarray(mode, dtype=int)
         tg = self._tangent
         ms = tuple((float(m), float(x)) for m, x in masses)
-        if (tg is not None and F.shape == tg["F"].shape and len(ms) == len(tg["masses"])
-                and all(x == x0 for (_, x), (_, x0) in zip(ms, tg["masses"]))):
+        if self._probe is not None:               # least_squares_jacobian's probe: no solve
+            self._probe.append((F.copy(), ms))
+            return np.zeros(F.shape)
+        if tg is not None and F.shape == tg["F"].shape and len(ms) == len(tg["masses"]):
             # inside the Jacobian: the first-order expansion about the base call (chain rule
-            # through whatever maps the parameters to the effective tension and the masses)
-            f = tg["f"] + tg["dfdF"] * (F - tg["F"]) + tg["dfdEI"] * (float(EI) - tg["EI"])
-            for (m, _), (m0, _), d in zip(ms, tg["masses"], tg["dfdm"]):
-                f = f + d * (m - m0)
-            return f
+            # through whatever maps the parameters to the effective tension and the masses),
+            # in the directions whose derivatives the solves carry; a call moving another is
+            # solved exactly, and the solves carry that derivative from then on
+            need = {"dfdF": bool(np.any(F != tg["F"])),
+                    "dfdm": any(m != m0 for (m, _), (m0, _) in zip(ms, tg["masses"])),
+                    "dfdx": any(x != x0 for (_, x), (_, x0) in zip(ms, tg["masses"]))}
+            lacking = [k for k, v in need.items() if v and tg.get(k) is None]
+            for k in lacking:
+                setattr(self, {"dfdF": "want_tension", "dfdm": "want_masses",
+                               "dfdx": "want_positions"}[k], True)
+            if not lacking:
+                f = tg["f"] + tg["dfdEI"] * (float(EI) - tg["EI"])
+                if need["dfdF"]:
+                    f = f + tg["dfdF"] * (F - tg["F"])
+                for key, i in (("dfdm", 0), ("dfdx", 1)):
+                    if need[key]:
+                        for new, old, d in zip(ms, tg["masses"], tg[key]):
+                            f = f + d * (new[i] - old[i])
+                return f
         self.last_call = (F.copy(), mode.copy(), float(EI), tuple(masses))
         res = self.frequencies(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
@@ -293,10 +322,12 @@ class DriveFrequencySolver:
         res = self.derivatives(np.unique(F), EI, masses, int(mode.max()))
         return np.array([res[float(Fk)][m - 1] for Fk, m in zip(F, mode)])
 
-    def jacobian_F(self, tension_N, mode, EI, masses=(), with_masses=False):
+    def jacobian_F(self, tension_N, mode, EI, masses=(), with_masses=False, with_positions=False):
         """d f/d F (Hz/N) at the points (tension_N, mode): analytic at the exact solves (the
         lattice nodes), linear in ln EI between two nodes (used for the Jacobian only). With
-        ``with_masses`` also d f/d m_i (Hz/kg) of each point mass, (n_masses, n_points)."""
+        ``with_masses`` also d f/d m_i (Hz/kg) of each point mass, (n_masses, n_points); with
+        ``with_positions`` (and ``with_masses``) also d f/d x_i (Hz/m) of their positions, or
+        None where the solves did not compute them (``want_positions`` off)."""
         F = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
         n_modes = int(mode.max())
@@ -306,20 +337,45 @@ class DriveFrequencySolver:
         for Fk in np.unique(F):
             Fk = float(Fk)
             Es, w = self._support(float(EI))
-            missing = [E for E in Es if self.dfdF.get((Fk, masses, n_modes, E)) is None]
-            if missing:                   # solved before tension derivatives were wanted
-                want, self.want_tension = self.want_tension, True
+            wanted = (self.want_tension, self.want_masses and bool(masses),
+                      self.want_positions and bool(masses))
+            if not any(wanted):
+                wanted = (True, False, False)     # d f/d F asked for directly
+            missing = [E for E in Es if self.dfdF.get((Fk, masses, n_modes, E)) is None
+                       or any(w_ and self.dfdF[(Fk, masses, n_modes, E)][i] is None
+                              for i, w_ in enumerate(wanted))]
+            if missing:                   # solved before these derivatives were wanted
+                keep = (self.want_tension, self.want_masses, self.want_positions)
+                self.want_tension, self.want_masses, self.want_positions = (
+                    keep[0] or wanted[0], keep[1] or wanted[1], keep[2] or wanted[2])
                 try:
                     self._solve([(Fk, E) for E in missing], masses, n_modes)
                 finally:
-                    self.want_tension = want
-            dF = sum(wi * self.dfdF[(Fk, masses, n_modes, E)][0] for E, wi in zip(Es, w))
-            dm = [sum(wi * self.dfdF[(Fk, masses, n_modes, E)][1][i] for E, wi in zip(Es, w))
-                  for i in range(len(masses))]
-            out[Fk] = (dF, dm)
+                    self.want_tension, self.want_masses, self.want_positions = keep
+            parts = []
+            for i in range(3):
+                have = all(self.dfdF[(Fk, masses, n_modes, E)][i] is not None for E in Es)
+                if not have or (i > 0 and not masses):
+                    parts.append(None)
+                elif i == 0:
+                    parts.append(sum(wi * self.dfdF[(Fk, masses, n_modes, E)][0]
+                                     for E, wi in zip(Es, w)))
+                else:
+                    parts.append([sum(wi * self.dfdF[(Fk, masses, n_modes, E)][i][k]
+                                      for E, wi in zip(Es, w)) for k in range(len(masses))])
+            out[Fk] = parts
         pts = [(out[float(Fk)], m - 1) for Fk, m in zip(F, mode)]
-        J_F = np.array([d[0][j] for d, j in pts])
-        J_m = np.array([[d[1][i][j] for d, j in pts] for i in range(len(masses))])
+
+        def gather(i):
+            if any(d[i] is None for d, _ in pts):
+                return None
+            if i == 0:
+                return np.array([d[0][j] for d, j in pts])
+            return np.array([[d[i][k][j] for d, j in pts] for k in range(len(masses))])
+
+        J_F, J_m, J_x = gather(0), gather(1), gather(2)
+        if with_masses and with_positions:
+            return J_F, J_m, J_x
         return (J_F, J_m) if with_masses else J_F
 
     def _support(self, EI):
@@ -334,19 +390,46 @@ class DriveFrequencySolver:
             return [float(self._node_EI(int(round(x))))], [1.0]
         return [float(self._node_EI(k)), float(self._node_EI(k + 1))], [1.0 - t, t]
 
-    def least_squares_jacobian(self, predict_x, names, ribs, scales=None):
+    def least_squares_jacobian(self, predict_x, names, ribs, scales=None, x0=None):
         """A Jacobian function x -> d predict_x/dx (n_points, n_params) for least squares, where
         ``predict_x(x)`` calls this solver once (as ``span_ei`` does): the ``EI`` column (per rib)
         from the analytic derivative at the call ``predict_x`` made (chain rule: EI whole belt =
         ribs x EI per rib); any other column by central differences of ``predict_x`` with the
         step 1e-3 ``scales[j]`` (the parameter's typical size; default max(|x_j|, 1)), during
         which this solver answers with its first-order expansion in the effective tension and
-        EI and the point masses (analytic d f/d F, d f/d m: tension_changes, mass_changes):
-        tension-offset and added-mass columns cost no solve. A call that moves a point mass or
-        adds one is solved exactly."""
+        EI and the point masses (analytic d f/d F, d f/d m, d f/d x: tension_changes,
+        mass_changes, position_changes): tension-offset and added-mass columns cost no solve.
+        A call that adds a point mass is solved exactly. ``x0`` (the start): probed once,
+        without solves, for which of d f/d F, d f/d m, d f/d x the columns need, so that the
+        solves compute only those sensitivity directions (~0.1 s each per solve at 96 elements);
+        a call that later moves another is solved exactly and switches that direction on."""
         names = list(names)
-        if any(nm != "EI" for nm in names):
-            self.want_tension = True
+
+        def probe(x):
+            """Which derivatives the non-EI columns need (d f/d F, d f/d m, d f/d x): the
+            calls of their difference steps recorded, nothing solved."""
+            calls = []
+            self._probe = calls
+            try:
+                predict_x(x)
+                for j, nm in enumerate(names):
+                    if nm != "EI":
+                        xp = np.array(x, float)
+                        xp[j] += 1e-3 * (scales[j] if scales is not None else max(abs(x[j]), 1.0))
+                        predict_x(xp)
+            finally:
+                self._probe = None
+            if len(calls) != 1 + sum(nm != "EI" for nm in names):
+                self.want_tension = self.want_masses = self.want_positions = True
+                return
+            F0, m0 = calls[0]
+            for Fc, mc in calls[1:]:
+                self.want_tension |= Fc.shape != F0.shape or bool(np.any(Fc != F0))
+                if len(mc) != len(m0):
+                    self.want_masses = self.want_positions = True
+                    continue
+                self.want_masses |= any(a[0] != b[0] for a, b in zip(mc, m0))
+                self.want_positions |= any(a[1] != b[1] for a, b in zip(mc, m0))
 
         def jac(x):
             x = np.asarray(x, float)
@@ -367,16 +450,22 @@ class DriveFrequencySolver:
                 # tension parameters: differences of the first-order expansion (no solves);
                 # a parameter that moves a point mass: differences of exact solves
                 if base is not None:
-                    J_F, J_m = self.jacobian_F(F, mode, EI, masses, with_masses=True)
+                    J_F, J_m, J_x = self.jacobian_F(F, mode, EI, masses, with_masses=True,
+                                                    with_positions=True)
                     self._tangent = {"F": F, "EI": EI, "f": f0, "dfdF": J_F, "dfdEI": dEI,
                                      "masses": tuple((float(m), float(x)) for m, x in masses),
-                                     "dfdm": list(J_m)}
+                                     "dfdm": None if J_m is None else list(J_m),
+                                     "dfdx": None if J_x is None else list(J_x)}
                 try:
                     J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
                 finally:
                     self._tangent = None
             return J
 
+        if x0 is not None and any(nm != "EI" for nm in names):
+            probe(np.asarray(x0, float))
+        elif any(nm != "EI" for nm in names):
+            self.want_tension = self.want_masses = True
         return jac
 
     def close(self):

@@ -185,8 +185,23 @@ def mass_changes(system, i):
     return changes, 1e-4 * max(m, 1e-3)
 
 
+def position_changes(system, i):
+    """(changes(d), step) of the position (m along the upper span) of the i-th point mass of a
+    drive. Without gravity the statics do not depend on it (dq = 0); the mass matrix does."""
+    pm = [tuple(p) for p in system.info["assembly"]["kw"]["point_masses"]]
+    x, m = pm[i]
+
+    def changes(d):
+        out = list(pm)
+        out[i] = (x + d, m)
+        return {"point_masses": out}
+
+    return changes, 1e-5
+
+
 def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, changes=None,
-                           step=None, full_output=False, tension=False):
+                           step=None, full_output=False, tension=False, positions=False,
+                           masses=None):
     """Upper-span frequencies f_k (Hz) of a solved drive and their total derivatives df_k/dp.
 
     ``changes(d)`` -> build-parameter dict of the variant at p + d, with ``step`` the difference
@@ -194,22 +209,30 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
     each; with ``full_output`` also a dict with the modes, weights, dlambda, dq, dL; with
     ``tension`` the dict also holds ``df_dF`` (Hz/N), the derivative along the span force
     (:func:`beltid.ancf.drive.tension_changes`), and ``df_dm`` (Hz/kg, one array per point mass,
-    :func:`mass_changes`), from the same modes."""
+    :func:`mass_changes`), from the same modes; with ``positions`` also ``df_dx`` (Hz/m, one
+    array per point mass, :func:`position_changes`). ``masses`` (default: as ``tension``)
+    switches the d f/d m directions on their own; a direction not asked for is None."""
     if changes is None:
         changes, step = EI_changes(system)
+    masses = tension if masses is None else bool(masses)
     directions = [(changes, step)]
-    n_masses = len(system.info["assembly"]["kw"]["point_masses"]) if tension else 0
-    if tension:
-        from beltid.ancf.drive import tension_changes
-
-        directions.append(tension_changes(system))
-        directions += [mass_changes(system, i) for i in range(n_masses)]
+    n_masses = len(system.info["assembly"]["kw"]["point_masses"])
+    groups = {}                       # name -> slice of the directions
+    for name, on, dirs in (
+            ("df_dF", tension, lambda: [__import__("beltid.ancf.drive", fromlist=["x"])
+                                        .tension_changes(system)]),
+            ("df_dm", masses, lambda: [mass_changes(system, i) for i in range(n_masses)]),
+            ("df_dx", positions, lambda: [position_changes(system, i) for i in range(n_masses)])):
+        if on:
+            d = dirs()
+            groups[name] = slice(len(directions), len(directions) + len(d))
+            directions += d
     res = _orders_sensitivity(system, n, method, n_search, directions)
     fk, dfk, info = res[0], res[1][0], res[2]
-    if tension:
-        info["df_dF"] = res[1][1]
-        info["df_dm"] = res[1][2:]
-    if full_output or tension:
+    for name in ("df_dF", "df_dm", "df_dx"):
+        g = groups.get(name)
+        info[name] = None if g is None else (res[1][g][0] if name == "df_dF" else res[1][g])
+    if full_output or groups:
         return fk, dfk, info
     return fk, dfk
 
@@ -369,7 +392,7 @@ def order_damping_sensitivities(prep, alpha, beta, eta=0.0, n_orders=None):
     return out
 
 
-__all__ = ["EI_changes", "mass_changes", "parameter_derivatives", "eigenvalue_derivatives",
+__all__ = ["EI_changes", "mass_changes", "position_changes", "parameter_derivatives", "eigenvalue_derivatives",
            "eigenvector_derivative", "upper_span_sensitivity", "complex_eigenvalue_derivatives",
            "damping_ratio_derivative", "damping_sensitivities", "order_damping_sensitivities",
            "REL_STEP"]

@@ -133,3 +133,28 @@ def test_order_damping_sensitivities_of_the_drive():
         xp, _, _ = order_damping(prep, *args(h))
         xm, _, _ = order_damping(prep, *args(-h))
         np.testing.assert_allclose(sens[key], (xp - xm) / (2 * h), rtol=1e-4)
+
+
+def test_tension_mass_and_position_sensitivities_match_differences():
+    """d f/d F (span force), d f/d m and d f/d x (a point mass and its position on the upper
+    span) of the upper-span orders equal central differences of exact solves: the derivatives
+    the drive fits' Jacobian uses for tension offsets and added masses (models/drive.py
+    ``least_squares_jacobian``), so that their columns cost no solve."""
+    F, EI, x, m = 300.0, 0.012, 0.06, 0.01
+    opts = {k: v for k, v in OPTS.items()}
+
+    def f_at(F_, m_, x_, start=None):
+        s_ = build_drive(F_, EI=EI, point_masses=[(x_, m_)], initial_state=start, **opts)
+        return upper_span_frequencies(s_, 3, method="dominant"), s_
+
+    f0, s = f_at(F, m, x)
+    f, df, info = upper_span_sensitivity(s, 3, method="dominant", tension=True, positions=True)
+    np.testing.assert_allclose(f, f0, rtol=1e-12)
+    st = s.info["static_state"]
+    for key, h, args in (("df_dF", 1e-3 * F, lambda d: (F + d, m, x)),
+                         ("df_dm", 1e-2 * m, lambda d: (F, m + d, x)),
+                         ("df_dx", 1e-4, lambda d: (F, m, x + d))):
+        fd = (f_at(*args(h), start=st)[0] - f_at(*args(-h), start=st)[0]) / (2 * h)
+        got = info[key] if key == "df_dF" else info[key][0]
+        assert np.all(np.abs(fd) > 0), key
+        np.testing.assert_allclose(got, fd, rtol=5e-4, err_msg=key)   # measured 1e-7, 2e-5, 8e-5
