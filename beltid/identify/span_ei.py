@@ -178,7 +178,9 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         scales = [s.typical if s.typical else (abs(s.start) if s.start else 1.0) for s in specs]
         # the drive's analytic d f/d EI (eigenvalue sensitivities), when the solver offers it
         jac = (drive_solver.least_squares_jacobian(pred_x, names, ribs, scales,
-                                                   x0=[s.start for s in specs])
+                                                   x0=[s.start for s in specs],
+                                                   lower=[s.lower for s in specs],
+                                                   upper=[s.upper for s in specs])
                if model == "drive" and hasattr(drive_solver, "least_squares_jacobian") else None)
         # drive fits with parameters besides EI: exact solves at every iterate (see
         # DriveFrequencySolver.exact_solves), stopped at their round-off; dogbox, whose

@@ -390,7 +390,8 @@ class DriveFrequencySolver:
             return [float(self._node_EI(int(round(x))))], [1.0]
         return [float(self._node_EI(k)), float(self._node_EI(k + 1))], [1.0 - t, t]
 
-    def least_squares_jacobian(self, predict_x, names, ribs, scales=None, x0=None):
+    def least_squares_jacobian(self, predict_x, names, ribs, scales=None, x0=None, lower=None,
+                               upper=None):
         """A Jacobian function x -> d predict_x/dx (n_points, n_params) for least squares, where
         ``predict_x(x)`` calls this solver once (as ``span_ei`` does): the ``EI`` column (per rib)
         from the analytic derivative at the call ``predict_x`` made (chain rule: EI whole belt =
@@ -402,7 +403,8 @@ class DriveFrequencySolver:
         A call that adds a point mass is solved exactly. ``x0`` (the start): probed once,
         without solves, for which of d f/d F, d f/d m, d f/d x the columns need, so that the
         solves compute only those sensitivity directions (~0.1 s each per solve at 96 elements);
-        a call that later moves another is solved exactly and switches that direction on."""
+        a call that later moves another is solved exactly and switches that direction on.
+        ``lower``/``upper``: the parameters' bounds, which the difference steps keep to."""
         names = list(names)
 
         def probe(x):
@@ -445,8 +447,12 @@ class DriveFrequencySolver:
                     continue
                 h = 1e-3 * (scales[j] if scales is not None else max(abs(x[j]), 1.0))
                 xp, xm = x.copy(), x.copy()
-                xp[j] += h
-                xm[j] -= h
+                # one-sided next to a bound (``lower``/``upper``): a point mass of -1e-8 kg is
+                # not a model
+                lo = -np.inf if lower is None else lower[j]
+                hi = np.inf if upper is None else upper[j]
+                xp[j] = min(x[j] + h, hi)
+                xm[j] = max(x[j] - h, lo)
                 # tension parameters: differences of the first-order expansion (no solves);
                 # a parameter that moves a point mass: differences of exact solves
                 if base is not None:
@@ -457,7 +463,7 @@ class DriveFrequencySolver:
                                      "dfdm": None if J_m is None else list(J_m),
                                      "dfdx": None if J_x is None else list(J_x)}
                 try:
-                    J[:, j] = (predict_x(xp) - predict_x(xm)) / (2 * h)
+                    J[:, j] = (predict_x(xp) - predict_x(xm)) / (xp[j] - xm[j])
                 finally:
                     self._tangent = None
             return J
