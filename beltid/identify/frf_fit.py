@@ -210,13 +210,19 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
             H, dH = span_receptance_derivatives(f_all, **kw)
         else:
             H, dH = span_receptance(f_all, **kw), None
-        for j, (kk, ii) in enumerate(zip(ks, idx)):
-            out[kk] = H[j, ii]
-            if dH is not None:
-                der["EI"][kk] = dEI * dH["EI"][j, ii]
-                der["alpha"][kk] = dH["alpha"][j, ii]
-                der["beta"][kk] = dH["beta"][j, ii]
+        _scatter(out, der, ks, idx, H, dH, dEI)
     return (out, der) if derivatives else out
+
+
+def _scatter(out, der, ks, idx, H, dH, dEI):
+    """One tension's model receptances H (n_sensors, n_lines) and their derivatives into the
+    per-FRF lists ``out``/``der`` (FRF kk takes sensor row j at its lines ii); d/d EI per rib."""
+    for j, (kk, ii) in enumerate(zip(ks, idx)):
+        out[kk] = H[j, ii]
+        if dH is not None:
+            der["EI"][kk] = dEI * dH["EI"][j, ii]
+            der["alpha"][kk] = dH["alpha"][j, ii]
+            der["beta"][kk] = dH["beta"][j, ii]
 
 
 def _drive_frfs(data, values, es, drive, EI, dEI, derivatives):
@@ -241,12 +247,7 @@ def _drive_frfs(data, values, es, drive, EI, dEI, derivatives):
                             masses=es.point_masses(), derivatives=derivatives) if requests else []
     for (ks, idx), g in zip(live, got):
         H, dH = g if derivatives else (g, None)
-        for j, (kk, ii) in enumerate(zip(ks, idx)):
-            out[kk] = H[j, ii]
-            if dH is not None:
-                der["EI"][kk] = dEI * dH["EI"][j, ii]
-                der["alpha"][kk] = dH["alpha"][j, ii]
-                der["beta"][kk] = dH["beta"][j, ii]
+        _scatter(out, der, ks, idx, H, dH, dEI)
     return (out, der) if derivatives else out
 
 
