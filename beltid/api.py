@@ -201,10 +201,10 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
 
             time_solver = FreeResponseSolver(cfg, elements=elements, jobs=jobs)
 
-    def run_fit(e, starts=None):
+    def run_fit(e, starts=None, baseline=None):
         if time_solver is not None:
             return fit_ei_time_route(table, cfg, e, solver, time_solver)
-        return _fit(table, model, cfg, e, drive_solver=solver, starts=starts)
+        return _fit(table, model, cfg, e, drive_solver=solver, starts=starts, baseline=baseline)
 
     _log.info("fit-ei: %d point(s) from %s, model %s%s, effects %s", len(table), table.source,
               model, f" ({method}, {jobs} job(s))" if model == "drive" else "",
@@ -224,7 +224,7 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
                 chi2_base = result.extra["fit"]["chi2"]
 
                 def refit(e):
-                    first = run_fit(e)
+                    first = run_fit(e, baseline=(base, chi2_base))
                     if first.success and first.extra["fit"]["chi2"] <= chi2_base:
                         return first
                     again = run_fit(e, starts=base)

@@ -146,12 +146,19 @@ def drive_starts(table, cfg, effects: dict, ei_ratio: float | None = None) -> di
 
 
 def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=None,
-           command="fit-ei", starts: dict | None = None) -> FitResult:
+           command="fit-ei", starts: dict | None = None, baseline=None) -> FitResult:
     """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`.
 
     ``starts``: start values by parameter name (per rib for EI) instead of the config's; for
     the drive model the default is :func:`drive_starts`, and EI starts on the drive solver's
-    nearest exact-solve node (``drive_solver.snap``, one node fewer to solve)."""
+    nearest exact-solve node (``drive_solver.snap``, one node fewer to solve).
+    ``baseline``: (values by name, chi^2) of the fit without the added effects (a diagnosis
+    refit of the drive): when every added parameter's neutral value lies inside its bounds and
+    the start's chi^2 is above the baseline's, the fit starts at the baseline's values with the
+    added parameters neutral, i.e. at the baseline's model, and only goes downhill from it
+    (measured: a tension offset from the span model's start had ended at EI = 0, above the
+    baseline, and needed a second fit). A neutral value on a bound (a point mass of 0 kg) makes
+    the Jacobian's column degenerate there, so those starts stay."""
     effects = dict(effects or {})
     ctx_warnings = []
     ctx = effect_context(cfg, model, ctx_warnings)
@@ -170,6 +177,22 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     F, mode, f = table.tension_N, table.mode, table.frequency_Hz
     names = [s.name for s in specs]
     ribs = ctx["ribs"]
+    started_at_baseline = False
+    if baseline is not None and model == "drive" and hasattr(drive_solver, "exact_solves"):
+        base_values, base_chi2 = baseline
+        neutral = neutral_values(effects)
+        added = [s for s in specs if s.name not in base_values]
+        if added and all(s.lower < neutral.get(s.name, np.nan) < s.upper for s in added):
+            w = (1.0 / np.asarray(table.uncertainty_Hz, float)
+                 if noise_info(table)["sigma"] is not None else np.ones(len(f)))
+            with drive_solver.exact_solves():          # as the fit below: the solves are reused
+                r0 = (f - predict({s.name: s.start for s in specs}, F, mode)) * w
+            if not (np.all(np.isfinite(r0)) and float(r0 @ r0) <= base_chi2):
+                for s in specs:
+                    v = base_values.get(s.name, neutral.get(s.name))
+                    if v is not None and s.lower <= v <= s.upper:
+                        s.start = float(v)
+                started_at_baseline = True
 
     def pred_x(x):
         return predict(dict(zip(names, x)), F, mode)
@@ -226,6 +249,9 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     warnings += effect_warnings(effects, {**fixed, **{k: p.value for k, p in params.items()}},
                                 ctx, ctx_warnings)
     extra_fit["n_free"] = len(specs)
+    if started_at_baseline:
+        extra_fit["start"] = ("the baseline's optimum, added parameters neutral (the span "
+                              "model's start had a chi^2 above the baseline's)")
     return FitResult(command=command, model=model, effects=list(effects), parameters=params,
                      tables={"frequency": t}, success=ok,
                      message=msg if not ok else f"least squares over {len(f)} (tension, mode) points",
@@ -234,6 +260,19 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                             "noise": noise_info(table),
                             "residual_structure": residual_structure(t)},
                      input_files=[table.provenance] if table.provenance else [])
+
+
+def neutral_values(effects: dict) -> dict:
+    """{JSON name: the value at which the parameter does nothing} of the enabled effects'
+    parameters (the registry's ``neutral``)."""
+    from beltid.effects import get_effect
+
+    out = {}
+    for name in effects:
+        eff = get_effect(name)
+        for p in eff.params:
+            out[eff.json_name(p.name)] = float(p.neutral)
+    return out
 
 
 def noise_info(table) -> dict:

@@ -130,9 +130,11 @@ class DriveFrequencySolver:
     #: tolerances of least squares on exact solves: their frequencies carry ~5e-9 relative
     #: round-off, ~1e-6 relative in EI and ~1e-5 relative in chi^2 (the residuals are ~5e-4 of
     #: the frequencies), so 1e-12 is never met and the optimiser wandered in the noise (21
-    #: evaluations, 126 solves for an added-mass refit); steps of 1e-4 relative are far below
-    #: every 1-sigma of such fits (EI to ~50-150 % with a nuisance parameter beside it)
-    EXACT_TOL = {"xtol": 1e-4, "ftol": 1e-4, "gtol": 1e-10}
+    #: evaluations, 126 solves for an added-mass refit); steps of 1e-3 relative are far below
+    #: every 1-sigma of such fits (EI to ~50-150 % with a nuisance parameter beside it), and a
+    #: cost change of 1e-3 relative is ~0.03 in chi^2: the diagnosis' AICc differences moved by
+    #: at most 0.07 against 1e-4 (its "clearly better" is -4), for 258 exact solves against 318
+    EXACT_TOL = {"xtol": 1e-3, "ftol": 1e-3, "gtol": 1e-10}
 
     def __init__(self, cfg, elements=None, jobs=1, lattice=0.2, executor=None):
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
