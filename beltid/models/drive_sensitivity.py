@@ -78,6 +78,40 @@ def _dynamic_tangent(system, q_full):
     return triplets_to_csr(tK, system.free_index, system.n_dof, dense=True)
 
 
+def _statics_factor(system, ss, q0, L0, match):
+    """The factorised statics operator of a solved drive: K_s (static tangent at the
+    equilibrium), bordered with the belt-length column -f_L = -df/dL|_q and the centre-distance
+    row c when the belt length is matched. The same for every parameter direction, so it is
+    built once per solved system (cached in ``system.info``; 2 assemblies, 1 tangent and 1 LU,
+    ~26 ms at 96 elements, which every direction repeated before)."""
+    from beltid.ancf.drive import drive_variant
+
+    key = ("statics_factor", float(L0), bool(match))
+    cached = system.info.get("_sensitivity_cache")
+    if cached is not None and cached[0] == key and np.array_equal(cached[1], q0):
+        return cached[2]
+    fs = ss.free
+    Ks = ss.force_jacobians_full_base(q0[fs], q0, 0.0)
+    if match:
+        hL = STATIC_STEP * L0
+        f_L = (_static_forces(drive_variant(system, belt_length=L0 + hL), q0)
+               - _static_forces(drive_variant(system, belt_length=L0 - hL), q0)) / (2 * hL)
+        p1, p2 = system.pulleys[0], system.pulleys[1]
+        c = np.zeros(fs.size)
+        ix = ss.free_index[p2.dofs[0]]
+        if ix < 0:
+            raise InputError("drive sensitivities with a matched centre distance need a free slider")
+        c[ix] = 1.0
+        if ss.free_index[p1.dofs[0]] >= 0:
+            c[ss.free_index[p1.dofs[0]]] = -1.0
+        A = sp.bmat([[Ks, sp.csr_matrix(-f_L[:, None])], [sp.csr_matrix(c[None, :]), None]], format="csc")
+        lu = spla.splu(A)
+    else:
+        lu = spla.splu(Ks.tocsc())
+    system.info["_sensitivity_cache"] = (key, np.array(q0, copy=True), lu)
+    return lu
+
+
 def parameter_derivatives(system, changes, step, K0=None):
     """Total derivatives (dq_full, dL, dK, dM) of the equilibrium and of the dynamic tangent and
     mass matrices of a solved drive along one parameter p: ``changes(d)`` gives the build
@@ -100,26 +134,14 @@ def parameter_derivatives(system, changes, step, K0=None):
     d1 = step * (STATIC_STEP / REL_STEP)
     f_p = (_static_forces(drive_variant(system, **changes(d1)), q0)
            - _static_forces(drive_variant(system, **changes(-d1)), q0)) / (2 * d1)
-    Ks = ss.force_jacobians_full_base(q0[fs], q0, 0.0)
     dL = 0.0
     L0 = rec["belt_length_m"]
+    lu = _statics_factor(system, ss, q0, L0, rec["match"])
     if rec["match"]:
-        hL = STATIC_STEP * L0
-        f_L = (_static_forces(drive_variant(system, belt_length=L0 + hL), q0)
-               - _static_forces(drive_variant(system, belt_length=L0 - hL), q0)) / (2 * hL)
-        p1, p2 = system.pulleys[0], system.pulleys[1]
-        c = np.zeros(fs.size)
-        ix = ss.free_index[p2.dofs[0]]
-        if ix < 0:
-            raise InputError("drive sensitivities with a matched centre distance need a free slider")
-        c[ix] = 1.0
-        if ss.free_index[p1.dofs[0]] >= 0:
-            c[ss.free_index[p1.dofs[0]]] = -1.0
-        A = sp.bmat([[Ks, sp.csr_matrix(-f_L[:, None])], [sp.csr_matrix(c[None, :]), None]], format="csc")
-        sol = spla.splu(A).solve(np.concatenate([f_p, [0.0]]))
+        sol = lu.solve(np.concatenate([f_p, [0.0]]))
         dq_s, dL = sol[:-1], float(sol[-1])
     else:
-        dq_s = spla.splu(Ks.tocsc()).solve(f_p)
+        dq_s = lu.solve(f_p)
     dq = np.zeros(system.n_full)
     dq[fs] = dq_s
     Kpm, Mpm = [], []
