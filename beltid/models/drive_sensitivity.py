@@ -129,6 +129,13 @@ def parameter_derivatives(system, changes, step, K0=None):
     state = system.info["static_state"]
     rec = system.info["assembly"]
     q0 = np.asarray(state.q_full, float)
+    if getattr(changes, "inertial_only", False):
+        # a parameter of the mass matrix alone (a point mass or its position without gravity):
+        # no static force, so dq = dL = 0, and no force at all, so dK = 0; dM by differences
+        Mpm = [drive_variant(system, **changes(sgn * step)).mass_matrix().toarray()
+               for sgn in (1.0, -1.0)]
+        dM = (Mpm[0] - Mpm[1]) / (2 * step)
+        return np.zeros(system.n_full), 0.0, np.zeros_like(dM), 0.5 * (dM + dM.T)
     ss = static_variant(system)
     fs = ss.free
     d1 = step * (STATIC_STEP / REL_STEP)
@@ -204,6 +211,9 @@ def mass_changes(system, i):
         out[i] = (x, m + d)
         return {"point_masses": out}
 
+    # without gravity a point mass enters the mass matrix only (parameter_derivatives skips
+    # the statics and the tangents for it)
+    changes.inertial_only = not system.info["assembly"]["kw"].get("gravity", False)
     return changes, 1e-4 * max(m, 1e-3)
 
 
@@ -218,6 +228,9 @@ def position_changes(system, i):
         out[i] = (x + d, m)
         return {"point_masses": out}
 
+    # without gravity a point mass enters the mass matrix only (parameter_derivatives skips
+    # the statics and the tangents for it)
+    changes.inertial_only = not system.info["assembly"]["kw"].get("gravity", False)
     return changes, 1e-5
 
 
