@@ -356,7 +356,8 @@ class DriveFrequencySolver:
                     self.want_tension, self.want_masses, self.want_positions = keep
             parts = []
             for i in range(3):
-                have = all(self.dfdF[(Fk, masses, n_modes, E)][i] is not None for E in Es)
+                have = all(self.dfdF.get((Fk, masses, n_modes, E)) is not None
+                           and self.dfdF[(Fk, masses, n_modes, E)][i] is not None for E in Es)
                 if not have or (i > 0 and not masses):
                     parts.append(None)
                 elif i == 0:
@@ -382,8 +383,13 @@ class DriveFrequencySolver:
 
     def _support(self, EI):
         """The exact solves behind the value at EI and their linear weights in ln EI."""
-        if not self.lattice or self.exact or not EI > 0:
-            return ([EI, 1e-4 * self.LATTICE_ORIGIN], [1.0, 0.0]) if not EI > 0 else ([EI], [1.0])
+        if not EI > 0:
+            # EI = 0 (a bound, where dogbox lands): no sensitivities there (EI's relative step
+            # is 0); those of the forward-difference point 1e-4 of the lattice origin, which
+            # _evaluate solves with them (different by ~1e-7 N m^2 times d^2 f/dEI dp)
+            return [1e-4 * self.LATTICE_ORIGIN], [1.0]
+        if not self.lattice or self.exact:
+            return [EI], [1.0]
         du = np.log1p(self.lattice)
         x = np.log(EI / self.LATTICE_ORIGIN) / du
         k = int(np.floor(x))
