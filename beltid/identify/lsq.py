@@ -65,6 +65,13 @@ def _tolerances(tol) -> dict:
     return {"xtol": tol, "ftol": tol, "gtol": tol}
 
 
+def weights(sigma, n: int):
+    """(known, w): the residual weights 1/sigma of :func:`fit` when every 1-sigma is finite and
+    positive (known), else ones (the scale then comes from the residuals)."""
+    known = sigma is not None and bool(np.all(np.isfinite(sigma))) and bool(np.all(np.asarray(sigma) > 0))
+    return known, (1.0 / np.asarray(sigma, dtype=float) if known else np.ones(n))
+
+
 def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale=None,
         max_nfev=200, diff_step=None, jac=None, tol=1e-12, method="trf") -> LsqResult:
     """Minimise sum(((data - predict(x)) / sigma)^2) over x within [lower, upper].
@@ -79,8 +86,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     """
     data = np.asarray(data, dtype=float)
     x0 = np.asarray(x0, dtype=float)
-    known = sigma is not None and np.all(np.isfinite(sigma)) and np.all(np.asarray(sigma) > 0)
-    w = 1.0 / np.asarray(sigma, dtype=float) if known else np.ones_like(data)
+    known, w = weights(sigma, len(data))
     lower = np.full(len(x0), -np.inf) if lower is None else np.asarray(lower, dtype=float)
     upper = np.full(len(x0), np.inf) if upper is None else np.asarray(upper, dtype=float)
 

@@ -183,8 +183,7 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         neutral = neutral_values(effects)
         added = [s for s in specs if s.name not in base_values]
         if added and all(s.lower < neutral.get(s.name, np.nan) < s.upper for s in added):
-            w = (1.0 / np.asarray(table.uncertainty_Hz, float)
-                 if noise_info(table)["sigma"] is not None else np.ones(len(f)))
+            _, w = lsq.weights(table.uncertainty_Hz, len(f))   # the fit's own chi^2
             with drive_solver.exact_solves():          # as the fit below: the solves are reused
                 r0 = (f - predict({s.name: s.start for s in specs}, F, mode)) * w
             if not (np.all(np.isfinite(r0)) and float(r0 @ r0) <= base_chi2):

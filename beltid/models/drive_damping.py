@@ -165,15 +165,23 @@ class DriveDampingModel(TransducerEffects):
             self.prepared[(F, masses, n_orders)] = prep
             self.states.setdefault(F, prep.state)
 
-    def __call__(self, values, tension_N, mode):
+    def _call(self, values, tension_N, mode):
+        """(F, mode, effective F, masses, n_orders, alpha, beta, eta) of a call with its tensions
+        prepared, or None when the effects make the model undefined."""
         inputs = self._inputs(values, tension_N, mode)
         if inputs is None:
-            return np.full(np.shape(tension_N), np.nan)
+            return None
         v, es, F, mode, Feff = inputs
         masses = self.masses(v, es)
         n = max(self.n_orders, int(mode.max()))
         self.prepare(np.unique(Feff), masses, n)
-        a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
+        return F, mode, Feff, masses, n, float(v["alpha"]), float(v["beta"]), es.extra_damping()
+
+    def __call__(self, values, tension_N, mode):
+        call = self._call(values, tension_N, mode)
+        if call is None:
+            return np.full(np.shape(tension_N), np.nan)
+        F, mode, Feff, masses, n, a, b, eta = call
         out = np.empty(F.shape)
         for Fk in np.unique(Feff):
             xi, _, worst = order_damping(self.prepared[(float(Fk), masses, n)], a, b, eta, n)
@@ -190,14 +198,10 @@ class DriveDampingModel(TransducerEffects):
         the fit differences any other parameter. {} where the effects make the model undefined."""
         from beltid.models.drive_sensitivity import order_damping_sensitivities
 
-        inputs = self._inputs(values, tension_N, mode)
-        if inputs is None:
+        call = self._call(values, tension_N, mode)
+        if call is None:
             return {}
-        v, es, F, mode, Feff = inputs
-        masses = self.masses(v, es)
-        n = max(self.n_orders, int(mode.max()))
-        self.prepare(np.unique(Feff), masses, n)
-        a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
+        F, mode, Feff, masses, n, a, b, eta = call
         out = {"alpha": np.empty(F.shape), "beta": np.empty(F.shape)}
         for Fk in np.unique(Feff):
             d = order_damping_sensitivities(self.prepared[(float(Fk), masses, n)], a, b, eta, n)

@@ -58,10 +58,6 @@ STATIC_STEP = 1e-5
 DEGENERATE = 1e-7
 
 
-def _dense(a):
-    return a.toarray() if sp.issparse(a) else np.asarray(a)
-
-
 def _static_forces(system, q_full):
     from beltid.ancf.static import static_variant
 
@@ -247,19 +243,20 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
     :func:`mass_changes`), from the same modes; with ``positions`` also ``df_dx`` (Hz/m, one
     array per point mass, :func:`position_changes`). ``masses`` (default: as ``tension``)
     switches the d f/d m directions on their own; a direction not asked for is None."""
+    from beltid.ancf.drive import tension_changes
+
     if changes is None:
         changes, step = EI_changes(system)
     masses = tension if masses is None else bool(masses)
     directions = [(changes, step)]
     n_masses = len(system.info["assembly"]["kw"]["point_masses"])
     groups = {}                       # name -> slice of the directions
-    for name, on, dirs in (
-            ("df_dF", tension, lambda: [__import__("beltid.ancf.drive", fromlist=["x"])
-                                        .tension_changes(system)]),
-            ("df_dm", masses, lambda: [mass_changes(system, i) for i in range(n_masses)]),
-            ("df_dx", positions, lambda: [position_changes(system, i) for i in range(n_masses)])):
+    for name, on, make in (("df_dF", tension, lambda: [tension_changes(system)]),
+                           ("df_dm", masses, lambda: [mass_changes(system, i) for i in range(n_masses)]),
+                           ("df_dx", positions,
+                            lambda: [position_changes(system, i) for i in range(n_masses)])):
         if on:
-            d = dirs()
+            d = make()
             groups[name] = slice(len(directions), len(directions) + len(d))
             directions += d
     res = _orders_sensitivity(system, n, method, n_search, directions)
