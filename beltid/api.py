@@ -180,13 +180,28 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
     (``tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]``), path or DataFrame.
     ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
     each candidate effect and rank them (``result.extra["diagnosis"]``)."""
+    cfg = load_config(config, set)
+    pool = None
+    if model == "drive" and method == "linear":
+        from beltid.models.drive import start_pool
+
+        # the workers start up (~1 s: simulator imports, compiled kernels) while this process
+        # imports the fitting layer and reads the table
+        pool = start_pool(cfg, jobs)
+    try:
+        return _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool)
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
     from beltid.effects import resolve_effects
     from beltid.identify.diagnose import candidates_for, rank_effects
     from beltid.identify.span_ei import fit_ei as _fit
     from beltid.identify.span_ei import fit_ei_time_route
     from beltid.io import read_frequencies
 
-    cfg = load_config(config, set)
     eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
     table = read_frequencies(freqs)
     if method == "time" and model != "drive":
@@ -195,7 +210,7 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
     if model == "drive":
         from beltid.models.drive import DriveFrequencySolver
 
-        solver = DriveFrequencySolver(cfg, elements=elements, jobs=jobs)
+        solver = DriveFrequencySolver(cfg, elements=elements, jobs=jobs, executor=pool)
         if method == "time":
             from beltid.models.drive_time import FreeResponseSolver
 

@@ -22,7 +22,7 @@ import weakref
 from concurrent.futures import ProcessPoolExecutor
 
 
-def _init_worker():
+def _init_worker(warm_up=None):
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     try:
@@ -31,6 +31,15 @@ def _init_worker():
         threadpool_limits(1)
     except ImportError:  # threadpoolctl is a dependency; keep workers usable without it anyway
         pass
+    if warm_up is not None:
+        try:
+            warm_up()
+        except Exception:  # noqa: BLE001 -- a warm-up only fills caches; the jobs report errors
+            pass
+
+
+def _ready():
+    return os.getpid()
 
 
 def _is_terminal(stream) -> bool:
@@ -105,9 +114,13 @@ class Executor:
     """Map a picklable function over items, in-process or in a reusable process pool.
 
     ``progress``: None (default) shows progress for batches of more than one item, True always,
-    False never (and no summary line). See the module docstring for where it goes."""
+    False never (and no summary line). See the module docstring for where it goes.
+    ``warm_up``: a picklable callable each worker process runs once when it starts (imports,
+    compiled-kernel caches), so that with :meth:`start` called early it overlaps the caller's own
+    start-up instead of delaying the first jobs; its errors are ignored (the jobs report theirs)."""
 
-    def __init__(self, jobs: int = 1, progress: bool | None = None, desc: str = "beltid"):
+    def __init__(self, jobs: int = 1, progress: bool | None = None, desc: str = "beltid",
+                 warm_up=None):
         if jobs < 1:
             from beltid.errors import InputError
 
@@ -118,6 +131,20 @@ class Executor:
         self._pool = None
         self._attached = False
         self._summary = progress is not False
+        self.warm_up = warm_up
+
+    def _ensure_pool(self):
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.jobs, initializer=_init_worker,
+                                             initargs=(self.warm_up,))
+        return self._pool
+
+    def start(self) -> Executor:
+        """Start the worker processes now (they run ``warm_up`` while the caller goes on); a
+        no-op with one job. Returns the executor."""
+        if self.jobs > 1 and self._pool is None:
+            self._ensure_pool().submit(_ready)    # a submit launches the pool's processes
+        return self
 
     def _attach(self):
         if not self._attached:
@@ -135,9 +162,8 @@ class Executor:
                 out.append(fn(it))
                 _PROGRESS.update()
             return out
-        if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.jobs, initializer=_init_worker)
-        futures = [self._pool.submit(fn, it) for it in items]
+        pool = self._ensure_pool()
+        futures = [pool.submit(fn, it) for it in items]
         out = []
         for fut in futures:
             out.append(fut.result())

@@ -60,6 +60,40 @@ class Triplets:
         r, c, v = self.arrays()
         fr, fc = free_index[r], free_index[c]
         keep = (fr >= 0) & (fc >= 0)
-        A = sp.coo_matrix((v[keep], (fr[keep], fc[keep])), shape=(n_free, n_free)).tocsr()
-        A.sum_duplicates()
+        return _PATTERNS.csr(fr[keep] * n_free + fc[keep], v[keep], n_free)
+
+
+class _PatternCache:
+    """COO -> CSR with the sparsity pattern's sort done once. A solver assembles the same
+    structure again and again (every Newton step, every parameter variant); scipy's COO -> CSR
+    sorts and sums ~60k duplicates each time (2.7 ms of a 7.6 ms tangent at 96 elements). Here a
+    structure seen before (the same linear indices, compared exactly) is summed by one
+    ``np.bincount`` on its cached map to the CSR slots (~0.3 ms); a new one is sorted once and
+    kept (the last few, since contact sets change between solves)."""
+
+    SIZE = 8
+
+    def __init__(self):
+        self.entries = {}
+
+    def csr(self, lin, vals, n):
+        key = (int(n), int(lin.size))
+        hit = self.entries.get(key)
+        if hit is None or not np.array_equal(hit[0], lin):
+            uniq, inverse = np.unique(lin, return_inverse=True)
+            rows = uniq // n
+            indptr = np.zeros(n + 1, dtype=np.int32)
+            np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+            hit = (lin.copy(), inverse.astype(np.intp), indptr, (uniq % n).astype(np.int32))
+            if len(self.entries) >= self.SIZE:
+                self.entries.pop(next(iter(self.entries)))
+            self.entries[key] = hit
+        _, inverse, indptr, indices = hit
+        data = np.bincount(inverse, weights=vals, minlength=indices.size)
+        A = sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=(n, n))
+        A.has_sorted_indices = True
+        A.has_canonical_format = True
         return A
+
+
+_PATTERNS = _PatternCache()

@@ -28,6 +28,8 @@ evaluating the old cubic field at the new nodes (:func:`_transfer`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import ConvergenceError, InputError
@@ -90,17 +92,18 @@ def _half_lengths(L, n, Z, alpha):
     h(x) = h0 + alpha (x - Z) (growth ratio ~1 + alpha per element). h0 solves
     n = Z/h0 + ln(1 + alpha (L - Z)/h0)/alpha; the node positions invert the element count
     N(x) = int_0^x dx/h, so they are smooth functions of Z."""
-    Z = min(max(Z, 0.0), L)
+    L, Z, alpha = float(L), min(max(float(Z), 0.0), float(L)), float(alpha)
 
     def count(h0):
-        return Z / h0 + np.log1p(alpha * (L - Z) / h0) / alpha
+        return Z / h0 + math.log1p(alpha * (L - Z) / h0) / alpha
 
     # safeguarded Newton on ln h0 (count() falls monotonically with h0): 5-8 steps to round-off,
-    # the same h0 as the former 200-step geometric bisection on [1e-9 L, L] to ~1e-15
-    lo, hi = np.log(1e-9 * L), np.log(L)
-    u = np.log(L / n)
+    # the same h0 as the former 200-step geometric bisection on [1e-9 L, L] to ~1e-15; scalar
+    # math, not numpy (numpy's scalar calls made this 16 ms of a 200 ms drive solve)
+    lo, hi = math.log(1e-9 * L), math.log(L)
+    u = math.log(L / n)
     for _ in range(100):
-        h = np.exp(u)
+        h = math.exp(u)
         g = count(h) - n
         if g > 0:
             lo = u
@@ -114,7 +117,7 @@ def _half_lengths(L, n, Z, alpha):
             u = u_new
             break
         u = u_new
-    h0 = np.exp(u)
+    h0 = math.exp(u)
     j = np.arange(n + 1, dtype=float)
     nz = Z / h0
     x = np.where(j <= nz, j * h0, Z + h0 * np.expm1(alpha * (j - nz)) / alpha)
@@ -235,7 +238,7 @@ def build_drive(tension: float = 198.0, n_elements: int = 96, *, graded: bool = 
     n // 4) graded towards the tangent points (``arc_grading``, middle/end element length) and the
     spans graded towards their ends (``span_grading``); see :func:`drive_mesh_coordinates`.
     ``initial_state``: the ``static_state`` of a drive built with the same mesh options (e.g. at a
-    nearby EI): its equilibrium and belt length start the static solve (continuation; 2-3x fewer
+    nearby EI; any object with its ``q_full`` and ``info``): its equilibrium and belt length start the static solve (continuation; 2-3x fewer
     Newton iterations). The result does not depend on it beyond the solver tolerance.
     ``mesh_EI``: the EI (N m^2) that places the lift-off mesh (default: ``EI``); set it to hold the
     mesh while EI varies (fixed-geometry derivatives, :mod:`beltid.models.drive_sensitivity`).

@@ -1,16 +1,33 @@
-"""Input layer: readers and validators for every input of docs/data.md (see :mod:`beltid.io.readers`)."""
+"""Input layer: readers and validators for every input of docs/data.md (see :mod:`beltid.io.readers`).
 
-from beltid.io.config import Config, load_config, read_manifest
-from beltid.io.csvtable import RawTable, read_bytes, read_csv
-from beltid.io.readers import (check_time_axis, detect_kind, read_damping, read_decay,
-                               read_force_response, read_frequencies, read_frf, read_modal,
-                               read_timeseries, sampling_jitter)
-from beltid.io.types import (FRF, DampingTable, DecaySeries, FrequencyTable, ModalTable,
-                             Specimen, TimeSeries)
+The names below are imported on first use (PEP 562), so that ``beltid.io.config`` -- which a
+worker process needs to set up a simulator -- does not import pandas (~0.3 s) with the readers.
+"""
 
-__all__ = [
-    "Config", "load_config", "read_manifest", "RawTable", "read_bytes", "read_csv",
-    "check_time_axis", "detect_kind", "read_damping", "read_decay", "read_force_response",
-    "read_frequencies", "read_frf", "read_modal", "read_timeseries", "sampling_jitter", "FRF",
-    "DampingTable", "DecaySeries", "FrequencyTable", "ModalTable", "Specimen", "TimeSeries",
-]
+import importlib
+
+_EXPORTS = {
+    "beltid.io.config": ("Config", "load_config", "read_manifest"),
+    "beltid.io.csvtable": ("RawTable", "read_bytes", "read_csv"),
+    "beltid.io.readers": ("check_time_axis", "detect_kind", "read_damping", "read_decay",
+                          "read_force_response", "read_frequencies", "read_frf", "read_modal",
+                          "read_timeseries", "sampling_jitter"),
+    "beltid.io.types": ("FRF", "DampingTable", "DecaySeries", "FrequencyTable", "ModalTable",
+                        "Specimen", "TimeSeries"),
+}
+_WHERE = {name: mod for mod, names in _EXPORTS.items() for name in names}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name):
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'beltid.io' has no attribute {name!r}")
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

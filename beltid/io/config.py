@@ -11,7 +11,6 @@ from pathlib import Path
 from beltid import units
 from beltid.defaults import DEFAULT_CONFIG
 from beltid.errors import InputError
-from beltid.io.csvtable import read_bytes
 from beltid.io.types import Specimen
 
 
@@ -45,6 +44,8 @@ def load_config(path=None, overrides=()) -> Config:
     data = copy.deepcopy(DEFAULT_CONFIG)
     text, source = "", "<defaults>"
     if path is not None:
+        from beltid.io.csvtable import read_bytes  # pandas: imported only to read a file
+
         raw, source = read_bytes(path)
         text = raw.decode("utf-8", errors="replace")
         try:
@@ -239,6 +240,8 @@ def read_manifest(path) -> tuple[dict, list[Specimen]]:
 
     File paths are resolved relative to the manifest.
     """
+    from beltid.io.csvtable import read_bytes
+
     raw, source = read_bytes(path)
     try:
         data = tomllib.loads(raw.decode("utf-8"))

@@ -18,6 +18,7 @@ are free of that round-off noise; a fit with further parameters solves every ite
 from __future__ import annotations
 
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,6 +39,21 @@ def drive_options(cfg, elements=None) -> dict:
     return dict(n_elements=n, EA=mat["EA"], cA=mat["cA"], rho=mat["rho"], **drive_rig_options(cfg))
 
 
+class ContinuationState(NamedTuple):
+    """A solved drive's static state as plain data (the fields of
+    :class:`beltid.ancf.static.StaticState`, which :func:`beltid.ancf.build_drive` accepts as
+    ``initial_state``). Workers return it instead of a StaticState because unpickling that class
+    imports the simulator (numba, ~0.5 s) into the fitting process, which never runs it: measured
+    with ``--jobs 2``, the import held the parent's GIL and the pool's feeder thread idled both
+    workers for 0.46 s."""
+
+    q_full: np.ndarray
+    q: np.ndarray
+    residual_norm: float
+    iterations: int
+    info: dict
+
+
 def _solve_linear(task):
     """(F, EI, masses, n_modes, options, pairs, start[, derivative]) -> (upper-span frequencies
     (Hz) by linearised modes, their derivatives d f/d EI (Hz per N m^2, whole belt; None without
@@ -45,12 +61,12 @@ def _solve_linear(task):
     the state's ``info`` holds ``df_dF`` (Hz/N), ``df_dm`` (Hz/kg), ``df_dx`` (Hz/m) where asked,
     None where not).
 
-    ``start``: a StaticState of the same tension (continuation), optionally carrying a
+    ``start``: a :class:`ContinuationState` of the same tension (continuation), optionally carrying a
     first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
     derivative): the start is then q + dq (EI - EI_0) and L + dL (EI - EI_0), already on the new
     lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
     second-order error. Module-level so that a process pool can pickle it."""
-    from beltid.ancf import StaticState, build_drive, upper_span_frequencies
+    from beltid.ancf import build_drive, upper_span_frequencies
 
     F, EI, masses, n, opts, pairs, start = task[:7]
     # True (d f/d EI), or a dict of flags for more: {"tension": d f/d F, "masses": d f/d m,
@@ -79,21 +95,43 @@ def _solve_linear(task):
                 info[key] = (None if extra[key] is None else [np.asarray(d) for d in extra[key]])
     else:
         f = upper_span_frequencies(system, n, method=method)
-    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
+    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations, info)
     return np.asarray(f), df, light
+
+
+def warm_up_worker(options, pairs):
+    """A worker's start-up before its first drive solve: imports the simulator and loads numba's
+    cached kernels by solving the drive of ``options`` (:func:`drive_options`) cut to 16
+    elements, one mode, with the EI derivative, so that every code path of :func:`_solve_linear`
+    has run once. Measured in a fresh process: the first 96-element solve took 1.27 s against
+    0.29 s for the next; after this warm-up (1.1 s) it takes 0.29 s. Run in each worker while the
+    fitting process is still reading its input (:func:`start_pool`)."""
+    _solve_linear((300.0, 0.01, (), 1, dict(options, n_elements=16), pairs, None, True))
+
+
+def start_pool(cfg, jobs, desc="drive model"):
+    """An :class:`beltid.executor.Executor` of ``jobs`` processes for the drive solves of ``cfg``,
+    started now with :func:`warm_up_worker` (None for one job): the workers' ~1 s of start-up
+    then overlaps the caller's imports and input reading. Pass it to the solvers' ``executor``
+    and close it when done."""
+    if jobs is None or int(jobs) <= 1:
+        return None
+    from functools import partial
+
+    warm = partial(warm_up_worker, drive_options(cfg), str(cfg["simulator"].get("mode_pairs",
+                                                                                "weighted")))
+    return Executor(jobs, desc=desc, warm_up=warm).start()
 
 
 def _predicted_start(start, EI):
     """The continuation start at EI from a stored state (first-order predictor when it has one)."""
     if start is None or "predictor" not in start.info:
         return start
-    from beltid.ancf import StaticState
-
     EI0, dq, dL = start.info["predictor"]
     d = EI - EI0
     q = start.q_full + d * dq
     info = {"belt_length_m": start.info["belt_length_m"] + d * dL, "mesh_X": None}
-    return StaticState(q, q, start.residual_norm, 0, info)
+    return ContinuationState(q, q, start.residual_norm, 0, info)
 
 
 class DriveFrequencySolver:
@@ -147,7 +185,7 @@ class DriveFrequencySolver:
         self.cache: dict = {}            # (F, EI, masses, n_modes) -> (f, df/dEI)
         self.dfdF: dict = {}             # (F, masses, n_modes, EI solved) -> d f/d F or None
         self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
-        self.states: dict = {}           # (tension, masses) -> [(EI, StaticState)] for continuation
+        self.states: dict = {}           # (tension, masses) -> [(EI, ContinuationState)] for continuation
         self.exact_cache: dict = {}      # (F, EI, masses, n_modes) -> (f, df/dEI), exact solves
         self.exact = False               # every EI solved exactly (see exact_solves)
         self.n_solves = 0
@@ -192,10 +230,7 @@ class DriveFrequencySolver:
             return None
         Fo = min(other)[1]
         st = self.states[(Fo, masses)][-1][1]
-        from beltid.ancf import StaticState
-
-        info = {k: v for k, v in st.info.items() if k != "predictor"}
-        return StaticState(st.q_full, st.q, st.residual_norm, st.iterations, info)
+        return st._replace(info={k: v for k, v in st.info.items() if k != "predictor"})
 
     def _node_EI(self, k):
         return self.LATTICE_ORIGIN * np.exp(k * np.log1p(self.lattice))

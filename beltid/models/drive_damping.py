@@ -64,7 +64,8 @@ def _prepare(task):
     that a process pool can pickle it."""
     import scipy.sparse as sp
 
-    from beltid.ancf import StaticState, build_drive, linearise, upper_span_frequencies
+    from beltid.ancf import build_drive, linearise, upper_span_frequencies
+    from beltid.models.drive import ContinuationState
 
     F, EI, masses, n, opts, pairs, start = task
     system = build_drive(F, EI=EI, alpha=0.0, beta=0.0, point_masses=[(x, m) for m, x in masses],
@@ -77,8 +78,8 @@ def _prepare(task):
     KM = system._tKM.to_csr(system.free_index, nd)
     mats = DampingMatrices(sp.csr_matrix(lin.M), sp.csr_matrix(lin.K), MB, KM, sp.csr_matrix(lin.C))
     st = system.info["static_state"]
-    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
-                        {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
+    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations,
+                              {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
     return PreparedDrive(float(F), mats, np.asarray(md.frequency_Hz), np.real(md.shapes),
                          np.asarray(W), method, np.asarray(f), int(nd), light)
 

@@ -78,7 +78,8 @@ def prepare_drive_frf(task) -> PreparedDriveFRF:
 
     import scipy.sparse as sp
 
-    from beltid.ancf import StaticState, build_drive, linearise, point_vectors, span_point
+    from beltid.ancf import build_drive, linearise, point_vectors, span_point
+    from beltid.models.drive import ContinuationState
 
     F, EI, masses, force_at_m, sensors, opts, start = task
     t0 = time.perf_counter()
@@ -96,8 +97,8 @@ def prepare_drive_frf(task) -> PreparedDriveFRF:
     b = point_vectors(lin, [X_f], "transverse")[0]
     c = point_vectors(lin, X_s, "transverse")
     st = system.info["static_state"]
-    light = StaticState(st.q_full, st.q, st.residual_norm, st.iterations,
-                        {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
+    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations,
+                              {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
     return PreparedDriveFRF(float(F), float(EI), mats, b, c, tuple(n for n, _ in sensors), L_up,
                             light, time.perf_counter() - t0)
 

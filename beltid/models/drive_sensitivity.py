@@ -127,11 +127,9 @@ def parameter_derivatives(system, changes, step, K0=None):
     q0 = np.asarray(state.q_full, float)
     if getattr(changes, "inertial_only", False):
         # a parameter of the mass matrix alone (a point mass or its position without gravity):
-        # no static force, so dq = dL = 0, and no force at all, so dK = 0; dM by differences
-        Mpm = [drive_variant(system, **changes(sgn * step)).mass_matrix().toarray()
-               for sgn in (1.0, -1.0)]
-        dM = (Mpm[0] - Mpm[1]) / (2 * step)
-        return np.zeros(system.n_full), 0.0, np.zeros_like(dM), 0.5 * (dM + dM.T)
+        # no static force, so dq = dL = 0, and no force at all, so dK = 0; dM exact
+        dM = changes.mass_derivative()
+        return np.zeros(system.n_full), 0.0, np.zeros_like(dM), dM
     ss = static_variant(system)
     fs = ss.free
     d1 = step * (STATIC_STEP / REL_STEP)
@@ -165,16 +163,31 @@ def eigenvalue_derivatives(M, shapes, eigenvalues, dK, dM):
     return (np.einsum("ij,ij->j", V, dK @ V) - eigenvalues * np.einsum("ij,ij->j", V, dM @ V)) / mm
 
 
-def eigenvector_derivative(K, M, phi, lam, dK, dM, dlam):
+def nelson_factor(K, M, phi, lam):
+    """(LU, k) of Nelson's operator for the eigenpair (lam, phi) of the symmetric pencil (K, M)
+    (sparse matrices): K - lam M with row and column k -- the largest component of phi -- replaced
+    by the unit vector. The same for every parameter direction, so it is factorised once per mode
+    (:func:`eigenvector_derivative`'s ``factor``)."""
+    k = int(np.argmax(np.abs(phi)))
+    d = np.ones(phi.size)
+    d[k] = 0.0
+    D = sp.diags(d)
+    A = D @ (K - lam * M) @ D + sp.csc_matrix(([1.0], ([k], [k])), shape=(phi.size, phi.size))
+    return spla.splu(sp.csc_matrix(A)), k       # banded: sparse LU, ~1 ms at 96 elements
+
+
+def eigenvector_derivative(K, M, phi, lam, dK, dM, dlam, factor=None):
     """Nelson's method: d phi of a mass-normalised (phi^T M phi = 1) eigenvector of the symmetric
     pencil (K, M), from (K - lam M) v = -(dK - lam dM - dlam M) phi with the largest component
-    of v held at 0, then d phi = v + c phi, c = -phi^T M v - phi^T dM phi / 2."""
+    of v held at 0, then d phi = v + c phi, c = -phi^T M v - phi^T dM phi / 2. ``factor``: the
+    :func:`nelson_factor` of (K, M, phi, lam), if already computed (else K, M sparse or dense)."""
+    if factor is None:
+        factor = nelson_factor(sp.csc_matrix(K), sp.csc_matrix(M), phi, lam)
+    lu, k = factor
     rhs = -(dK @ phi - lam * (dM @ phi) - dlam * (M @ phi))
-    k = int(np.argmax(np.abs(phi)))
-    keep = np.arange(phi.size) != k
-    A = sp.csc_matrix(K - lam * M)[keep][:, keep]       # banded: sparse LU, ~1 ms at 96 elements
-    v = np.zeros_like(phi)
-    v[keep] = spla.splu(sp.csc_matrix(A)).solve(rhs[keep])
+    rhs[k] = 0.0
+    v = lu.solve(rhs)
+    v[k] = 0.0
     c = -phi @ (M @ v) - 0.5 * phi @ (dM @ phi)
     return v + c * phi
 
@@ -197,6 +210,35 @@ def EI_changes(system):
     return changes, REL_STEP * EI
 
 
+def _point_mass_dM(system, i, what):
+    """Exact derivative (dense, free DOFs) of the mass matrix of a drive along the mass (kg,
+    ``what="mass"``) or the position (m along the stretched upper span, ``"position"``) of its
+    i-th point mass. The mass m sits at material coordinate X = x / lambda
+    (:meth:`beltid.ancf.system.MechanicalSystem.add_span_point_masses`) and adds m S(X)^T S(X)
+    to M (S the 2 x 8 shape-function matrix, docs/model.md (1)), so dM/dm = S^T S and
+    dM/dx = m (S'^T S + S^T S') / lambda, S' = dS/dX (the cubic Hermite field is C^1, so S' is
+    continuous across nodes). Replaces the central differences of two assembled variants (~9 ms
+    per direction at 96 elements); agrees with them to their truncation error."""
+    from beltid.ancf.element import S_matrix, shape_functions
+
+    kw = system.info["assembly"]["kw"]
+    x, m = [tuple(p) for p in kw["point_masses"]][i]
+    lam = float(kw["lam"])
+    j, xi = system.mesh.locate(x / lam)
+    N, dN, _ = shape_functions(xi[0], system.elements.L[j[0]])
+    S = S_matrix(N)
+    if what == "mass":
+        B = S.T @ S
+    else:
+        Sp = S_matrix(dN)
+        B = m * (Sp.T @ S + S.T @ Sp) / lam
+    fi = system.free_index[system.conn[j[0]]]
+    keep = fi >= 0
+    dM = np.zeros((system.n_dof, system.n_dof))
+    np.add.at(dM, (fi[keep][:, None], fi[keep][None, :]), B[np.ix_(keep, keep)])
+    return dM
+
+
 def mass_changes(system, i):
     """(changes(d), step) of the mass (kg) of the i-th point mass of a drive."""
     pm = [tuple(p) for p in system.info["assembly"]["kw"]["point_masses"]]
@@ -208,8 +250,9 @@ def mass_changes(system, i):
         return {"point_masses": out}
 
     # without gravity a point mass enters the mass matrix only (parameter_derivatives skips
-    # the statics and the tangents for it)
+    # the statics and the tangents for it, and takes dM exact)
     changes.inertial_only = not system.info["assembly"]["kw"].get("gravity", False)
+    changes.mass_derivative = lambda: _point_mass_dM(system, i, "mass")
     return changes, 1e-4 * max(m, 1e-3)
 
 
@@ -225,8 +268,9 @@ def position_changes(system, i):
         return {"point_masses": out}
 
     # without gravity a point mass enters the mass matrix only (parameter_derivatives skips
-    # the statics and the tangents for it)
+    # the statics and the tangents for it, and takes dM exact)
     changes.inertial_only = not system.info["assembly"]["kw"].get("gravity", False)
+    changes.mass_derivative = lambda: _point_mass_dM(system, i, "position")
     return changes, 1e-5
 
 
@@ -284,15 +328,16 @@ def _orders_sensitivity(system, n, method, n_search, directions):
         lam = np.asarray(m.eigenvalues, float)
         W = order_weights(system, lin.q_full, V, m.shares, n)
         out, first = [], None
+        factors = {}                  # Nelson's factorisations per mode, shared by the directions
         for changes, step in directions:
-            r = _one_direction(system, lin, m, V, lam, W, n, method, changes, step)
+            r = _one_direction(system, lin, m, V, lam, W, n, method, changes, step, factors)
             out.append(r[1])
             first = r if first is None else first
         fk = first[0]
     return fk, out, first[2]
 
 
-def _one_direction(system, lin, m, V, lam, W, n, method, changes, step):
+def _one_direction(system, lin, m, V, lam, W, n, method, changes, step, factors):
     """(f_k, df_k, info) of the upper-span orders along one parameter direction."""
     from beltid.ancf.modes import classify, order_weights
 
@@ -316,12 +361,16 @@ def _one_direction(system, lin, m, V, lam, W, n, method, changes, step):
             df[near] = df[near].mean()
     if method == "weighted":
         # weights' change: directional derivative of the weight rule along (dphi, dq)
-        Ks = 0.5 * (lin.K + lin.K.T)
         mm = np.einsum("ij,ij->j", V, lin.M @ V)
         dV = np.zeros_like(V)
         for r in members[~degenerate[members]]:
             s = 1.0 / np.sqrt(mm[r])
-            dV[:, r] = eigenvector_derivative(Ks, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r]) / s
+            if r not in factors:
+                if "sparse" not in factors:
+                    factors["sparse"] = (sp.csc_matrix(0.5 * (lin.K + lin.K.T)), sp.csc_matrix(lin.M))
+                factors[r] = nelson_factor(*factors["sparse"], V[:, r] * s, lam[r])
+            dV[:, r] = eigenvector_derivative(None, lin.M, V[:, r] * s, lam[r], dK, dM, dlam[r],
+                                              factor=factors[r]) / s
         t = 1e-7 / max(1e-12, np.max(np.linalg.norm(dV[:, members], axis=0)
                                      / np.linalg.norm(V[:, members], axis=0)))
         Wpm = []

@@ -103,6 +103,37 @@ def test_executor_progress_is_one_line_without_carriage_returns(monkeypatch):
     assert out.count("\n") == 1 and out.startswith("beltid: drive model: 6 runs in ")
 
 
+def _mark_worker():
+    import os
+
+    os.environ["BELTID_TEST_WARM_UP"] = str(os.getpid())
+
+
+def _worker_mark(_):
+    import os
+
+    return os.environ.get("BELTID_TEST_WARM_UP") == str(os.getpid())
+
+
+def _failing_warm_up():
+    raise RuntimeError("warm-up failed")
+
+
+def test_executor_warm_up_runs_in_every_worker_and_its_errors_are_ignored():
+    """``Executor(warm_up=...).start()``: each worker runs the warm-up itself (not inherited from
+    the parent) before its first job; a warm-up that raises leaves the pool usable."""
+    import os
+
+    assert "BELTID_TEST_WARM_UP" not in os.environ
+    with Executor(2, progress=False, warm_up=_mark_worker).start() as ex:
+        assert ex.map(_worker_mark, range(6)) == [True] * 6
+    assert "BELTID_TEST_WARM_UP" not in os.environ
+    with Executor(2, progress=False, warm_up=_failing_warm_up).start() as ex:
+        assert ex.map(abs, [-1, -2, -3]) == [1, 2, 3]
+    with Executor(1, progress=False, warm_up=_failing_warm_up).start() as ex:   # in-process:
+        assert ex.map(abs, [-4]) == [4]                                           # no warm-up
+
+
 @pytest.mark.slow
 def test_cli_progress_in_a_log_file(tmp_path):
     """``beltid fit-ei ... --model drive 2> err.txt``: the log holds no carriage return and one

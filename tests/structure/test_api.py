@@ -5,6 +5,8 @@ the command line prints."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -100,3 +102,21 @@ def test_readme_python_example_runs_as_written(tmp_path, monkeypatch):
     ns: dict = {}
     exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - the documented example itself
     assert "r" in ns and ns["r"].parameters
+
+
+def test_worker_start_up_imports_neither_pandas_nor_the_fitting_layer():
+    """What a drive worker process needs to set up (the config, the drive options, the model
+    module) imports neither pandas nor scipy.optimize: the workers start while the fitting
+    process reads its input (beltid.models.drive.start_pool), and every import they do not need
+    is CPU they take from it on a 2-core machine. Also: the readers are still reachable as
+    ``beltid.io.<name>`` (imported on first use)."""
+    code = ("import sys\n"
+            "from beltid.io.config import load_config\n"
+            "from beltid.models.drive import drive_options, warm_up_worker\n"
+            "drive_options(load_config(None))\n"
+            "print(sorted(m for m in ('pandas', 'scipy.optimize') if m in sys.modules))\n"
+            "import beltid.io\n"
+            "print(beltid.io.read_frequencies.__module__, 'pandas' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["[]", "beltid.io.readers True"]
