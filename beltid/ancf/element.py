@@ -18,13 +18,22 @@ Quadrature (Gauss-Legendre on [0, 1]) is exact for each term's polynomial degree
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 N_GAUSS = 5
 
 
 def gauss_legendre_01(n: int = N_GAUSS):
-    """Gauss-Legendre points and weights on [0, 1]."""
+    """Gauss-Legendre points and weights on [0, 1] (copies of a cached table: numpy computes
+    them by an eigenvalue problem, ~0.5 ms, and a drive fit builds thousands of element sets)."""
+    x, w = _gauss_legendre_01(int(n))
+    return x.copy(), w.copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _gauss_legendre_01(n):
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 

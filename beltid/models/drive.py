@@ -63,8 +63,8 @@ def _solve_linear(task):
 
     ``start``: a :class:`ContinuationState` of the same tension (continuation), optionally carrying a
     first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
-    derivative): the start is then q + dq (EI - EI_0) and L + dL (EI - EI_0), already on the new
-    lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
+    derivative): the start is then q + dq d and L + dL d with d = 2 sqrt(EI_0) (sqrt(EI) -
+    sqrt(EI_0)) (first order in sqrt(EI), :func:`_predicted_start`), already on the new lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
     second-order error. Module-level so that a process pool can pickle it."""
     from beltid.ancf import build_drive, upper_span_frequencies
 
@@ -128,7 +128,13 @@ def _predicted_start(start, EI):
     if start is None or "predictor" not in start.info:
         return start
     EI0, dq, dL = start.info["predictor"]
-    d = EI - EI0
+    # first order in sqrt(EI), not in EI: the bending transitions and the lift-off mesh scale
+    # with sqrt(EI/F), and so does most of the equilibrium's change. Measured at 96 elements,
+    # 198 and 693 N, steps of a 20 % lattice node: the start is 4x closer (2.4e-4 m against
+    # 9.0e-4 m from the exact equilibrium; EI^0.25 and ln EI are 2x worse than sqrt). Newton
+    # still starts at ~1e3 N (the axial stiffness), so the gain is small: 111 tangents instead
+    # of 118 for the fit of the published table.
+    d = 2.0 * np.sqrt(EI0) * (np.sqrt(max(EI, 0.0)) - np.sqrt(EI0)) if EI0 > 0 else EI - EI0
     q = start.q_full + d * dq
     info = {"belt_length_m": start.info["belt_length_m"] + d * dL, "mesh_X": None}
     return ContinuationState(q, q, start.residual_norm, 0, info)
@@ -216,8 +222,13 @@ class DriveFrequencySolver:
         return out
 
     def _start(self, F, EI, masses):
-        """The stored equilibrium at this tension nearest in log EI; else that of the nearest
-        tension (None before the first)."""
+        """The stored equilibrium to continue from (None: a cold start). At this tension and
+        these point masses: the one nearest in ln EI, if within ``CONTINUATION_RANGE``. Else at
+        this tension with other point masses, the same way: without gravity a point mass does not
+        enter the statics at all (with it, barely), and every iterate of an added-mass refit has
+        masses never solved before -- they had all started cold (measured: the diagnosis on the
+        published table, 126 of its 234 solves). Else the nearest tension's state nearest in
+        ln EI (these masses preferred), without its EI predictor."""
         done = self.states.get((F, masses))
         if done and EI > 0:
             dist = [abs(np.log(E / EI)) if E > 0 else np.inf for E, _ in done]
@@ -225,11 +236,20 @@ class DriveFrequencySolver:
             if dist[k] <= self.CONTINUATION_RANGE:
                 return done[k][1]
             return None      # far from every solved EI: a cold start is cheaper (see below)
-        other = [(abs(np.log(Fo / F)), Fo) for Fo, m in self.states if m == masses]
+        if EI > 0:
+            near = [(abs(np.log(E / EI)), st) for (Fo, _), lst in self.states.items() if Fo == F
+                    for E, st in lst if E > 0]
+            if near:
+                d, st = min(near, key=lambda t: t[0])
+                if d <= self.CONTINUATION_RANGE:
+                    return st
+        other = [(m != masses, abs(np.log(Fo / F)), Fo, m) for Fo, m in self.states]
         if not other:
             return None
-        Fo = min(other)[1]
-        st = self.states[(Fo, masses)][-1][1]
+        _, _, Fo, m = min(other, key=lambda t: t[:2])
+        done = self.states[(Fo, m)]
+        dist = [abs(np.log(E / EI)) if E > 0 and EI > 0 else np.inf for E, _ in done]
+        st = done[int(np.argmin(dist))][1] if np.isfinite(min(dist)) else done[-1][1]
         return st._replace(info={k: v for k, v in st.info.items() if k != "predictor"})
 
     def _node_EI(self, k):

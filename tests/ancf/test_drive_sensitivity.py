@@ -63,8 +63,8 @@ def test_fixed_belt_length_and_mesh_variant():
 
 
 def test_warm_start_gives_the_cold_equilibrium():
-    """A solve continued from a neighbouring EI with the first-order predictor (q + dq dEI,
-    L + dL dEI, Newton correction) ends at the equilibrium of a cold solve: same belt length,
+    """A solve continued from a neighbouring EI with the first-order predictor (in sqrt(EI):
+    q + dq/dEI 2 sqrt(EI0) (sqrt(EI1) - sqrt(EI0)), L likewise, Newton correction) ends at the equilibrium of a cold solve: same belt length,
     coordinates and frequencies to the static tolerance."""
     F, EI0, EI1 = 396.0, 0.012, 0.0132
     f0, df0, st0 = _solve_linear((F, EI0, (), 3, OPTS, "weighted", None, True))
@@ -72,7 +72,8 @@ def test_warm_start_gives_the_cold_equilibrium():
     f_warm, _, st_w = _solve_linear((F, EI1, (), 3, OPTS, "weighted", st0, True))
     f_cold, _, st_c = _solve_linear((F, EI1, (), 3, OPTS, "weighted", None, True))
     assert st_w.iterations <= st_c.iterations
-    np.testing.assert_allclose(st_w.info["belt_length_m"], st_c.info["belt_length_m"], rtol=1e-12)
+    # the centre distance is matched to 1e-11 C (secant on L, dC/dL = lambda/2): L to ~1e-11
+    np.testing.assert_allclose(st_w.info["belt_length_m"], st_c.info["belt_length_m"], rtol=1e-11)
     np.testing.assert_allclose(st_w.q_full, st_c.q_full, rtol=0, atol=1e-9)
     np.testing.assert_allclose(f_warm, f_cold, rtol=1e-8)
     # and the predictor is first-order accurate: f(EI1) ~ f(EI0) + df (EI1 - EI0)
