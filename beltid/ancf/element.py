@@ -143,15 +143,26 @@ class ElementSet:
             return f
         # K_ak,bl = sum_g dN_a dN_b [ (EA r'_k r'_l + cA r'_k r'd_l + cA ...) ] ; see module docstring
         # d f / d e:  EA (r' r'^T + eps I) + cA (r' rd'^T + epsd I)   (blocks dN_a dN_b)
-        outer = EA[..., None, None] * np.einsum("egk,egl->egkl", rp, rp)
+        rr = np.einsum("egk,egl->egkl", rp, rp)
+        outer = EA[..., None, None] * rr
         if rpd is not None:
             outer = outer + cA[..., None, None] * np.einsum("egk,egl->egkl", rp, rpd)
         iso = s[..., None, None] * np.eye(2)
-        K = np.einsum("ega,egb,egkl->eakbl", self.dN, self.dN, outer + iso).reshape(self.n, 8, 8)
+        K = self._gauss_blocks(outer + iso)
         # d f / d e':  cA r' r'^T
-        C = np.einsum("ega,egb,egkl->eakbl", self.dN, self.dN,
-                      cA[..., None, None] * np.einsum("egk,egl->egkl", rp, rp)).reshape(self.n, 8, 8)
+        C = self._gauss_blocks(cA[..., None, None] * rr)
         return f, K, C
+
+    def _gauss_blocks(self, A):
+        """(n_el, 8, 8) element matrices sum_g dN_a dN_b A_kl at (2a + k, 2b + l) from the
+        Gauss-point blocks A (n_el, n_g, 2, 2): one batched matmul over the Gauss points with the
+        constant dN_a dN_b table (the three-operand einsum took 0.43 ms of a 1.25 ms
+        axial_forces at 96 elements, this 0.03 ms)."""
+        if getattr(self, "_dNdN", None) is None:
+            self._dNdN = np.ascontiguousarray(
+                np.einsum("ega,egb->eabg", self.dN, self.dN).reshape(self.n, 16, -1))
+        Z = self._dNdN @ A.reshape(self.n, A.shape[1], 4)                 # (n_el, ab, kl)
+        return Z.reshape(self.n, 4, 4, 2, 2).transpose(0, 1, 3, 2, 4).reshape(self.n, 8, 8)
 
     def axial_force_resultant(self, E, xi):
         """Physical axial force N = EA eps |r'| (the force transmitted along the deformed belt).

@@ -149,3 +149,19 @@ def test_lcp_friction_time_response_matches_penalty_stick():
     swing = np.ptp(y["penalty-stick"])
     assert swing > 1e-5
     assert np.abs(y["lcp"] - y["penalty-stick"]).max() < 1e-2 * swing
+
+
+def test_energy_shares_node_by_node_equal_the_projector_formulation():
+    """classify resolves each node's position and slope pairs along the belt without building
+    the projectors P_g: the shares (undamped real and damped complex shapes, a drive with a
+    point mass) equal phi^H P_g M phi / phi^H M phi of the sparse projectors, and add up to 1."""
+    from beltid.ancf.modes import _classify_by_projectors, classify
+
+    s = build_drive(300.0, EI=0.01, n_elements=24, point_masses=[(0.15, 0.01)])
+    lin = linearise(s)
+    for shapes in (np.real(modes(lin, 20).shapes), modes(lin, 8, damped=True).shapes):
+        shares, kinds = classify(s, lin.q_full, shapes)
+        np.testing.assert_allclose(shares, _classify_by_projectors(s, lin.q_full, shapes),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(shares.sum(axis=1), 1.0, atol=1e-12)
+        assert "upper-span-transverse" in kinds and "lower-span-transverse" in kinds
