@@ -165,14 +165,20 @@ def eigenvalue_derivatives(M, shapes, eigenvalues, dK, dM):
 
 def nelson_factor(K, M, phi, lam):
     """(LU, k) of Nelson's operator for the eigenpair (lam, phi) of the symmetric pencil (K, M)
-    (sparse matrices): K - lam M with row and column k -- the largest component of phi -- replaced
-    by the unit vector. The same for every parameter direction, so it is factorised once per mode
-    (:func:`eigenvector_derivative`'s ``factor``)."""
+    (sparse CSC matrices): K - lam M with row and column k -- the largest component of phi --
+    replaced by the unit vector. The same for every parameter direction, so it is factorised
+    once per mode (:func:`eigenvector_derivative`'s ``factor``). The row and column are cleared
+    on the CSC arrays in place (sparse products D A D had cost 3 ms of the 4.6 ms)."""
     k = int(np.argmax(np.abs(phi)))
-    d = np.ones(phi.size)
-    d[k] = 0.0
-    D = sp.diags(d)
-    A = D @ (K - lam * M) @ D + sp.csc_matrix(([1.0], ([k], [k])), shape=(phi.size, phi.size))
+    A = sp.csc_matrix(K - lam * M)
+    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+    on_k = (A.indices == k) | (cols == k)
+    A.data[on_k] = 0.0
+    diag = on_k & (A.indices == cols)
+    if diag.any():
+        A.data[diag] = 1.0
+    else:                                       # no stored (k, k) entry
+        A = A + sp.csc_matrix(([1.0], ([k], [k])), shape=A.shape)
     return spla.splu(sp.csc_matrix(A)), k       # banded: sparse LU, ~1 ms at 96 elements
 
 
