@@ -400,7 +400,10 @@ class Contact:
         self.anchor = np.where(on, new_anchor, np.nan)
 
     # ------------------------------------------------------------------------------------------
-    def evaluate(self, q_full, v_full, *, jacobians=False, friction=None) -> ContactResult:
+    def evaluate(self, q_full, v_full, *, jacobians=False, friction=None,
+                 velocity=True) -> ContactResult:
+        """Contact forces Q (full coordinates) of every pair, and with ``jacobians`` their
+        derivatives dQ/dq and (with ``velocity``; else None) dQ/dv as COO triplets."""
         p = self.params
         law = p.friction if friction is None else friction
         ql, vl, d, dd, rho = self._kinematics(q_full, v_full)
@@ -468,22 +471,24 @@ class Contact:
         Bn_b = Bn.reshape(nb, m, 11)
         dgd_dq = (-(ddt * inv_rho)[:, None] * Bt).reshape(nb, m, 11)
         dFN_dq = (-np.einsum("bij,bjk->bik", dFN_dg, Bn_b) + np.einsum("bij,bjk->bik", dFN_dgd, dgd_dq)).reshape(-1, 11)
-        dFN_dv = (-np.einsum("bij,bjk->bik", dFN_dgd, Bn_b)).reshape(-1, 11)
+        dFN_dv = (-np.einsum("bij,bjk->bik", dFN_dgd, Bn_b)).reshape(-1, 11) if velocity else None
         dw_dq = (-np.einsum("bij,bjk->bik", dw_dg, Bn_b)).reshape(-1, 11)
         # normal part: B^T [ n dFN/dd + FN t t^T / rho ] B
         Kq = np.einsum("pi,pj->pij", Bn, dFN_dq) + (FN * inv_rho)[:, None, None] * np.einsum("pi,pj->pij", Bt, Bt)
-        Kv = np.einsum("pi,pj->pij", Bn, dFN_dv)
+        Kv = np.einsum("pi,pj->pij", Bn, dFN_dv) if velocity else None
         if law == "regularised":
             sech2 = 1.0 - h * h
             dh = sech2 / p.v_reg
             dvrel_dq = -(ddn * inv_rho)[:, None] * Bt          # (dd . dt/dd) B
             dvrel_dv = a
             dFT_dq = -p.mu * (h[:, None] * dFN_dq + (FN * dh)[:, None] * dvrel_dq)
-            dFT_dv = -p.mu * (h[:, None] * dFN_dv + (FN * dh)[:, None] * dvrel_dv)
+            if velocity:
+                dFT_dv = -p.mu * (h[:, None] * dFN_dv + (FN * dh)[:, None] * dvrel_dv)
             # d(B^T t)/dq = B^T dt/dd B with dt/dd = -n t^T / rho
             da_dq = -inv_rho[:, None, None] * np.einsum("pi,pj->pij", Bn, Bt)
             Kq += np.einsum("pi,pj->pij", a, dFT_dq) + FT[:, None, None] * da_dq
-            Kv += np.einsum("pi,pj->pij", a, dFT_dv)
+            if velocity:
+                Kv += np.einsum("pi,pj->pij", a, dFT_dv)
         elif law == "penalty-stick":
             # d(b)/dq = R B^T d(t/rho)/dd B,  d(t/rho)/dd = -(n t^T + t n^T)/rho^2
             db_dq = -(R * inv_rho**2)[:, None, None] * (np.einsum("pi,pj->pij", Bn, Bt)
@@ -494,15 +499,17 @@ class Contact:
             dtrial_dv = -w[:, None] * p.c_T * b
             sgn = np.sign(trial)[:, None]
             dFT_dq = np.where(stick[:, None], dtrial_dq, p.mu * sgn * dFN_dq)
-            dFT_dv = np.where(stick[:, None], dtrial_dv, p.mu * sgn * dFN_dv)
+            if velocity:
+                dFT_dv = np.where(stick[:, None], dtrial_dv, p.mu * sgn * dFN_dv)
+                dFT_dv = np.where(act[:, None], dFT_dv, 0.0)
             dFT_dq = np.where(act[:, None], dFT_dq, 0.0)
-            dFT_dv = np.where(act[:, None], dFT_dv, 0.0)
             Kq += np.einsum("pi,pj->pij", b, dFT_dq) + FT[:, None, None] * db_dq
-            Kv += np.einsum("pi,pj->pij", b, dFT_dv)
+            if velocity:
+                Kv += np.einsum("pi,pj->pij", b, dFT_dv)
         rows = np.broadcast_to(idx[:, :, None], Kq.shape).ravel()
         cols = np.broadcast_to(idx[:, None, :], Kq.shape).ravel()
         res.dQdq = (rows, cols, Kq.ravel())
-        res.dQdv = (rows, cols, Kv.ravel())
+        res.dQdv = (rows, cols, Kv.ravel()) if velocity else None
         return res
 
     def tangential_jacobian(self, q_full, pairs):

@@ -120,12 +120,13 @@ class ElementSet:
         rp = self.slopes(E)
         return 0.5 * (np.einsum("egk,egk->eg", rp, rp) - 1.0)
 
-    def axial_forces(self, E, Ed=None, *, with_tangent=True):
+    def axial_forces(self, E, Ed=None, *, with_tangent=True, damping=True):
         """Axial elastic (4) + Kelvin-Voigt (5) forces and their tangents.
 
         ``E``, ``Ed``: nodal vectors of positions and velocities (n_el, 4, 2).
         Returns ``f`` (n_el, 8) and, with ``with_tangent``, ``K = df/de`` and ``C = df/de'``
-        (n_el, 8, 8): the forces enter the equation of motion on the left-hand side.
+        (n_el, 8, 8; C None without ``damping``): the forces enter the equation of motion on
+        the left-hand side.
         """
         rp = self.slopes(E)                                      # (e, g, 2)
         eps = 0.5 * (np.einsum("egk,egk->eg", rp, rp) - 1.0)
@@ -150,7 +151,7 @@ class ElementSet:
         iso = s[..., None, None] * np.eye(2)
         K = self._gauss_blocks(outer + iso)
         # d f / d e':  cA r' r'^T
-        C = self._gauss_blocks(cA[..., None, None] * rr)
+        C = self._gauss_blocks(cA[..., None, None] * rr) if damping else None
         return f, K, C
 
     def _gauss_blocks(self, A):

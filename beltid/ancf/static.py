@@ -79,7 +79,11 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
         r1 = residual(x1)
         rn1 = np.linalg.norm(r1, np.inf)
         its += 1
-        if not (np.isfinite(rn1) and rn1 <= 0.25 * rn):
+        # a step that meets the tolerance counts even without a fourfold contraction: the
+        # tolerance sits near the round-off floor of the residual, where no step contracts
+        # (measured: the belt-length re-solve of the drive fell to Newton and polish for 2
+        # tangents it did not need)
+        if not (np.isfinite(rn1) and (rn1 <= 0.25 * rn or rn1 <= min(rn, atol))):
             break
         x, r, rn = x1, r1, rn1
     if rn <= atol:
@@ -112,11 +116,16 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
 
 
 def _polish(residual, jacobian, x, r, rn, its, n, lu=None):
-    for _ in range(int(n)):
+    # the first step reuses the last Newton factorisation (a chord step): one iteration away
+    # from the solution its tangent error is second order, far below what the step must remove
+    # at the round-off floor, so it polishes as well as a fresh tangent (one tangent assembly and
+    # LU, ~6 ms at 96 elements, per static solve saved)
+    for i in range(int(n)):
         if rn == 0.0:
             break
         try:
-            lu = spla.splu(jacobian(x).tocsc())
+            if i > 0 or lu is None:
+                lu = spla.splu(jacobian(x).tocsc())
             dx = lu.solve(r)
         except RuntimeError:
             break

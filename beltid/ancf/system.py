@@ -470,17 +470,19 @@ class MechanicalSystem:
                              c.params.mu, G @ self.reduce(vf), c.params.v_reg)
         return f + G.T @ FT
 
-    def jacobian_triplets(self, q_full, v_full, t):
-        """Triplets (full numbering) of K = -df/dq and C = -df/dv."""
-        _, Ke, Ce = self.elements.axial_forces(self._E(q_full), self._E(v_full))
+    def jacobian_triplets(self, q_full, v_full, t, damping=True):
+        """Triplets (full numbering) of K = -df/dq and C = -df/dv (C None without ``damping``:
+        the static and modal tangents need K only)."""
+        _, Ke, Ce = self.elements.axial_forces(self._E(q_full), self._E(v_full), damping=damping)
         tK = Triplets().add_elements(self.conn, Ke).extend(self._tKM)
-        tC = Triplets().add_elements(self.conn, Ce).extend(self._tCR)
+        tC = Triplets().add_elements(self.conn, Ce).extend(self._tCR) if damping else None
         if self.contact is not None:
-            res = self.contact.evaluate(q_full, v_full, jacobians=True)
+            res = self.contact.evaluate(q_full, v_full, jacobians=True, velocity=damping)
             r, c, v = res.dQdq
             tK.add(r, c, -v)
-            r, c, v = res.dQdv
-            tC.add(r, c, -v)
+            if damping:
+                r, c, v = res.dQdv
+                tC.add(r, c, -v)
         for conn, a, k, target, static_only in self._spring_ops:
             if static_only and not self.static_springs_active:
                 continue
@@ -497,7 +499,7 @@ class MechanicalSystem:
 
     def force_jacobians_full_base(self, q, base, t):
         """K = -df/dq at free DOFs q with fixed DOFs taken from ``base`` (rates zero)."""
-        tK, _ = self.jacobian_triplets(self.expand(q, base), np.zeros(self.n_full), t)
+        tK, _ = self.jacobian_triplets(self.expand(q, base), np.zeros(self.n_full), t, damping=False)
         if self.n_dof <= 200:
             # small systems: a dense sum and one CSC conversion is ~2x faster than COO -> CSR
             # (sorting ~25k duplicates) and the CSR -> CSC the LU wants (measured, 32 elements)

@@ -70,7 +70,7 @@ def _dynamic_tangent(system, q_full):
     from beltid.ancf.system import triplets_to_csr
 
     system.set_stick_anchors(q_full)
-    tK, _ = system.jacobian_triplets(q_full, np.zeros(system.n_full), 0.0)
+    tK, _ = system.jacobian_triplets(q_full, np.zeros(system.n_full), 0.0, damping=False)
     return triplets_to_csr(tK, system.free_index, system.n_dof, dense=True)
 
 

@@ -62,16 +62,28 @@ def test_fixed_belt_length_and_mesh_variant():
     np.testing.assert_allclose(df, fd, rtol=2e-4)
 
 
-def test_warm_start_gives_the_cold_equilibrium():
+def test_warm_start_gives_the_cold_equilibrium(monkeypatch):
     """A solve continued from a neighbouring EI with the first-order predictor (in sqrt(EI):
     q + dq/dEI 2 sqrt(EI0) (sqrt(EI1) - sqrt(EI0)), L likewise, Newton correction) ends at the equilibrium of a cold solve: same belt length,
     coordinates and frequencies to the static tolerance."""
     F, EI0, EI1 = 396.0, 0.012, 0.0132
     f0, df0, st0 = _solve_linear((F, EI0, (), 3, OPTS, "weighted", None, True))
     assert "predictor" in st0.info
+    from beltid.ancf.system import MechanicalSystem
+
+    tangents = []                  # static tangents assembled: the cost of a static solve
+    orig = MechanicalSystem.force_jacobians_full_base
+
+    def counted(self, *a, **k):
+        tangents[-1] += 1
+        return orig(self, *a, **k)
+
+    monkeypatch.setattr(MechanicalSystem, "force_jacobians_full_base", counted)
+    tangents.append(0)
     f_warm, _, st_w = _solve_linear((F, EI1, (), 3, OPTS, "weighted", st0, True))
+    tangents.append(0)
     f_cold, _, st_c = _solve_linear((F, EI1, (), 3, OPTS, "weighted", None, True))
-    assert st_w.iterations <= st_c.iterations
+    assert tangents[0] < tangents[1]
     # the centre distance is matched to 1e-11 C (secant on L, dC/dL = lambda/2): L to ~1e-11
     np.testing.assert_allclose(st_w.info["belt_length_m"], st_c.info["belt_length_m"], rtol=1e-11)
     np.testing.assert_allclose(st_w.q_full, st_c.q_full, rtol=0, atol=1e-9)
