@@ -28,11 +28,18 @@ def load():
         return "load average n/a"
 
 
+#: the program as installed (the console entry point beltid.cli.main:main)
+PROGRAM = [sys.executable, "-c",
+           "import sys; sys.argv[0] = 'beltid'; from beltid.cli.main import main; main()"]
+#: an installed package has its bytecode cached (pip compiles it); a sandbox that sets
+#: PYTHONDONTWRITEBYTECODE would recompile every beltid module in every run (~0.2 s)
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def run(args):
-    cmd = [sys.executable, "-c", "from beltid.cli.main import cli; cli()", "fit-ei", str(DATA),
-           "--format", "json"] + args
+    cmd = PROGRAM + ["fit-ei", str(DATA), "--format", "json"] + args
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     dt = time.perf_counter() - t0
     if r.returncode != 0:
         raise SystemExit(f"failed ({r.returncode}): {' '.join(args)}\n{r.stderr}")

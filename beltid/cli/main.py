@@ -51,3 +51,40 @@ def cli(verbose):
 for _name in _COMMANDS:
     _mod = importlib.import_module(f"beltid.cli.{_name}")
     cli.add_command(_mod.command)
+
+
+def main():
+    """The ``beltid`` program (the console entry point): :func:`cli`, then the process ends
+    without Python's interpreter teardown.
+
+    Freeing every module of numpy, scipy and pandas one by one at exit took 0.2 s of each
+    command (measured: 0.23 s between the last atexit handler and the end of the process for
+    ``fit-ei``; 0.013 s with ``os._exit``), time in which the result is already printed and
+    stored. So once the command has returned its status, the atexit handlers run (logging,
+    multiprocessing, h5py), both streams are flushed and the process exits with that status
+    directly. If a thread other than daemons is still running, the normal shutdown (which joins
+    it) is kept. In-process callers (tests, notebooks) use :func:`cli`, which exits normally."""
+    import atexit
+    import os
+    import threading
+
+    try:
+        cli.main(prog_name="beltid")          # standalone mode: always ends in SystemExit
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):           # sys.exit("message")
+        sys.stderr.write(f"{code}\n")
+        code = 1
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate()
+           if t is not threading.main_thread()):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):          # a closed pipe (| head): nothing more to say
+            pass
+    os._exit(code)

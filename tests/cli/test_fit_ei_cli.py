@@ -59,3 +59,27 @@ def test_bad_table_exit_2(tmp_path):
     r = run("fit-ei", str(p), "--store", str(tmp_path / "s.h5"))
     assert r.exit_code == 2 and "column 'frequency_Hz', row 3" in r.stderr
     assert not (tmp_path / "s.h5").exists()
+
+
+def test_program_entry_point_exits_fast_with_everything_written(tmp_path):
+    """``beltid`` (beltid.cli.main:main) ends the process without the interpreter's teardown:
+    its status is the command's (0, and 2 for a missing file), standard output is complete
+    through a pipe, and the store it wrote is closed and readable by ``beltid show``."""
+    import subprocess
+    import sys
+
+    from tests.conftest import DATA
+
+    prog = [sys.executable, "-c", "import sys; sys.argv[0] = 'beltid'; "
+            "from beltid.cli.main import main; main()"]
+    store = tmp_path / "runs.h5"
+    r = subprocess.run(prog + ["fit-ei", str(DATA / "span_frequencies.csv"), "--store", str(store),
+                               "--format", "csv"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0].startswith("name,value,std,unit") and r.stdout.endswith("\n")
+    assert "stored run" in r.stderr
+    s = subprocess.run(prog + ["show", str(store)], capture_output=True, text=True, timeout=300)
+    assert s.returncode == 0 and "fit-ei" in s.stdout, s.stderr
+    bad = subprocess.run(prog + ["fit-ei", str(tmp_path / "missing.csv")], capture_output=True,
+                         text=True, timeout=300)
+    assert bad.returncode == 2 and "missing.csv" in bad.stderr
