@@ -5,7 +5,6 @@ import json
 import click
 
 from beltid.cli.options import guarded
-from beltid.store import list_runs
 
 
 def _fmt(x):
@@ -44,6 +43,8 @@ def command(store, fmt, plot_path):
     A run that repeats an earlier one (same command line, same input files by sha256, same
     config) is marked 'rerun of <run_id>'.
     """
+    from beltid.store import list_runs   # h5py and filelock: ~70 ms of every command's start
+
     runs = mark_reruns(list_runs(store))
     if plot_path:
         from beltid.cli.options import check_plot_path
