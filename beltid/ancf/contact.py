@@ -360,6 +360,18 @@ class Contact:
                                kernels.SCHEME_CODES[p.scheme])
         return f
 
+    def stiffness_triplets(self, q_full):
+        """dQ/dq at rest (v = 0) as COO triplets (full numbering): ``evaluate(q_full, 0,
+        jacobians=True, velocity=False).dQdq`` by the compiled kernel
+        (:func:`beltid.ancf.kernels.contact_stiffness`; the static and modal tangents of every
+        drive solve, ~10 per solve)."""
+        p = self.params
+        return kernels.contact_stiffness(np.ascontiguousarray(q_full, dtype=float), self._k_conn,
+                                         self._k_Nc, self._k_L, self._k_wpts, self._k_pdofs,
+                                         self._k_R, self.anchor, float(p.k_P), float(p.mu),
+                                         kernels.LAW_CODES[p.friction], float(p.k_T),
+                                         kernels.SCHEME_CODES[p.scheme])
+
     def update_state(self, q_full, v_full, *, compiled=None):
         """Commit the penalty-stick anchors after an accepted time step (sliding drags the anchor to
         the friction cone, lift-off removes it, landing sets it). No-op for the other laws.

@@ -294,6 +294,167 @@ def contact_forces(f, q, v, conn, Nc, Lel, w_pts, pdofs, radii, anchor,
 
 
 @njit(cache=True)
+def _weight_slopes(G, h, scheme, S):
+    """dw_i/dG_l (m, m) of the active tributary lengths w_i = h sum_j H_ij of one block (the
+    continuous scheme's segment integrals, contact.py ``segment_integrals``: the sum over j of
+    dH_ij/dG_l); zero for the point scheme."""
+    m = G.shape[0]
+    for i in range(m):
+        for l in range(m):
+            S[i, l] = 0.0
+    if scheme == 1:
+        return
+    for s in range(m - 1):
+        a = G[s]
+        b = G[s + 1]
+        if (a > 0.0) == (b > 0.0):
+            continue                       # both in or both out: H is constant in the gaps
+        D2 = (a - b) * (a - b)
+        if a > 0.0:                        # u from the penetrating end a
+            u = a / (a - b)
+            du_da, du_db = -b / D2, a / D2
+            near, mid, far = (1 - u) ** 2, u - u * u, u * u
+            S[s, s] += (near + mid) * du_da
+            S[s, s + 1] += (near + mid) * du_db
+            S[s + 1, s] += (far + mid) * du_da
+            S[s + 1, s + 1] += (far + mid) * du_db
+        else:
+            u = b / (b - a)
+            du_db, du_da = -a / D2, b / D2
+            near, mid, far = (1 - u) ** 2, u - u * u, u * u
+            S[s, s] += (far + mid) * du_da
+            S[s, s + 1] += (far + mid) * du_db
+            S[s + 1, s] += (near + mid) * du_da
+            S[s + 1, s + 1] += (near + mid) * du_db
+    for i in range(m):
+        for l in range(m):
+            S[i, l] *= h
+
+
+@njit(cache=True)
+def contact_stiffness(q, conn, Nc, Lel, w_pts, pdofs, radii, anchor, k_P, mu, law, k_T, scheme):
+    """dQ/dq of the contact forces at rest (v = 0): what ``Contact.evaluate(q, 0,
+    jacobians=True, velocity=False).dQdq`` computes, the same triplets in the same order (every
+    pair of each (pulley, element) block with a penetrating point, 11 x 11 local coordinates:
+    the element's 8, the pulley centre and angle). At rest the gap rates, the slip rates and the
+    regularised law's friction vanish, so only the normal law, its tributary lengths and the
+    penalty-stick spring remain. Measured at 96 elements: 0.1 ms against 3.1 ms for numpy; a
+    static or modal tangent took 4.2 ms, of which this was 3.1."""
+    n_pul = pdofs.shape[0]
+    n_el, m = Nc.shape[0], Nc.shape[1]
+    G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho = _scratch(m)
+    zero = np.zeros(q.size)
+    n_blk = 0
+    for p in range(n_pul):
+        ix, iy = pdofs[p, 0], pdofs[p, 1]
+        for j in range(n_el):
+            if _block_far(q, conn, j, q[ix], q[iy], radii[p], Lel[j]):
+                continue
+            if _block_kinematics(q, zero, conn, Nc, j, ix, iy, radii[p], G, Gd, dx, dy, ddx, ddy,
+                                 rho):
+                n_blk += 1
+    n_c = n_blk * m
+    rows = np.empty(n_c * 121, dtype=np.int64)
+    cols = np.empty(n_c * 121, dtype=np.int64)
+    vals = np.empty(n_c * 121)
+    dFg = np.empty((m, m))
+    Sw = np.empty((m, m))
+    Bn = np.empty((m, 11))
+    Bt = np.empty((m, 11))
+    idx = np.empty(11, dtype=np.int64)
+    dFq = np.empty(11)
+    dwq = np.empty(11)
+    b = np.empty(11)
+    dFT = np.empty(11)
+    k = 0
+    for p in range(n_pul):
+        ix, iy, ith = pdofs[p, 0], pdofs[p, 1], pdofs[p, 2]
+        R = radii[p]
+        theta = q[ith]
+        for j in range(n_el):
+            if _block_far(q, conn, j, q[ix], q[iy], R, Lel[j]):
+                continue
+            if not _block_normal(q, zero, conn, Nc, j, ix, iy, R, Lel, w_pts, k_P, 0.0, scheme,
+                                 G, Gd, dx, dy, ddx, ddy, rho, FN, wact, w0, P, Hd, Ho):
+                continue
+            h = Lel[j] / (m - 1)
+            # dF_N/dG (tridiagonal k_P h H; diagonal k_P w for points), rows of inactive points 0
+            for i in range(m):
+                for l in range(m):
+                    dFg[i, l] = 0.0
+                if wact[i] <= 0.0:
+                    continue
+                if scheme == 1:
+                    dFg[i, i] = k_P * wact[i]
+                else:
+                    dFg[i, i] = k_P * h * Hd[i]
+                    if i > 0:
+                        dFg[i, i - 1] = k_P * h * Ho[i - 1]
+                    if i < m - 1:
+                        dFg[i, i + 1] = k_P * h * Ho[i]
+            _weight_slopes(G, h, scheme, Sw)
+            for a in range(8):
+                idx[a] = conn[j, a]
+            idx[8], idx[9], idx[10] = ix, iy, ith
+            for i in range(m):
+                nx, ny = dx[i] / rho[i], dy[i] / rho[i]
+                tx, ty = -ny, nx
+                for a in range(4):
+                    na = Nc[j, i, a]
+                    Bn[i, 2 * a], Bn[i, 2 * a + 1] = na * nx, na * ny
+                    Bt[i, 2 * a], Bt[i, 2 * a + 1] = na * tx, na * ty
+                Bn[i, 8], Bn[i, 9], Bn[i, 10] = -nx, -ny, 0.0
+                Bt[i, 8], Bt[i, 9], Bt[i, 10] = -tx, -ty, 0.0
+            for i in range(m):
+                act = wact[i] > 0.0
+                for c in range(11):
+                    acc_f = 0.0
+                    acc_w = 0.0
+                    for l in range(m):
+                        acc_f -= dFg[i, l] * Bn[l, c]
+                        acc_w -= Sw[i, l] * Bn[l, c]
+                    dFq[c] = acc_f
+                    dwq[c] = acc_w if act else 0.0
+                fr = FN[i] / rho[i]
+                FT = 0.0
+                use_T = False
+                if law == 2 and act:
+                    pair = (p * n_el + j) * m + i
+                    if math.isnan(anchor[pair]):
+                        s = 0.0
+                    else:
+                        s = R * _wrap_angle(math.atan2(dy[i], dx[i]) - theta - anchor[pair])
+                    sc = R / rho[i]
+                    for c in range(11):
+                        b[c] = sc * Bt[i, c]
+                    b[10] -= R
+                    spring = k_T * s
+                    trial = -wact[i] * spring
+                    cap = mu * FN[i]
+                    sgn = 1.0 if trial > 0.0 else (-1.0 if trial < 0.0 else 0.0)
+                    if abs(trial) <= cap:
+                        FT = trial
+                        for c in range(11):
+                            dFT[c] = -wact[i] * k_T * b[c] - spring * dwq[c]
+                    else:
+                        FT = sgn * cap
+                        for c in range(11):
+                            dFT[c] = mu * sgn * dFq[c]
+                    use_T = True
+                g2 = R / (rho[i] * rho[i])
+                for r in range(11):
+                    for c in range(11):
+                        v = Bn[i, r] * dFq[c] + fr * Bt[i, r] * Bt[i, c]
+                        if use_T:
+                            v += b[r] * dFT[c] - FT * g2 * (Bn[i, r] * Bt[i, c] + Bt[i, r] * Bn[i, c])
+                        rows[k] = idx[r]
+                        cols[k] = idx[c]
+                        vals[k] = v
+                        k += 1
+    return rows, cols, vals
+
+
+@njit(cache=True)
 def update_anchors(anchor, q, v, conn, Nc, Lel, w_pts, pdofs, radii, k_P, c_P, mu, k_T, scheme):
     """Penalty-stick anchors after an accepted step (Contact.update_state, the same rule): sliding
     points are dragged to the friction cone, points out of contact get NaN ("no anchor"), a point

@@ -476,7 +476,10 @@ class MechanicalSystem:
         _, Ke, Ce = self.elements.axial_forces(self._E(q_full), self._E(v_full), damping=damping)
         tK = Triplets().add_elements(self.conn, Ke).extend(self._tKM)
         tC = Triplets().add_elements(self.conn, Ce).extend(self._tCR) if damping else None
-        if self.contact is not None:
+        if self.contact is not None and not damping and kernels.AVAILABLE and not np.any(v_full):
+            r, c, v = self.contact.stiffness_triplets(q_full)      # compiled (at rest: K only)
+            tK.add(r, c, -v)
+        elif self.contact is not None:
             res = self.contact.evaluate(q_full, v_full, jacobians=True, velocity=damping)
             r, c, v = res.dQdq
             tK.add(r, c, -v)

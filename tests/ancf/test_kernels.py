@@ -57,6 +57,28 @@ def test_drive_forces_match_numpy(friction, scheme):
         assert rel(s.forces(q, v, 0.3), ref[s.free]) < 1e-10
 
 
+@pytest.mark.parametrize("friction", ["none", "regularised", "penalty-stick", "lcp"])
+@pytest.mark.parametrize("scheme", ["continuous", "points"])
+def test_contact_stiffness_at_rest_matches_numpy(friction, scheme):
+    """kernels.contact_stiffness (the static and modal tangents' contact part) gives the triplets
+    of Contact.evaluate(q, 0, jacobians=True).dQdq: the same pairs in the same order and the
+    same values, with sliding and sticking points, missing anchors and partial penetration."""
+    s, q, _ = perturbed_drive(friction, scheme)
+    qf = s.expand(q)
+    s.contact.anchor[::7] = np.nan
+    ref = s.contact.evaluate(qf, np.zeros(s.n_full), jacobians=True, velocity=False)
+    assert ref.info["n_active"] > 0
+    r, c, v = s.contact.stiffness_triplets(qf)
+    np.testing.assert_array_equal(r, ref.dQdq[0])
+    np.testing.assert_array_equal(c, ref.dQdq[1])
+    assert rel(v, ref.dQdq[2]) < 1e-10
+    # and the system's static tangent takes it (K only, at rest) and equals the numpy tangent
+    K = s.force_jacobians_full_base(q, qf, 0.0).toarray()
+    tK, _ = s.jacobian_triplets(qf, np.zeros(s.n_full), 0.0)          # numpy, with damping
+    from beltid.ancf.system import triplets_to_csr
+    assert rel(K, triplets_to_csr(tK, s.free_index, s.n_dof, dense=True)) < 1e-10
+
+
 def test_span_and_belt_weight_forces_match_numpy():
     rng = np.random.default_rng(1)
     for s in (build_span(198.0, 0.515, 8, alpha=1.0, beta=2e-5, point_masses=[(0.1, 0.02)]),

@@ -38,10 +38,13 @@ def test_drive_diagnosis_finds_a_hidden_tension_scale():
     assert d["best"] == "tension-offset"
     best = next(c for c in d["candidates"] if c.get("explains"))
     assert best["effects"] == ["tension-offset"]
-    # equal uncertainties: chi^2 is proportional to the squared RMS
+    # equal uncertainties: chi^2 is proportional to the squared RMS. Not above the baseline to
+    # the solves' round-off: the baseline sees the EI lattice's interpolant, the nested refits
+    # exact solves, whose frequencies carry ~5e-9 relative round-off, i.e. ~3e-7 of this RMS
+    # (residuals ~1.7 Hz on ~100 Hz); a refit stuck in a local minimum is ~1e-3 above or more
     for row in d["candidates"]:
         if "error" not in row:
-            assert row["rms_residual"] <= r.rms_residual * (1 + 1e-9), row
+            assert row["rms_residual"] <= r.rms_residual * (1 + 1e-6), row
     sc = best["parameters"]["tension-offset.scale"]
     assert sc["value"] == pytest.approx(scale, abs=3 * sc["std"] + 1e-4)
     assert best["rms_residual"] < 2 * sigma
