@@ -118,6 +118,11 @@ def start_pool(cfg, jobs, desc="drive model"):
         return None
     from functools import partial
 
+    # the fitting process imports scipy's sparse linear algebra too (scipy.optimize does): here,
+    # before the fork, it is imported once for all three processes instead of once in each
+    # (0.4 s of CPU each, on 2 cores shared by 3 processes: the workers were warm ~0.15 s later)
+    import scipy.sparse.linalg  # noqa: F401
+
     warm = partial(warm_up_worker, drive_options(cfg), str(cfg["simulator"].get("mode_pairs",
                                                                                 "weighted")))
     return Executor(jobs, desc=desc, warm_up=warm).start()
