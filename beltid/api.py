@@ -187,7 +187,7 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
 
         # the workers start up (~1 s: simulator imports, compiled kernels) while this process
         # imports the fitting layer and reads the table
-        pool = start_pool(cfg, jobs)
+        pool = start_pool(cfg, jobs, elements)
     try:
         return _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool)
     finally:

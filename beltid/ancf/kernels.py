@@ -9,7 +9,9 @@ array holds a few hundred numbers, so its cost is the ~150 numpy calls per evalu
 each), not arithmetic (measured: 0.45 ms per evaluation, NOTES.md). No library evaluates ANCF
 cable forces with penalty-stick pulley contact, so the same equations are written here once more
 as scalar loops and compiled with numba (``@njit(cache=True)``): one call per evaluation, a few
-microseconds. Tangents (rarely needed: the integrators reuse factorisations) stay in numpy.
+microseconds. Tangents (rarely needed by the integrators, which reuse factorisations) stay in
+numpy, except the contact stiffness at rest (``contact_stiffness``): every drive solve of a fit
+assembles ~10 static and modal tangents, and the contact part was 3.1 of their 4.2 ms.
 
 The kernels compute exactly what ``ElementSet.axial_forces`` + the bending and Rayleigh terms
 (docs/model.md (4)-(7)) and ``Contact.evaluate(...).Q`` / ``Contact.update_state`` compute (law (9),
@@ -18,7 +20,7 @@ compare the two to round-off (tests/ancf/test_kernels.py).
 
 Compilation: on first use after installing, numba compiles the kernels and caches them next to
 this file (``__pycache__``; measured: ~4 s for the forces, ~7 s more for the generalised-alpha
-step); later processes load them in ~0.2 s.
+step, ~5 s for the contact stiffness); later processes load them in ~0.2 s.
 
 Selection: numba is a dependency; if it cannot be imported, or the environment variable
 ``BELTID_KERNELS=numpy`` is set, :data:`AVAILABLE` is False and the numpy reference runs (the same
@@ -310,22 +312,19 @@ def _weight_slopes(G, h, scheme, S):
         if (a > 0.0) == (b > 0.0):
             continue                       # both in or both out: H is constant in the gaps
         D2 = (a - b) * (a - b)
-        if a > 0.0:                        # u from the penetrating end a
-            u = a / (a - b)
-            du_da, du_db = -b / D2, a / D2
-            near, mid, far = (1 - u) ** 2, u - u * u, u * u
-            S[s, s] += (near + mid) * du_da
-            S[s, s + 1] += (near + mid) * du_db
-            S[s + 1, s] += (far + mid) * du_da
-            S[s + 1, s + 1] += (far + mid) * du_db
+        # u: the active fraction from the penetrating end; its row takes d(near + mid)/du = 1 - u,
+        # the other end's row d(far + mid)/du = u (near = u - u^2 + u^3/3, mid = u^2/2 - u^3/3,
+        # far = u^3/3: contact.py segment_integrals)
+        if a > 0.0:
+            u, du_da, du_db = a / (a - b), -b / D2, a / D2
+            wa, wb = 1.0 - u, u
         else:
-            u = b / (b - a)
-            du_db, du_da = -a / D2, b / D2
-            near, mid, far = (1 - u) ** 2, u - u * u, u * u
-            S[s, s] += (far + mid) * du_da
-            S[s, s + 1] += (far + mid) * du_db
-            S[s + 1, s] += (near + mid) * du_da
-            S[s + 1, s + 1] += (near + mid) * du_db
+            u, du_da, du_db = b / (b - a), b / D2, -a / D2
+            wa, wb = u, 1.0 - u
+        S[s, s] += wa * du_da
+        S[s, s + 1] += wa * du_db
+        S[s + 1, s] += wb * du_da
+        S[s + 1, s + 1] += wb * du_db
     for i in range(m):
         for l in range(m):
             S[i, l] *= h

@@ -64,7 +64,8 @@ def _solve_linear(task):
     ``start``: a :class:`ContinuationState` of the same tension (continuation), optionally carrying a
     first-order predictor (``info["predictor"] = (EI, dq/dEI, dL/dEI)``, from a solve with the
     derivative): the start is then q + dq d and L + dL d with d = 2 sqrt(EI_0) (sqrt(EI) -
-    sqrt(EI_0)) (first order in sqrt(EI), :func:`_predicted_start`), already on the new lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
+    sqrt(EI_0)) (first order in sqrt(EI), :func:`_predicted_start`), already on the new
+    lift-off mesh (the derivative includes the mesh motion), so Newton only corrects a
     second-order error. Module-level so that a process pool can pickle it."""
     from beltid.ancf import build_drive, upper_span_frequencies
 
@@ -109,11 +110,11 @@ def warm_up_worker(options, pairs):
     _solve_linear((300.0, 0.01, (), 1, dict(options, n_elements=16), pairs, None, True))
 
 
-def start_pool(cfg, jobs, desc="drive model"):
-    """An :class:`beltid.executor.Executor` of ``jobs`` processes for the drive solves of ``cfg``,
-    started now with :func:`warm_up_worker` (None for one job): the workers' ~1 s of start-up
-    then overlaps the caller's imports and input reading. Pass it to the solvers' ``executor``
-    and close it when done."""
+def start_pool(cfg, jobs, elements=None, desc="drive model"):
+    """An :class:`beltid.executor.Executor` of ``jobs`` processes for the drive solves of ``cfg``
+    (``elements`` as in :func:`drive_options`), started now with :func:`warm_up_worker` (None
+    for one job): the workers' ~1 s of start-up then overlaps the caller's imports and input
+    reading. Pass it to the solvers' ``executor`` and close it when done."""
     if jobs is None or int(jobs) <= 1:
         return None
     from functools import partial
@@ -123,8 +124,8 @@ def start_pool(cfg, jobs, desc="drive model"):
     # (0.4 s of CPU each, on 2 cores shared by 3 processes: the workers were warm ~0.15 s later)
     import scipy.sparse.linalg  # noqa: F401
 
-    warm = partial(warm_up_worker, drive_options(cfg), str(cfg["simulator"].get("mode_pairs",
-                                                                                "weighted")))
+    warm = partial(warm_up_worker, drive_options(cfg, elements),
+                   str(cfg["simulator"].get("mode_pairs", "weighted")))
     return Executor(jobs, desc=desc, warm_up=warm).start()
 
 
@@ -196,7 +197,7 @@ class DriveFrequencySolver:
         self.cache: dict = {}            # (F, EI, masses, n_modes) -> (f, df/dEI)
         self.dfdF: dict = {}             # (F, masses, n_modes, EI solved) -> d f/d F or None
         self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
-        self.states: dict = {}           # (tension, masses) -> [(EI, ContinuationState)] for continuation
+        self.states: dict = {}           # (tension, masses) -> [(EI, ContinuationState)]
         self.exact_cache: dict = {}      # (F, EI, masses, n_modes) -> (f, df/dEI), exact solves
         self.exact = False               # every EI solved exactly (see exact_solves)
         self.n_solves = 0
