@@ -1,8 +1,9 @@
 """fit-frf --model drive: the linearised drive's receptance against ``beltid simulate frf --model
 drive`` (a system built with alpha, beta in it, linearised and expanded by beltid.ancf.frf: not
 the fit's code path); EI, alpha, beta recovered from noisy synthetic drive FRFs made that way;
---jobs 2 gives the numbers of --jobs 1; --start-from takes its starts from stored fit-ei and
-fit-rayleigh runs and refuses bad ones (exit 2 naming store and run); bad inputs exit 2."""
+--jobs 2 gives the numbers of --jobs 1; --diagnose finds a hidden added mass; --start-from takes
+its starts from stored fit-ei and fit-rayleigh runs and refuses bad ones (exit 2 naming store and
+run); bad inputs exit 2."""
 
 import json
 
@@ -23,13 +24,13 @@ TRUTH = [f"simulator.elements={ELEMENTS}", f"belt.EI_Nm2_per_rib={EI_TRUE}",
 DATA = "data/paper-5pk1200"
 
 
-def simulated(lines=100, noise=0.0, seed=2, tensions=TENSIONS, elements=ELEMENTS):
+def simulated(lines=100, noise=0.0, seed=2, tensions=TENSIONS, elements=ELEMENTS, hidden=()):
     """Drive FRFs of ``beltid simulate frf --model drive`` at the true parameters (first three
     upper-span modes) with ``elements`` belt elements, with complex-log noise of ``noise`` per
-    part."""
+    part; ``hidden``: further config settings of the truth the fit is not told (an effect)."""
     from beltid.models.solutions import run_frf
 
-    cfg = load_config(None, TRUTH + [f"simulator.elements={elements}"])
+    cfg = load_config(None, TRUTH + [f"simulator.elements={elements}"] + list(hidden))
     rng = np.random.default_rng(seed)
     out = []
     for F in tensions:
@@ -108,6 +109,26 @@ def test_parameters_recovered_from_noisy_drive_frfs():
     fit = r.extra["fit"]
     assert fit["model"] == "linearised ANCF drive" and fit["elements"] == ELEMENTS
     assert 0 < fit["statics"] <= 2 * len(TENSIONS) * fit["evaluations"]
+
+
+def test_diagnose_finds_a_hidden_added_mass_on_the_drive():
+    """fit-frf --model drive --diagnose on drive FRFs made by the simulator (not the fit's code
+    path) with a 30 g point mass at the excitation point that the fitted model is not told of
+    (1 % noise, one tension, two sensors): added-mass comes first, clearly better, brings the
+    misfit to the noise, and the mass comes back within 3 sigma and 1 %."""
+    from beltid import api
+
+    frfs = simulated(lines=80, noise=0.01, tensions=(396.0,),
+                     hidden=["effects.added-mass={mass_kg=0.03}"])
+    r = api.fit_frf(frfs, model="drive", diagnose=True, elements=ELEMENTS)
+    d = r.extra["diagnosis"]
+    assert d["verdict"] == "missing-effect" and d["best"] == "added-mass", d["summary"]
+    best = d["candidates"][0]
+    assert best["effect"] == "added-mass" and best["clearly_better"]
+    m = best["parameters"]["added-mass.mass_kg"]
+    assert abs(m["value"] - 0.03) < 3 * m["std"] and abs(m["value"] / 0.03 - 1) < 0.01, m
+    # the baseline misses by far more than the noise (0.01 Np ~ 0.09 dB), the refit does not
+    assert r.rms_residual > 10 * best["rms_residual"] and best["rms_residual"] < 0.12
 
 
 def _fit(*args):
