@@ -86,3 +86,40 @@ def test_bending_energy_of_circular_arc():
     E = np.stack([pos[:-1], tan[:-1], pos[1:], tan[1:]], 1).reshape(n, 8)
     energy = 0.5 * np.einsum("ei,eij,ej->", E, es.bending_matrices(), E)
     assert energy == pytest.approx(0.02 / (2 * R**2) * R * np.pi / 2, rel=1e-4)
+
+
+def test_csr_assembly_with_cached_patterns_equals_scipy():
+    """Triplets.to_csr sums duplicates through a cache of sparsity patterns: a repeated
+    structure, a structure of the same size but other positions (must not reuse the cached map),
+    fixed DOFs dropped, and more structures than the cache holds all give scipy's COO sum."""
+    import scipy.sparse as sp
+
+    from beltid.ancf.assembly import _PATTERNS, Triplets
+
+    rng = np.random.default_rng(4)
+    n_full = 40
+    free_index = np.arange(n_full)
+    free_index[[3, 17]] = -1                      # two fixed DOFs
+    free_index[free_index >= 0] = np.arange(n_full - 2)
+    n = n_full - 2
+
+    def check(rows, cols, vals):
+        t = Triplets().add(rows, cols, vals)
+        A = t.to_csr(free_index, n)
+        fr, fc = free_index[rows], free_index[cols]
+        keep = (fr >= 0) & (fc >= 0)
+        ref = sp.coo_matrix((vals[keep], (fr[keep], fc[keep])), shape=(n, n)).toarray()
+        np.testing.assert_allclose(A.toarray(), ref, rtol=0, atol=1e-13)
+        assert A.has_canonical_format and A.shape == (n, n)
+
+    free = np.flatnonzero(free_index >= 0)
+    rows, cols = free[rng.integers(0, n, 500)], free[rng.integers(0, n, 500)]
+    for _ in range(2):                                          # the same pattern, new values
+        check(rows, cols, rng.standard_normal(500))
+    # as many entries (the cache's key), other positions: the cached map must not be reused
+    check(free[(np.searchsorted(free, rows) + 1) % n], cols, rng.standard_normal(500))
+    check(np.r_[rows, 3, 17], np.r_[cols, 5, 17], rng.standard_normal(502))   # fixed DOFs dropped
+    for _ in range(_PATTERNS.SIZE + 2):                         # past the cache's size
+        r, c = rng.integers(0, n_full, 300), rng.integers(0, n_full, 300)
+        check(r, c, rng.standard_normal(300))
+    check(rows, cols, rng.standard_normal(500))                  # evicted: built again
