@@ -119,6 +119,24 @@ def _failing_warm_up():
     raise RuntimeError("warm-up failed")
 
 
+def _slow_warm_up():
+    import time
+
+    time.sleep(30)
+
+
+def test_executor_started_but_unused_closes_without_waiting_for_its_warm_up():
+    """A pool started early whose command then fails on its input is closed at once: its workers,
+    still warming up, are stopped rather than waited for."""
+    import time
+
+    ex = Executor(2, progress=False, warm_up=_slow_warm_up).start()
+    time.sleep(0.5)                                  # the workers are in their warm-up
+    t0 = time.perf_counter()
+    ex.close()
+    assert time.perf_counter() - t0 < 5.0
+
+
 def test_executor_warm_up_runs_in_every_worker_and_its_errors_are_ignored():
     """``Executor(warm_up=...).start()``: each worker runs the warm-up itself (not inherited from
     the parent) before its first job; a warm-up that raises leaves the pool usable."""
