@@ -458,17 +458,30 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
 _STORE_MATERIAL = {"EA": "EA_N_per_rib", "cA": "cA_Ns_per_rib", "EI": "EI_Nm2_per_rib"}
 
 
-def _material_from_store(cfg, spec, overrides):
-    """Put EA, cA (latest fit-longitudinal run) and EI (latest fit-ei run) of the store ``spec``
-    (``STORE[:RUN]``; a RUN gives its own parameters, the others come from the latest runs) into
-    ``cfg``; ``--set`` of the same key wins. Returns (sources {param: text}, provenance list)."""
+def _store_spec(spec):
+    """(path, run or None) of a ``STORE[:RUN]`` argument (a path that exists is the store)."""
     from pathlib import Path
-
-    from beltid.store import list_runs, read_run
 
     path, run = str(spec), None
     if not Path(path).exists() and ":" in path:
         path, run = path.rsplit(":", 1)
+    return path, run
+
+
+def _latest_run(runs, command, params):
+    """The latest of ``runs`` (a store's successful runs, oldest first) of ``command`` that has
+    every one of ``params``; None if there is none."""
+    return next((r for r in reversed(runs) if r["command"] == command
+                 and all(p in r["parameters"] for p in params)), None)
+
+
+def _material_from_store(cfg, spec, overrides):
+    """Put EA, cA (latest fit-longitudinal run) and EI (latest fit-ei run) of the store ``spec``
+    (``STORE[:RUN]``; a RUN gives its own parameters, the others come from the latest runs) into
+    ``cfg``; ``--set`` of the same key wins. Returns (sources {param: text}, provenance list)."""
+    from beltid.store import list_runs, read_run
+
+    path, run = _store_spec(spec)
     runs = [r for r in list_runs(path) if r["success"]]
     chosen = {}
     if run:
@@ -480,8 +493,7 @@ def _material_from_store(cfg, spec, overrides):
             raise InputError(f"run {r['run_id']} of store '{path}' has none of EA, cA, EI",
                              column="--from-store")
     for cmd, params in (("fit-longitudinal", ("EA", "cA")), ("fit-ei", ("EI",))):
-        last = next((r for r in reversed(runs) if r["command"] == cmd
-                     and all(p in r["parameters"] for p in params)), None)
+        last = _latest_run(runs, cmd, params)
         for p in params:
             if p not in chosen and last is not None:
                 chosen[p] = (last["run_id"], cmd, last["parameters"][p]["value"])
@@ -565,9 +577,7 @@ def _starts_from_store(specs):
 
     values, sources, prov = {}, {}, []
     for spec in specs:
-        path, run = str(spec), None
-        if not Path(path).exists() and ":" in path:
-            path, run = path.rsplit(":", 1)
+        path, run = _store_spec(spec)
         if not Path(path).is_file():
             raise InputError(f"--start-from {spec}: store '{path}' does not exist",
                              path=path, column="--start-from")
@@ -594,8 +604,7 @@ def _starts_from_store(specs):
             else:
                 runs = [r for r in list_runs(path) if r["success"]]
                 for cmd, params in _START_FROM.items():
-                    last = next((r for r in reversed(runs) if r["command"] == cmd
-                                 and all(p in r["parameters"] for p in params)), None)
+                    last = _latest_run(runs, cmd, params)
                     if last is not None:
                         chosen.append((last["run_id"], cmd, last["model"],
                                        {p: last["parameters"][p]["value"] for p in params}))

@@ -189,18 +189,14 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
     es = EffectSet(list(effects), values, ctx)
     EI = units.to_whole_belt(values["EI"], ctx["ribs"])
     dEI = units.to_whole_belt(1.0, ctx["ribs"])  # d EI_whole / d EI_per_rib
-    k, masses, eta = es.end_springs(), es.point_masses(), es.extra_damping()
-    out = [None] * len(data.frfs)
-    der = {n: [None] * len(data.frfs) for n in ("EI", "alpha", "beta")}
     if drive is not None:
         return _drive_frfs(data, values, es, drive, EI, dEI, derivatives)
+    k, masses, eta = es.end_springs(), es.point_masses(), es.extra_damping()
+    out, der = _empty(data)
     for F, f_all, ks, idx in data.groups:
         Feff = float(np.asarray(es.effective_tension(np.array([F])))[0])
         if not Feff > 0:
-            for kk in ks:
-                out[kk] = np.full(len(data.frfs[kk].H), np.nan + 0j)
-                for n in der:
-                    der[n][kk] = np.zeros(len(data.frfs[kk].H), complex)
+            _undefined(out, der, data, ks)
             continue
         kw = dict(tension_N=Feff, span_m=ctx["span_m"], rho_kg_m=ctx["rho_kg_m"], EI_Nm2=EI,
                   alpha_1_s=values["alpha"], beta_s=values["beta"], force_at_m=data.excitation_m,
@@ -212,6 +208,21 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
             H, dH = span_receptance(f_all, **kw), None
         _scatter(out, der, ks, idx, H, dH, dEI)
     return (out, der) if derivatives else out
+
+
+def _empty(data):
+    """The per-FRF lists of model receptances and of their derivatives, to be filled."""
+    n = len(data.frfs)
+    return [None] * n, {nm: [None] * n for nm in ("EI", "alpha", "beta")}
+
+
+def _undefined(out, der, data, ks):
+    """FRFs ``ks`` of a tension where the model is undefined (effective tension <= 0): NaN
+    receptances, zero derivatives."""
+    for kk in ks:
+        out[kk] = np.full(len(data.frfs[kk].H), np.nan + 0j)
+        for nm in der:
+            der[nm][kk] = np.zeros(len(data.frfs[kk].H), complex)
 
 
 def _scatter(out, der, ks, idx, H, dH, dEI):
@@ -228,17 +239,12 @@ def _scatter(out, der, ks, idx, H, dH, dEI):
 def _drive_frfs(data, values, es, drive, EI, dEI, derivatives):
     """:func:`model_frfs` with the linearised drive: one request per tension (its FRFs' lines and
     sensors), all tensions at once through ``drive``."""
-    n = len(data.frfs)
-    out = [None] * n
-    der = {nm: [None] * n for nm in ("EI", "alpha", "beta")}
+    out, der = _empty(data)
     Feff = np.asarray(es.effective_tension(np.array([g[0] for g in data.groups])), dtype=float)
     requests, live = [], []
     for (F, f_all, ks, idx), Fe in zip(data.groups, Feff):
         if not Fe > 0:
-            for kk in ks:
-                out[kk] = np.full(len(data.frfs[kk].H), np.nan + 0j)
-                for nm in der:
-                    der[nm][kk] = np.zeros(len(data.frfs[kk].H), complex)
+            _undefined(out, der, data, ks)
             continue
         requests.append((float(Fe), f_all, [str(data.frfs[kk].sensor) for kk in ks]))
         live.append((ks, idx))

@@ -124,10 +124,9 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
     return predict
 
 
-def drive_starts(table, cfg, effects: dict, ei_ratio: float | None = None) -> dict:
+def drive_starts(table, cfg, effects: dict) -> dict:
     """Start values of a drive fit: the optimum of the same fit with the span model (equation
-    (11) or the span FE: milliseconds), EI times ``ei_ratio`` when given (the drive/span ratio
-    of EI at a baseline fit, for the diagnosis' refits). Why: every exact drive solve costs
+    (11) or the span FE: milliseconds). Why: every exact drive solve costs
     ~0.1-0.3 s per tension, and from the config's EI (4.8x the optimum on the published table)
     least squares walked 9 lattice nodes (54 solves); from the span optimum it needs 2-3.
     {} when the span fit fails (the config's starts then)."""
@@ -138,8 +137,6 @@ def drive_starts(table, cfg, effects: dict, ei_ratio: float | None = None) -> di
     if not span.success:
         return {}
     out = {k: p.value for k, p in span.parameters.items() if np.isfinite(p.value)}
-    if "EI" in out and ei_ratio is not None and np.isfinite(ei_ratio) and ei_ratio > 0:
-        out["EI"] *= ei_ratio
     if not out.get("EI", 1.0) > 0:
         out.pop("EI", None)
     return out
