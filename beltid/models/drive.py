@@ -54,6 +54,14 @@ class ContinuationState(NamedTuple):
     info: dict
 
 
+def continuation_state(system, **info) -> ContinuationState:
+    """The static state of a drive solved by :func:`beltid.ancf.build_drive` as plain data: its
+    coordinates, belt length and mesh (what a continuation needs), with ``info`` added."""
+    st = system.info["static_state"]
+    return ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations,
+                             {**{k: st.info[k] for k in ("belt_length_m", "mesh_X")}, **info})
+
+
 def _solve_linear(task):
     """(F, EI, masses, n_modes, options, pairs, start[, derivative]) -> (upper-span frequencies
     (Hz) by linearised modes, their derivatives d f/d EI (Hz per N m^2, whole belt; None without
@@ -78,8 +86,7 @@ def _solve_linear(task):
     system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses], initial_state=start,
                          **opts)
     method = "dominant" if masses else pairs  # a point mass breaks the top/bottom symmetry
-    st = system.info["static_state"]
-    info = {k: st.info[k] for k in ("belt_length_m", "mesh_X")}
+    info = {}
     df = None
     if derivative and EI > 0:
         from beltid.models.drive_sensitivity import upper_span_sensitivity
@@ -96,8 +103,7 @@ def _solve_linear(task):
                 info[key] = (None if extra[key] is None else [np.asarray(d) for d in extra[key]])
     else:
         f = upper_span_frequencies(system, n, method=method)
-    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations, info)
-    return np.asarray(f), df, light
+    return np.asarray(f), df, continuation_state(system, **info)
 
 
 def warm_up_worker(options, pairs):

@@ -59,29 +59,37 @@ class PreparedDrive:
     solved: dict | None = None      # (order, members) -> (alpha, beta, eta, roots, shapes) last solved
 
 
-def _prepare(task):
-    """(F, EI, masses [(kg, m)], n_orders, options, pairs, start) -> PreparedDrive. Module-level so
-    that a process pool can pickle it."""
+def linearised_undamped(F, EI, masses, opts, start):
+    """The drive at span force F (N), EI (N m^2, whole belt) and point masses [(kg, m)] built
+    without Rayleigh damping, solved (continuing from ``start``) and linearised: (system, its
+    LinearModel, the :class:`DampingMatrices` that add any alpha, beta to it)."""
     import scipy.sparse as sp
 
-    from beltid.ancf import build_drive, linearise, upper_span_frequencies
-    from beltid.models.drive import ContinuationState
+    from beltid.ancf import build_drive, linearise
 
-    F, EI, masses, n, opts, pairs, start = task
     system = build_drive(F, EI=EI, alpha=0.0, beta=0.0, point_masses=[(x, m) for m, x in masses],
                          initial_state=start, **opts)
     lin = linearise(system)
-    method = "dominant" if masses else pairs
-    f, md, W = upper_span_frequencies(lin, n, method=method, n_search=N_SEARCH, full_output=True)
     nd = system.free.size
     MB = system._M_belt.to_csr(system.free_index, nd)
     KM = system._tKM.to_csr(system.free_index, nd)
     mats = DampingMatrices(sp.csr_matrix(lin.M), sp.csr_matrix(lin.K), MB, KM, sp.csr_matrix(lin.C))
-    st = system.info["static_state"]
-    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations,
-                              {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
+    return system, lin, mats
+
+
+def _prepare(task):
+    """(F, EI, masses [(kg, m)], n_orders, options, pairs, start) -> PreparedDrive. Module-level so
+    that a process pool can pickle it."""
+    from beltid.ancf import upper_span_frequencies
+    from beltid.models.drive import continuation_state
+
+    F, EI, masses, n, opts, pairs, start = task
+    system, lin, mats = linearised_undamped(F, EI, masses, opts, start)
+    method = "dominant" if masses else pairs
+    f, md, W = upper_span_frequencies(lin, n, method=method, n_search=N_SEARCH, full_output=True)
     return PreparedDrive(float(F), mats, np.asarray(md.frequency_Hz), np.real(md.shapes),
-                         np.asarray(W), method, np.asarray(f), int(nd), light)
+                         np.asarray(W), method, np.asarray(f), int(system.free.size),
+                         continuation_state(system))
 
 
 def order_damping(prep: PreparedDrive, alpha, beta, eta=0.0, n_orders=None):

@@ -76,31 +76,20 @@ def prepare_drive_frf(task) -> PreparedDriveFRF:
     it; ``start``: a static state of the same tension to continue from (or None)."""
     import time
 
-    import scipy.sparse as sp
-
-    from beltid.ancf import build_drive, linearise, point_vectors, span_point
-    from beltid.models.drive import ContinuationState
+    from beltid.ancf import point_vectors, span_point
+    from beltid.models.drive import continuation_state
+    from beltid.models.drive_damping import linearised_undamped
 
     F, EI, masses, force_at_m, sensors, opts, start = task
     t0 = time.perf_counter()
-    system = build_drive(F, EI=EI, alpha=0.0, beta=0.0, point_masses=[(x, m) for m, x in masses],
-                         initial_state=start, **opts)
-    lin = linearise(system)
-    nd = system.free.size
-    MB = system._M_belt.to_csr(system.free_index, nd)
-    KM = system._tKM.to_csr(system.free_index, nd)
-    mats = DampingMatrices(sp.csr_matrix(lin.M), sp.csr_matrix(lin.K), MB, KM,
-                           sp.csr_matrix(lin.C))
+    system, lin, mats = linearised_undamped(F, EI, masses, opts, start)
     L_up = float(system.info["upper_span"]["length_m"])
     X_f = span_point(system, min(float(force_at_m), L_up))
     X_s = [span_point(system, L_up - float(p)) for _, p in sensors]
     b = point_vectors(lin, [X_f], "transverse")[0]
     c = point_vectors(lin, X_s, "transverse")
-    st = system.info["static_state"]
-    light = ContinuationState(st.q_full, st.q, st.residual_norm, st.iterations,
-                              {k: st.info[k] for k in ("belt_length_m", "mesh_X")})
     return PreparedDriveFRF(float(F), float(EI), mats, b, c, tuple(n for n, _ in sensors), L_up,
-                            light, time.perf_counter() - t0)
+                            continuation_state(system), time.perf_counter() - t0)
 
 
 def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s, eta=0.0,
