@@ -15,8 +15,9 @@ from beltid.effects.registry import FREE, Effect, EffectParam
 
 
 def point_masses(p, ctx):
-    """[(mass_kg, position_m)] of the effect's values ``p``."""
-    return [(p["mass_kg"], p["position_m"])] if p["mass_kg"] else []
+    """[(mass_kg, position_m)] of the effect's values ``p`` (a zero mass too: the models drop it,
+    the sensitivities of a mass about to appear use it)."""
+    return [(p["mass_kg"], p["position_m"])]
 
 
 def defaults(ctx):
@@ -49,8 +50,9 @@ def check(p, ctx):
 
 EFFECT = Effect(
     "added-mass", "a point mass on the span (transducer base, mounting plate)",
-    (EffectParam("mass_kg", 0.02, 0.0, 1.0, "kg", (0.0, 0.2), typical=0.01),
-     EffectParam("position_m", 0.0, 0.0, 10.0, "m", (0.0, 10.0), typical=0.05)),
+    (EffectParam("mass_kg", 0.02, 0.0, 1.0, "kg", (0.0, 0.2), typical=0.01, scan="log"),
+     EffectParam("position_m", 0.0, 0.0, 10.0, "m", (0.0, 10.0), typical=0.05,
+                 scan="position")),
     ("span", "drive"),
     "higher modes mispredicted, depending on where the mass sits; FRF peaks shifted",
     patterns=("mode", "offset"),

@@ -13,6 +13,6 @@ def starts(ctx):
 
 EFFECT = Effect(
     "bending-stiffness", "EI itself, for a pure-string model",
-    (EffectParam("EI", 1e-3, 0.0, 10.0, "N m^2/rib", (1e-5, 1.0), json_name="EI"),),
+    (EffectParam("EI", 1e-3, 0.0, 10.0, "N m^2/rib", (1e-5, 1.0), json_name="EI", scan="log"),),
     ("string",),
     "error growing with mode number squared", patterns=("mode_squared", "mode"), starts=starts)

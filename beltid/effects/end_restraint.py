@@ -11,7 +11,7 @@ def end_springs(p):
 
 EFFECT = Effect(
     "end-restraint", "rotational springs k_theta at both span ends (belt wrap)",
-    (EffectParam("k_theta_Nm_per_rad", 1.0, 0.0, 1e5, "N m/rad", (0.0, 1e3)),),
+    (EffectParam("k_theta_Nm_per_rad", 1.0, 0.0, 1e5, "N m/rad", (0.0, 1e3), scan="log"),),
     ("span",),
     "all modes underpredicted by a similar fraction that falls with tension; EI biased high",
     patterns=("offset", "tension"), end_springs=end_springs)

@@ -85,6 +85,11 @@ class EffectParam:
     neutral: float = 0.0      # the value at which the effect does nothing
     json_name: str | None = None  # full JSON name if not '<effect>.<name>' (e.g. plain 'EI')
     typical: float | None = None  # scale of the parameter for the optimiser (default |start| or 1)
+    #: how a global refit spreads its starts over the plausible range (beltid.identify.multistart):
+    #: "log" (a decade grid up to the plausible maximum; stiffness- and mass-like), "signed-log"
+    #: (both signs and zero; offsets), "linear" (factors), "position" (a scan along the span,
+    #: whose bounds become the span), or None: inferred from the plausible range
+    scan: str | None = None
 
 
 @dataclass(frozen=True)
@@ -286,6 +291,9 @@ class FreeParam:
     upper: float
     unit: str
     typical: float
+    plausible: tuple = (-float("inf"), float("inf"))
+    scan: str | None = None
+    neutral: float = 0.0
 
 
 def effect_parameters(effects: dict, ctx: dict, quantity: str):
@@ -324,7 +332,13 @@ def effect_parameters(effects: dict, ctx: dict, quantity: str):
             else:
                 s = float(starts.get(p.name, p.start))
                 typ = p.typical if p.typical else (abs(s) if s else 1.0)
-                specs.append(FreeParam(full, s, p.lower, p.upper, p.unit, typ))
+                lo, hi = p.lower, p.upper
+                if p.scan == "position" and ctx.get("span_m"):
+                    # a point on the span: the span is its range
+                    hi = min(hi, float(ctx["span_m"]))
+                    s = min(max(s, lo), hi)
+                specs.append(FreeParam(full, s, lo, hi, p.unit, typ, tuple(p.plausible), p.scan,
+                                       float(p.neutral)))
     return specs, fixed
 
 
@@ -370,11 +384,15 @@ class EffectSet:
                 F = np.asarray(e.effective_tension(F, self._p(e)), dtype=float)
         return F
 
-    def point_masses(self) -> list:
+    def point_masses(self, keep_zero: bool = False) -> list:
+        """[(m_kg, x_m)] of the enabled effects; zero masses dropped unless ``keep_zero`` (for
+        the sensitivities of a mass about to appear, where a hook returns its zero masses)."""
         out = []
         for e in self.effects:
-            if e.point_masses is not None:
-                out += [(float(m), float(x)) for m, x in e.point_masses(self._p(e), self.ctx) if m]
+            if e.point_masses is None:
+                continue
+            out += [(float(m), float(x)) for m, x in e.point_masses(self._p(e), self.ctx)
+                    if m or keep_zero]
         return out
 
     def end_springs(self) -> float:

@@ -18,8 +18,8 @@ def effective_tension(tension_N, p=0.0, scale=1.0):
 
 EFFECT = Effect(
     "tension-offset", "span force F -> F + dF (or s F)",
-    (EffectParam("dF_N", 0.0, -1e4, 1e4, "N", (-100.0, 100.0), typical=10.0),
-     EffectParam("scale", 1.0, 0.1, 10.0, "1", (0.8, 1.2), neutral=1.0)),
+    (EffectParam("dF_N", 0.0, -1e4, 1e4, "N", (-100.0, 100.0), typical=10.0, scan="signed-log"),
+     EffectParam("scale", 1.0, 0.1, 10.0, "1", (0.8, 1.2), neutral=1.0, scan="linear")),
     ("string", "span", "drive"),
     "error of mode 1 at all tensions, a trend with tension", exclusive=("dF_N", "scale"),
     patterns=("tension", "offset"), effective_tension=effective_tension)

@@ -284,6 +284,38 @@ def _aicc(res):
     return float(res.extra.get("fit", {}).get("aicc", np.nan))
 
 
+def option_text(effects_given: dict) -> str:
+    """The command-line options that enable ``effects_given`` ({effect: given values}) as the
+    diagnosis tried them, to copy and paste: ``--effect NAME`` for an effect with its defaults,
+    ``--set 'effects.NAME={key=value, ...}'`` (a TOML inline table; ``"free"`` quoted) where
+    values are given."""
+    out = []
+    for name, given in effects_given.items():
+        if not given:
+            out.append(f"--effect {name}")
+            continue
+        items = ", ".join(f'{k}="{v}"' if isinstance(v, str) else f"{k}={float(v)!r}"
+                          for k, v in given.items())
+        out.append(f"--set 'effects.{name}={{{items}}}'")
+    return " ".join(out)
+
+
+def _form(names, res, baseline) -> str:
+    """Which parameters a refit fitted, in words ("tension-offset: dF_N"; "added-mass: mass_kg,
+    position_m"), so the forms of one effect read apart."""
+    fitted = [k for k, p in res.parameters.items()
+              if k not in baseline.parameters and p.std != 0.0 and "." in k]
+    parts = []
+    for n in names:
+        own = [k.split(".", 1)[1] for k in fitted if k.startswith(n + ".")]
+        parts.append(f"{n}: {', '.join(own)}" if own else n)
+    return "; ".join(parts)
+
+
+def _free_names(res) -> frozenset:
+    return frozenset(k for k, p in res.parameters.items() if p.std != 0.0)
+
+
 def _row(names, given, res, baseline, noise):
     new = {k: p for k, p in res.parameters.items() if k not in baseline.parameters}
     plausible, note = _plausible(names, new)
@@ -296,10 +328,16 @@ def _row(names, given, res, baseline, noise):
     if clearly and cons["consistent"] is False:
         note = ("lowers the AICc but leaves residuals above the noise (p = "
                 f"{cons['p_value']:.2g}): a partial improvement; " + note)
+    if not res.success:
+        note = f"the refit did not converge ({res.message}); " + note
+    given_all = given if len(names) > 1 else {names[0]: given}
     return {"effect": "+".join(names), "effects": list(names), "fixed": given,
+            "setting": option_text(given_all), "form": _form(names, res, baseline),
             "rms_residual": res.rms_residual, "rms_change": res.rms_residual - baseline.rms_residual,
-            "delta_aicc": d, "success": bool(res.success),
-            "parameters": {k: p.to_dict() for k, p in new.items()}, "plausible": plausible,
+            "aicc": _aicc(res), "delta_aicc": d, "success": bool(res.success),
+            "parameters": {k: p.to_dict() for k, p in new.items()},
+            "all_parameters": {k: p.to_dict() for k, p in res.parameters.items()},
+            "free_parameters": sorted(_free_names(res)), "plausible": plausible,
             "consistent_with_noise": cons["consistent"], "p_value": cons["p_value"],
             "clearly_better": clearly, "explains": explains, "note": note}
 
@@ -338,70 +376,265 @@ def residual_patterns(result, model=None) -> list:
     return out
 
 
+#: Explanations that each reach the noise are *tied* when their AICc differ by less than this:
+#: the same margin by which a candidate must beat the baseline to count (Burnham & Anderson:
+#: dAICc < 4, "considerably less support" only beyond).
+TIE_AICC = -CLEARLY_BETTER
+#: Most refits with three effects, tried when no single effect or pair reaches the noise.
+MAX_TRIPLES = 12
+
+
+def akaike_weights(aicc) -> np.ndarray:
+    """w_i = exp(-D_i/2) / sum_j exp(-D_j/2), D_i = AICc_i - min AICc (Burnham & Anderson 2002,
+    eq. 2.14); non-finite AICc get weight 0."""
+    a = np.asarray(aicc, dtype=float)
+    ok = np.isfinite(a)
+    w = np.zeros_like(a)
+    if ok.any():
+        e = np.exp(-0.5 * (a[ok] - a[ok].min()))
+        w[ok] = e / e.sum()
+    return w
+
+
+def model_average(rows, weights) -> dict:
+    """Model-averaged parameters over the explanations ``rows`` (their ``all_parameters``) with
+    Akaike ``weights``: theta = sum w_i theta_i and the unconditional standard deviation
+    sum w_i sqrt(var_i + (theta_i - theta)^2) (Burnham & Anderson 2002, eqs. 4.1, 4.9), which
+    includes the spread between the explanations. A parameter that only some explanations have
+    is averaged over those, weights renormalised (``in`` names them)."""
+    names = list(dict.fromkeys(k for r in rows for k in r.get("all_parameters", {})))
+    out = {}
+    for k in names:
+        have = [(r, w) for r, w in zip(rows, weights) if k in r.get("all_parameters", {})
+                and r["all_parameters"][k].get("value") is not None]
+        if not have:
+            continue
+        ws = np.array([w for _, w in have], dtype=float)
+        if ws.sum() <= 0:
+            ws = np.ones(len(have))
+        ws = ws / ws.sum()
+        v = np.array([r["all_parameters"][k]["value"] for r, _ in have], dtype=float)
+        sd = np.array([r["all_parameters"][k].get("std") or 0.0 for r, _ in have], dtype=float)
+        mean = float(ws @ v)
+        std = float(ws @ np.sqrt(sd**2 + (v - mean) ** 2))
+        if all((r["all_parameters"][k].get("std") or 0.0) == 0.0 for r, _ in have):
+            continue              # held fixed in every explanation: nothing to average
+        cond = float(np.max(sd)) if len(sd) else 0.0
+        out[k] = {"value": mean, "std": std, "unit": have[0][0]["all_parameters"][k].get("unit"),
+                  "largest_conditional_std": cond,
+                  "in": [r["effect"] for r, _ in have]}
+    return out
+
+
+def _nested_in(a, b) -> bool:
+    """Row ``a``'s fitted parameters are a subset of row ``b``'s (b contains a's model)."""
+    fa, fb = set(a.get("free_parameters", [])), set(b.get("free_parameters", []))
+    return bool(fa) and fa < fb
+
+
+def _ties(explaining: list) -> list:
+    """The explanations tied with the best (module docstring of the tie rule): within TIE_AICC
+    of it, none containing a simpler tied explanation (a point mass with its position free
+    beside the same mass at a given position is one explanation, not two)."""
+    if not explaining:
+        return []
+    ranked = sorted(explaining, key=lambda r: r["aicc"])
+    close = [r for r in ranked if r["aicc"] - ranked[0]["aicc"] < TIE_AICC]
+    return [r for r in close if not any(_nested_in(o, r) for o in close if o is not r)]
+
+
+def next_measurement(planner, explanations: list, results: dict, top: int = 5) -> dict | None:
+    """Where the explanations ``explanations`` (rows; two or more) disagree most, in units of the
+    expected measurement noise and their own prediction uncertainty:
+    z = |a - b| / sqrt(sigma_new^2 + s_a^2 + s_b^2), the smallest over the pairs of explanations,
+    at every point of ``planner``'s grid of measurements not in the data (higher modes, other
+    tensions, other positions). Returns {"explanations", "grid", "suggestions": [{keys,
+    "predictions": {effect: [value, std]}, "separation_sigma", "text"}], "best"} or None."""
+    if planner is None or len(explanations) < 2:
+        return None
+    preds = []
+    for r in explanations:
+        res = results.get(id(r))
+        if res is None:
+            return None
+        try:
+            preds.append(planner.predict(res))
+        except BeltidError:
+            return None
+    v = np.array([p[0] for p in preds])
+    sd = np.array([p[1] for p in preds])
+    noise = np.asarray(planner.noise, dtype=float)
+    z = np.full(v.shape[1], np.inf)
+    for i, j in combinations(range(len(explanations)), 2):
+        zij = np.abs(v[i] - v[j]) / np.sqrt(noise**2 + sd[i] ** 2 + sd[j] ** 2)
+        z = np.minimum(z, zij)
+    z = np.where(np.isfinite(z), z, -np.inf)
+    order = np.argsort(-z, kind="stable")[:top]
+    names = [r["effect"] + (f" ({r.get('form')})" if [o["effect"] for o in explanations].count(
+        r["effect"]) > 1 else "") for r in explanations]
+    sugg = []
+    for i in order:
+        if not np.isfinite(z[i]):
+            continue
+        where = planner.describe(int(i))
+        said = ", ".join(f"{n} predicts {v[k, i]:.{planner.digits}f} {planner.unit}"
+                         for k, n in enumerate(names))
+        sugg.append({**{k: _plain(a[i]) for k, a in planner.keys.items()},
+                     "predictions": {n: [float(v[k, i]), float(sd[k, i])]
+                                     for k, n in enumerate(names)},
+                     "noise": float(noise[i]), "separation_sigma": float(z[i]),
+                     "text": f"measure {where}: {said} ({z[i]:.1f} sigma apart)"})
+    return {"explanations": names, "grid": planner.grid_text, "suggestions": sugg,
+            "best": sugg[0]["text"] if sugg else None}
+
+
+def _plain(x):
+    return x.item() if isinstance(x, np.generic) else x
+
+
 def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int, *,
-                 pairs: bool = True) -> dict:
+                 pairs: bool = True, triples: bool = True, planner=None) -> dict:
     """Refit with each candidate effect added to ``base_effects``, rank them and give a verdict.
 
     ``refit(effects) -> FitResult`` runs the same fit with another effect set; ``baseline`` is the
     FitResult of ``base_effects``; ``candidates`` (name, given values) pairs, e.g. from
-    :func:`candidates_for`. Pairs of candidates (each effect in the setting that did best alone)
-    are tried when the baseline misses the noise and no single candidate reaches it. Returns the diagnosis object (docs/model.md §5):
+    :func:`candidates_for` (every form of every effect). When the baseline misses the noise and
+    no single candidate reaches it, every pair of forms of two different effects is tried, and
+    when no pair does either, triples (at most MAX_TRIPLES, the most promising first).
+    Explanations that each reach the noise within TIE_AICC of the best are *tied*: reported
+    together (``ambiguous``), with Akaike weights and model-averaged parameters, and
+    ``planner`` (optional: the fit's grid of measurements not in the data, see
+    :func:`next_measurement`) says which new measurement separates them best.
+    Returns the diagnosis object (docs/model.md §5):
     {"verdict", "summary", "noise", "baseline", "candidates", "patterns", "partial_improvements",
-    "best", "add" (the effect to add next, with its given values: one at a time), "skipped"}.
+    "best", "add" (the effect to add next, with its given values: one at a time), "ambiguous",
+    "model_average", "next_measurement", "search", "skipped"}.
     """
     noise = noise_model(baseline)
     base_cons = consistency(baseline, noise)
     rows, skipped, results = [], [], {}
+
+    def run(names, given_by_name):
+        eff = {**base_effects, **{n: dict(given_by_name[n]) for n in names}}
+        try:
+            res = refit(eff)
+        except InputError as exc:     # does not apply to this fit's quantity
+            if len(names) == 1:
+                skipped.append({"effect": names[0], "fixed": dict(given_by_name[names[0]]),
+                                "reason": str(exc)})
+            return None
+        except BeltidError as exc:
+            g = given_by_name[names[0]] if len(names) == 1 else given_by_name
+            row = {"effect": "+".join(names), "effects": list(names), "fixed": g,
+                   "setting": option_text({n: given_by_name[n] for n in names}),
+                   "error": str(exc), "clearly_better": False, "explains": False,
+                   "plausible": False, "success": False, "note": f"refit failed: {exc}"}
+            return row
+        g = given_by_name[names[0]] if len(names) == 1 else {n: given_by_name[n] for n in names}
+        row = _row(list(names), g, res, baseline, noise)
+        results[id(row)] = res
+        return row
+
     for cand in candidates:
         name, given = cand if isinstance(cand, tuple) else (cand, {})
         if name in base_effects:
             continue
-        try:
-            res = refit({**base_effects, name: dict(given)})
-        except InputError as exc:     # does not apply to this fit's quantity
-            skipped.append({"effect": name, "fixed": dict(given), "reason": str(exc)})
-            continue
-        except BeltidError as exc:
-            rows.append({"effect": name, "effects": [name], "fixed": dict(given), "error": str(exc),
-                         "clearly_better": False, "explains": False, "plausible": False,
-                         "note": f"refit failed: {exc}"})
-            continue
-        row = _row([name], dict(given), res, baseline, noise)
-        rows.append(row)
-        results[id(row)] = res
+        row = run([name], {name: given})
+        if row is not None:
+            rows.append(row)
     rows.sort(key=_key)
     singles_explain = [r for r in rows if r.get("explains")]
-    pair_rows = []
+    ok_singles = [r for r in rows if "error" not in r and r.get("success")]
+    pair_rows, triple_rows = [], []
+    search = {"singles": len(rows), "pairs": 0, "triples": 0,
+              "budget": {"triples": MAX_TRIPLES},
+              "rule": "pairs of every form of two different effects when no single effect "
+                      "reaches the noise; triples when no pair does"}
+
+    def better_than_members(row, members):
+        best_member = min(_key(m) for m in members)
+        if row["explains"] and not (row["delta_aicc"] - best_member < CLEARLY_BETTER):
+            row["explains"] = False
+            row["note"] = "no clear gain over its better member alone; " + row["note"]
+
     if pairs and base_cons["consistent"] is not True and not singles_explain:
-        # one setting per effect in the pairs: its best variant alone (by AICc)
-        ok_rows, seen = [], set()
-        for r in rows:
-            if "error" not in r and r.get("success") and r["effects"][0] not in seen:
-                ok_rows.append(r)
-                seen.add(r["effects"][0])
-        for a, b in combinations(ok_rows, 2):
+        for a, b in combinations(ok_singles, 2):
             if a["effects"][0] == b["effects"][0]:
                 continue
-            eff = {**base_effects, a["effects"][0]: dict(a["fixed"]), b["effects"][0]: dict(b["fixed"])}
-            try:
-                res = refit(eff)
-            except BeltidError:
+            pr = run([a["effects"][0], b["effects"][0]],
+                     {a["effects"][0]: a["fixed"], b["effects"][0]: b["fixed"]})
+            if pr is None:
                 continue
-            pr = _row([a["effects"][0], b["effects"][0]],
-                      {a["effects"][0]: a["fixed"], b["effects"][0]: b["fixed"]}, res, baseline, noise)
-            # a pair must also be clearly better than each of its members alone
-            best_member = min(_key(a), _key(b))
-            if pr["explains"] and not (pr["delta_aicc"] - best_member < CLEARLY_BETTER):
-                pr["explains"] = False
-                pr["note"] = "no clear gain over its better member alone; " + pr["note"]
+            better_than_members(pr, [a, b])
+            pr["members"] = [a["setting"], b["setting"]]
             pair_rows.append(pr)
-            results[id(pr)] = res
         pair_rows.sort(key=_key)
-    all_rows = sorted(rows + pair_rows, key=_key)
-    explaining = singles_explain or [r for r in pair_rows if r["explains"]]
+        search["pairs"] = len(pair_rows)
+        if triples and not any(r["explains"] for r in pair_rows):
+            trip = [(a, b, c) for a, b, c in combinations(ok_singles, 3)
+                    if len({a["effects"][0], b["effects"][0], c["effects"][0]}) == 3]
+            trip.sort(key=lambda t: sum(_key(m) for m in t))
+            search["budget"]["triples_possible"] = len(trip)
+            pair_of = {frozenset(p["members"]): p for p in pair_rows if "members" in p}
+            for a, b, c in trip[:MAX_TRIPLES]:
+                members = [a, b, c]
+                tr = run([m["effects"][0] for m in members],
+                         {m["effects"][0]: m["fixed"] for m in members})
+                if tr is None:
+                    continue
+                inner = [pair_of[k] for k in (frozenset([x["setting"], y["setting"]])
+                                              for x, y in combinations(members, 2)) if k in pair_of]
+                better_than_members(tr, members + inner)
+                tr["members"] = [m["setting"] for m in members]
+                triple_rows.append(tr)
+            triple_rows.sort(key=_key)
+            search["triples"] = len(triple_rows)
+    all_rows = sorted(rows + pair_rows + triple_rows, key=_key)
+    explaining = (singles_explain or [r for r in pair_rows if r["explains"]]
+                  or [r for r in triple_rows if r["explains"]])
     partial = [r for r in all_rows if r.get("clearly_better") and not r.get("explains")]
-    best = explaining[0] if explaining else None
+    tied = _ties(explaining)
+    best = tied[0] if tied else None
     model = baseline.model
+
+    # Akaike weights over the baseline and every refit that converged
+    fitted = [r for r in all_rows if r.get("success") and np.isfinite(r.get("aicc", np.nan))]
+    w_all = akaike_weights([_aicc(baseline)] + [r["aicc"] for r in fitted])
+    for r, w in zip(fitted, w_all[1:]):
+        r["akaike_weight"] = float(w)
+    ambiguous = [r["effect"] for r in tied] if len(tied) > 1 else []
+    base_row = {"effect": "baseline", "effects": [], "aicc": _aicc(baseline),
+                "all_parameters": {k: p.to_dict() for k, p in baseline.parameters.items()},
+                "free_parameters": sorted(_free_names(baseline))}
+    if len(tied) > 1:
+        over, how = tied, "the tied explanations"
+    else:
+        # Burnham & Anderson's unconditional uncertainty over the whole candidate set: an
+        # extension the data neither need nor rule out (a weak end spring beside a tension
+        # offset) widens the error bars of the parameters it shares
+        over, how = [base_row] + fitted, "the baseline and every converged candidate"
+    wt = akaike_weights([r["aicc"] for r in over])
+    if len(tied) > 1:
+        for r, w in zip(tied, wt):
+            r["weight_among_tied"] = float(w)
+    averaged = None
+    if np.sum(wt > 0.01) >= 2:
+        averaged = {"over": how, "weights": {r.get("setting") or r["effect"]: float(w)
+                                             for r, w in zip(over, wt) if w > 1e-4},
+                    "parameters": model_average(over, wt)}
+    # the explanations a new measurement should separate: the tied ones, else the best and the
+    # best-ranked other that neither contains it nor is contained in it
+    pool = explaining[:1] or [r for r in all_rows if r.get("success")][:1]
+    if len(tied) > 1:
+        contenders = tied
+    elif pool:
+        other = next((r for r in all_rows if r.get("success") and r is not pool[0]
+                      and not _nested_in(r, pool[0]) and not _nested_in(pool[0], r)), None)
+        contenders = pool + ([other] if other is not None else [])
+    else:
+        contenders = []
+    plan = (next_measurement(planner, contenders, results)
+            if base_cons["consistent"] is not True else None)
 
     add = []
     if base_cons["consistent"] is True:
@@ -410,22 +643,48 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
         summary = (f"the residuals are consistent with the noise ({noise['method']}: "
                    f"{noise['source']}; p = {base_cons['p_value']:.2g}): the model is adequate "
                    "for these data")
+        wide = _widened(averaged, baseline)
+        if wide:
+            summary += ("; but candidates the data do not rule out change some values: "
+                        + "; ".join(wide) + " (model-averaged over the candidates, Akaike "
+                        "weights; the std includes the spread between them)")
     elif best is not None:
         verdict = "missing-effect"
         patterns = residual_patterns(results[id(best)], model)
-        how = " ".join(f"--effect {e}" for e in best["effects"])
-        fixed = {e: g for e, g in (best["fixed"].items() if len(best["effects"]) > 1
-                                   else [(best["effects"][0], best["fixed"])]) if g}
-        summary = (f"missing effect: '{best['effect']}' brings the residuals to the noise (RMS "
-                   f"{baseline.rms_residual:.4g} -> {best['rms_residual']:.4g}, dAICc "
-                   f"{best['delta_aicc']:.1f}, p = {best['p_value']:.2g}); enable it with {how}"
-                   + (f" (with [effects] {fixed})" if fixed else ""))
-        add = [{"effect": best["effects"][0], "given": dict(best["fixed"])}]
+        given_all = best["fixed"] if len(best["effects"]) > 1 else {best["effects"][0]: best["fixed"]}
+        if ambiguous:
+            labels = [r["effect"] + (f" ({r['form']})" if [o["effect"] for o in tied].count(
+                r["effect"]) > 1 else "") for r in tied]
+            told = (f"{labels[0]} from {labels[1]}" if len(labels) == 2
+                    else _join(labels) + " apart")
+            summary = (f"missing effect, ambiguous: these data cannot tell {told} "
+                       f"-- each brings the residuals to the noise (RMS "
+                       f"{baseline.rms_residual:.4g} -> "
+                       + ", ".join(f"{r['rms_residual']:.4g}" for r in tied)
+                       + "), their AICc within "
+                       f"{max(r['aicc'] for r in tied) - min(r['aicc'] for r in tied):.1f} "
+                       f"(tie: < {TIE_AICC:g}); Akaike weights "
+                       + ", ".join(f"{r['weight_among_tied']:.2f}" for r in tied)
+                       + "; shared parameters are model-averaged with the spread between the "
+                         "explanations in their std")
+            if plan and plan.get("best"):
+                summary += f"; to separate them, {plan['best']}"
+            summary += f"; the most likely: {option_text(given_all)}"
+        else:
+            summary = (f"missing effect: '{best['effect']}' brings the residuals to the noise (RMS "
+                       f"{baseline.rms_residual:.4g} -> {best['rms_residual']:.4g}, dAICc "
+                       f"{best['delta_aicc']:.1f}, p = {best['p_value']:.2g}); enable it with "
+                       f"{option_text(given_all)}")
+        add = [{"effect": best["effects"][0], "given": dict(best["fixed"]),
+                "option": option_text(given_all)}]
         if len(best["effects"]) > 1:
-            first = next((r["effects"][0] for r in rows if r["effects"][0] in best["effects"]),
-                         best["effects"][0])
-            add = [{"effect": first, "given": dict(best["fixed"][first])}]
-            summary += (f"; no single effect suffices: add '{first}' first and diagnose again")
+            first = next((r for r in rows if r["effects"][0] in best["effects"]
+                          and r.get("success")), None)
+            fe = first["effects"][0] if first else best["effects"][0]
+            add = [{"effect": fe, "given": dict(best["fixed"][fe]),
+                    "option": option_text({fe: best["fixed"][fe]})}]
+            summary += (f"; no single effect suffices: add '{fe}' first "
+                        f"({add[0]['option']}) and diagnose again")
     else:
         verdict = "unexplained"
         ref = results.get(id(partial[0])) if partial else baseline
@@ -435,8 +694,8 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
                    "axis), so no model can be shown to reach it")
         else:
             why = (f"the residuals exceed the noise ({noise['method']}; p = "
-                   f"{base_cons['p_value']:.2g}) and no candidate or pair of the catalogue "
-                   "brings them to it")
+                   f"{base_cons['p_value']:.2g}) and no candidate, pair or triple of the "
+                   "catalogue brings them to it")
         summary = "unexplained: " + why
         if partial:
             summary += ("; partial improvements: " + ", ".join(
@@ -446,16 +705,48 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
                 f"{p['what']} ({p['significance_sigma']:.1f} sigma) - made by "
                 + (", ".join(p["effects_in_catalogue"]) + " or " if p["effects_in_catalogue"] else "")
                 + p["kinds_of_effect"] for p in patterns)
+    at_bound = list(baseline.extra.get("fit", {}).get("at_bound") or [])
+    if at_bound:
+        summary += ("; the baseline's " + ", ".join(at_bound) + " ended on a bound (the refits "
+                    "also started inside the bounds)")
     noise_out = {k: v for k, v in noise.items() if k != "sigma"}
     return {
         "verdict": verdict, "summary": summary,
         "noise": {**noise_out, "alpha": ALPHA},
         "baseline": {"effects": list(base_effects), "rms_residual": baseline.rms_residual,
-                     "aicc": _aicc(baseline), "n_points": n_points, "test": base_cons},
+                     "aicc": _aicc(baseline), "n_points": n_points, "test": base_cons,
+                     "at_bound": at_bound, "akaike_weight": float(w_all[0])},
         "candidates": all_rows, "best": best["effect"] if best else None, "add": add,
+        "ambiguous": ambiguous, "model_average": averaged, "tie_aicc": TIE_AICC,
+        "next_measurement": plan,
         "partial_improvements": [r["effect"] for r in partial],
-        "patterns": patterns, "skipped": skipped,
+        "patterns": patterns, "skipped": skipped, "search": search,
     }
+
+
+#: A model-averaged std this many times the baseline's own is worth saying in an adequate verdict.
+WIDENED = 1.5
+
+
+def _widened(averaged, baseline) -> list:
+    """'name = value ± std unit (alone: value ± std)' for the baseline's fitted parameters whose
+    model-averaged std exceeds WIDENED times their own."""
+    out = []
+    if not averaged:
+        return out
+    for k, a in averaged["parameters"].items():
+        p = baseline.parameters.get(k)
+        if p is None or not (p.std > 0) or not np.isfinite(p.std):
+            continue
+        if a["std"] > WIDENED * p.std:
+            out.append(f"{k} = {a['value']:.5g} ± {a['std']:.2g} {a['unit']} "
+                       f"(the baseline alone: {p.value:.5g} ± {p.std:.2g})")
+    return out
+
+
+def _join(items) -> str:
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
 def candidates_for(model: str, exclude=()) -> list:
@@ -475,5 +766,6 @@ def candidates_for(model: str, exclude=()) -> list:
     return out
 
 
-__all__ = ["ALPHA", "CLEARLY_BETTER", "FREE", "candidates_for", "consistency", "noise_model",
+__all__ = ["ALPHA", "CLEARLY_BETTER", "FREE", "TIE_AICC", "akaike_weights", "candidates_for",
+           "consistency", "model_average", "next_measurement", "noise_model", "option_text",
            "rank_effects", "residual_patterns", "residual_structure"]

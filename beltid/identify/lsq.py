@@ -5,6 +5,18 @@ parameter names, bounds, the covariance cov = (J_w^T J_w)^-1 s^2, where s^2 is t
 chi-square (RSS/(n - p) when no measurement uncertainties are given; with given uncertainties
 s^2 = max(1, chi2_red), the Birge ratio, so scatter beyond the stated uncertainties widens the
 error bars instead of being ignored), and the information criteria used to rank model effects.
+
+*Success* means a stationary point, not only that scipy stopped (docs/model.md §4.2): scipy's
+own test must be met (relative cost change ``ftol``, step ``xtol`` or gradient ``gtol``) *and*
+the Gauss–Newton step to the optimum of the local linear model, taken on the parameters that are
+not held by an active bound (a bound the gradient pushes against) and clipped to the bounds,
+must be shorter than ``STATIONARY_SIGMA`` standard deviations (the Mahalanobis length
+sqrt(dchi2 / s^2), dchi2 the step's predicted fall of chi^2 and s^2 the covariance scale below).
+Why both: least squares stops on a small step or a small relative cost change far from the
+optimum when the scaling is poor (measured: a fit of EI, a point mass and a tension offset stopped
+at chi^2 = 1437 with gradient [1.07e4, -2.66e4, 827]; the optimum of the same model is at chi^2
+24). A fit that is not stationary is restarted from where it stopped (``RESTARTS`` times); if it
+still is not, the result says so (``success`` False, the distance and the gradient in the message).
 """
 
 from __future__ import annotations
@@ -40,6 +52,7 @@ class LsqResult:
     nfev: int
     grad: np.ndarray           # gradient of 0.5*chi2 at the optimum (should be ~0 inside bounds)
     at_bound: np.ndarray       # parameters that ended on a bound
+    distance_sigma: float = 0.0  # Gauss-Newton distance to the local optimum (stationarity)
 
     @property
     def rss(self) -> float:
@@ -54,6 +67,41 @@ class LsqResult:
         n = len(self.residual) if n is None else n
         k = len(self.x) + 1
         return float(n * np.log(max(self.rss, 1e-300) / n) + k * np.log(n))
+
+
+#: Largest Gauss–Newton distance (in standard deviations) to the local optimum at which a result
+#: counts as stationary: its values are then within 0.1 sigma of the optimum and its chi^2
+#: within 0.01 of the optimum's, far below what ranks models (dAICc of 4).
+STATIONARY_SIGMA = 0.1
+#: Restarts of a least-squares fit that stopped short of a stationary point.
+RESTARTS = 2
+
+
+def stationarity(J, r_w, x, lower, upper, s2) -> dict:
+    """How far (in standard deviations) the least-squares point ``x`` is from the optimum of the
+    local linear model r_w + J dx (module docstring). ``J`` = d r_w/dx (n, p), ``r_w`` the weighted
+    residuals, ``s2`` the covariance scale. Returns {"distance_sigma", "gradient", "active"}:
+    the Mahalanobis length of the clipped Gauss–Newton step, the gradient J^T r_w of
+    0.5 chi^2, and the parameters held by an active bound."""
+    J = np.asarray(J, dtype=float)
+    r_w = np.asarray(r_w, dtype=float)
+    g = J.T @ r_w
+    span = np.maximum(np.abs(upper - lower), 1.0)
+    at_lo = np.isfinite(lower) & (x - lower <= 1e-9 * span)
+    at_hi = np.isfinite(upper) & (upper - x <= 1e-9 * span)
+    # a bound is active when the cost rises into the feasible side (KKT): d(0.5 chi2)/dx >= 0 at
+    # a lower bound, <= 0 at an upper one
+    active = (at_lo & (g >= 0)) | (at_hi & (g <= 0))
+    free = ~active
+    dx = np.zeros_like(x)
+    if free.any() and J.size:
+        dx[free] = -np.linalg.lstsq(J[:, free], r_w, rcond=None)[0]
+        dx = np.clip(x + dx, lower, upper) - x
+    chi2 = float(r_w @ r_w)
+    r_new = r_w + J @ dx
+    drop = max(chi2 - float(r_new @ r_new), 0.0)
+    scale = s2 if np.isfinite(s2) and s2 > 0 else max(chi2 / max(len(r_w), 1), 1e-300)
+    return {"distance_sigma": float(np.sqrt(drop / scale)), "gradient": g, "active": active}
 
 
 def _tolerances(tol) -> dict:
@@ -93,20 +141,34 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     def fun(x):
         return (data - predict(x)) * w
 
-    res = optimize.least_squares(fun, x0, bounds=(lower, upper),
-                                 x_scale=x_scale if x_scale is not None else "jac",
-                                 **_tolerances(tol), max_nfev=max_nfev,
-                                 diff_step=diff_step, method=method,
-                                 jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
+    kw = dict(bounds=(lower, upper), x_scale=x_scale if x_scale is not None else "jac",
+              **_tolerances(tol), max_nfev=max_nfev, diff_step=diff_step, method=method,
+              jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
+    n, p = len(data), len(x0)
+    res = optimize.least_squares(fun, x0, **kw)
+    nfev = int(res.nfev)
+
+    def where(r):
+        return stationarity(r.jac, r.fun, r.x, lower, upper,
+                            _scale(float(r.fun @ r.fun), n - p, known))
+
+    st, restarts = where(res), 0
+    while st["distance_sigma"] > STATIONARY_SIGMA and restarts < RESTARTS:
+        # why restart rather than tighten: the trust region has shrunk in a badly scaled valley;
+        # a fresh start from the point reached, with the other scaling (the Jacobian's own, then
+        # the given one), re-opens it
+        restarts += 1
+        scaling = "jac" if restarts % 2 else kw["x_scale"]
+        again = optimize.least_squares(fun, res.x, **{**kw, "x_scale": scaling})
+        nfev += int(again.nfev)
+        if float(again.fun @ again.fun) <= float(res.fun @ res.fun):
+            res = again
+            st = where(res)
     J = res.jac
     r_w = res.fun
-    n, p = len(data), len(x0)
     dof = n - p
     chi2 = float(r_w @ r_w)
-    if known:
-        s2 = max(1.0, chi2 / dof) if dof > 0 else 1.0
-    else:
-        s2 = chi2 / dof if dof > 0 else np.nan
+    s2 = _scale(chi2, dof, known)
     try:
         cov = np.linalg.pinv(J.T @ J) * s2
     except np.linalg.LinAlgError:
@@ -121,6 +183,21 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     span = np.maximum(np.abs(upper - lower), 1.0)
     at_bound = (np.isfinite(lower) & (np.abs(x - lower) < 1e-9 * span)) | (
         np.isfinite(upper) & (np.abs(x - upper) < 1e-9 * span))
-    ok = bool(res.success) and res.status > 0
-    return LsqResult(list(names), x, std, cov, model, data - model, chi2, dof, ok, res.message,
-                     int(res.nfev), J.T @ r_w, at_bound)
+    stationary = st["distance_sigma"] <= STATIONARY_SIGMA
+    ok = bool(res.success) and res.status > 0 and stationary
+    msg = res.message
+    if bool(res.success) and not stationary:
+        msg = (f"least squares stopped {st['distance_sigma']:.3g} sigma from the optimum of its "
+               f"local model after {RESTARTS} restarts (not a stationary point: more than "
+               f"{STATIONARY_SIGMA:g} sigma); gradient of chi^2/2 "
+               + "[" + ", ".join(f"{nm} {g:.3g}" for nm, g in zip(names, st["gradient"])) + "]")
+    return LsqResult(list(names), x, std, cov, model, data - model, chi2, dof, ok, msg,
+                     nfev, J.T @ r_w, at_bound, float(st["distance_sigma"]))
+
+
+def _scale(chi2: float, dof: int, known: bool) -> float:
+    """The covariance scale s^2: the Birge ratio max(1, chi2/dof) with known uncertainties, the
+    residual variance chi2/dof without (module docstring)."""
+    if known:
+        return max(1.0, chi2 / dof) if dof > 0 else 1.0
+    return chi2 / dof if dof > 0 else np.nan

@@ -21,7 +21,7 @@ import numpy as np
 from beltid import units
 from beltid.effects import EffectSet, effect_parameters
 from beltid.errors import ConvergenceError, InputError
-from beltid.identify import lsq
+from beltid.identify import lsq, multistart
 from beltid.result import FitResult, Parameter, Table
 from beltid.models import span as span_model
 from beltid.models import string as string_model
@@ -38,6 +38,10 @@ class ParamSpec:
     unit: str
     per_rib: bool = False
     typical: float | None = None
+    plausible: tuple = (-float("inf"), float("inf"))
+    scan: str | None = None
+    neutral: float = 0.0
+    effect: bool = True          # added by an effect (False: the model's own EI)
 
 
 def rig_geometry(cfg, warnings=None) -> dict:
@@ -74,11 +78,12 @@ def parameter_specs(model: str, effects: dict, cfg, ctx=None) -> tuple[list[Para
     EI0 = float(cfg["belt"]["EI_Nm2_per_rib"])
     specs, fixed = [], {}
     if model in ("span", "drive"):
-        specs.append(ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0))
+        specs.append(ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0,
+                               (1e-5, 1.0), "log", 0.0, effect=False))
     free, fixed = effect_parameters(effects, ctx, "frequency")
     for q in free:
         specs.append(ParamSpec(q.name, q.start, q.lower, q.upper, q.unit, units.is_per_rib(q.name),
-                               q.typical))
+                               q.typical, q.plausible, q.scan, q.neutral))
     return specs, fixed
 
 
@@ -124,6 +129,71 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
     return predict
 
 
+#: Relative step of the differences through the effects' hooks (cheap functions of the
+#: parameters, mostly linear: the step only has to stay above round-off).
+HOOK_STEP = 1e-6
+
+
+def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
+    """A function (values, tension_N, mode, names) -> d f/d values (n_points, len(names)) in Hz
+    per unit of each parameter, for the ``string`` and ``span`` models; None for the drive (its
+    solver has its own) or when an effect changes the span length.
+
+    Exact where it matters and cheap everywhere: the model's derivatives with respect to its
+    physical inputs -- EI, the span force, end springs, each point mass and its position -- are
+    analytic (equation (11) differentiated, or the FE span's eigenvalue sensitivities,
+    :func:`beltid.models.span.fe_derivatives`); how each parameter moves those inputs comes from
+    differences of the effects' hooks alone (no model evaluation), by the chain rule."""
+    if model not in ("string", "span"):
+        return None
+    ctx = effect_context(cfg, model) if ctx is None else ctx
+    names_eff = list(effects)
+    if EffectSet(names_eff, {}, ctx).changes_length():
+        return None
+    L, rho, ribs = ctx["span_m"], ctx["rho_kg_m"], ctx["ribs"]
+    # the FE span's sensitivities whenever an effect can add springs or masses (even at zero:
+    # the derivative of a spring or mass about to appear)
+    structural = any(e.end_springs is not None or e.point_masses is not None
+                     for e in EffectSet(names_eff, {}, ctx).effects)
+
+    def inputs(v, F):
+        es = EffectSet(names_eff, v, ctx)
+        EI = units.to_whole_belt(v["EI"], ribs) if "EI" in v else None
+        return (es.effective_tension(F), EI, es.end_springs(), es.point_masses(keep_zero=True))
+
+    def jac(values, F, mode, names):
+        v = {**fixed, **values}
+        Feff, EI, k, masses = inputs(v, F)
+        if model == "string" and EI is None:
+            d = {"f": string_model.frequencies(Feff, mode, L, rho)}
+            d["F"] = d["f"] / (2 * Feff)
+            d["EI"] = np.zeros_like(d["f"])
+        elif structural:
+            d = span_model.fe_derivatives(Feff, mode, L, rho, EI or 0.0, k_theta=k,
+                                          masses=masses)
+        else:
+            d = span_model.eq11_derivatives(Feff, mode, L, rho, EI or 0.0)
+        J = np.zeros((len(Feff), len(names)))
+        for j, nm in enumerate(names):
+            if nm == "EI":
+                J[:, j] += d["EI"] * units.to_whole_belt(1.0, ribs)
+                continue
+            h = HOOK_STEP * max(abs(v.get(nm, 0.0)), 1.0)
+            Fp, _, kp, mp = inputs({**v, nm: v.get(nm, 0.0) + h}, F)
+            J[:, j] += d["F"] * (Fp - Feff) / h
+            if kp != k:
+                J[:, j] += d["k_theta"] * (kp - k) / h
+            if mp != masses:
+                if len(mp) != len(masses):
+                    raise ValueError("an effect's point masses change in number with "
+                                     f"{nm}: no derivative")
+                for i, ((m0, x0), (m1, x1)) in enumerate(zip(masses, mp)):
+                    J[:, j] += d["mass"][i] * (m1 - m0) / h + d["position"][i] * (x1 - x0) / h
+        return J
+
+    return jac
+
+
 def drive_starts(table, cfg, effects: dict) -> dict:
     """Start values of a drive fit: the optimum of the same fit with the span model (equation
     (11) or the span FE: milliseconds). Why: every exact drive solve costs
@@ -143,7 +213,8 @@ def drive_starts(table, cfg, effects: dict) -> dict:
 
 
 def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=None,
-           command="fit-ei", starts: dict | None = None, baseline=None) -> FitResult:
+           command="fit-ei", starts: dict | None = None, baseline=None,
+           multistart_search: bool = True) -> FitResult:
     """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`.
 
     ``starts``: start values by parameter name (per rib for EI) instead of the config's; for
@@ -193,6 +264,7 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     def pred_x(x):
         return predict(dict(zip(names, x)), F, mode)
 
+    search = None
     if specs:
         scales = [s.typical if s.typical else (abs(s.start) if s.start else 1.0) for s in specs]
         # the drive's analytic d f/d EI (eigenvalue sensitivities), when the solver offers it
@@ -201,17 +273,50 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                                                    lower=[s.lower for s in specs],
                                                    upper=[s.upper for s in specs])
                if model == "drive" and hasattr(drive_solver, "least_squares_jacobian") else None)
+        jac_span = make_jacobian(model, cfg, fixed, effects, ctx)
+        if jac_span is not None:
+            jac = lambda x: jac_span(dict(zip(names, x)), F, mode, names)  # noqa: E731
         # drive fits with parameters besides EI: exact solves at every iterate (see
         # DriveFrequencySolver.exact_solves), stopped at their round-off; dogbox, whose
         # active set lands on a bound in one step (EI -> 0 with a tension offset) where trf
         # approaches it geometrically, one exact evaluation per step (measured on the published
         # table's diagnosis candidates: 354 exact solves against 534)
         exact = jac is not None and any(nm != "EI" for nm in names) and hasattr(drive_solver, "exact_solves")
-        with drive_solver.exact_solves(exact) if exact else nullcontext():
-            res = lsq.fit(pred_x, [s.start for s in specs], f, names=names,
-                          sigma=table.uncertainty_Hz, lower=[s.lower for s in specs],
-                          upper=[s.upper for s in specs], x_scale=scales, jac=jac,
-                          **({"tol": drive_solver.EXACT_TOL, "method": "dogbox"} if exact else {}))
+        lower, upper = [s.lower for s in specs], [s.upper for s in specs]
+
+        def local(x0, free=None):
+            """Least squares from x0; ``free`` (mask) fits a subset, the rest held at x0."""
+            x0 = np.asarray(x0, dtype=float)
+            m = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
+
+            def full(xs):
+                x = x0.copy()
+                x[m] = xs
+                return x
+
+            with drive_solver.exact_solves(exact) if exact else nullcontext():
+                return lsq.fit(lambda xs: pred_x(full(xs)), x0[m], f, names=list(np.array(names)[m]),
+                               sigma=table.uncertainty_Hz, lower=np.array(lower)[m],
+                               upper=np.array(upper)[m], x_scale=np.array(scales)[m],
+                               jac=None if jac is None else (lambda xs: jac(full(xs))[:, m]),
+                               **({"tol": drive_solver.EXACT_TOL, "method": "dogbox"}
+                                  if exact else {}))
+
+        x_start = np.array([s.start for s in specs])
+        added = np.array([s.effect for s in specs])
+        if multistart_search and model in ("string", "span") and added.any():
+            _, w = lsq.weights(table.uncertainty_Hz, len(f))
+
+            def chi2(x):
+                r = (f - pred_x(x)) * w
+                return float(r @ r) if np.all(np.isfinite(r)) else np.inf
+
+            # the span is mirror-symmetric: a point mass at x and at L - x give the same
+            # frequencies
+            res, search = multistart.global_fit(local, specs, x_start, chi2, ctx.get("span_m"),
+                                                mirror=True)
+        else:
+            res = local(x_start)
         model_f, ok, msg = res.model, res.success, res.message
         if not np.all(np.isfinite(model_f)):
             ok, msg = False, "model frequencies became undefined (non-positive effective tension)"
@@ -221,7 +326,12 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                               else Parameter.make(s.name, v, sd, unit=s.unit))
         extra_fit = {"chi2": res.chi2, "dof": res.dof, "aicc": res.aic(), "bic": res.bic(),
                      "gradient": res.grad.tolist(), "nfev": res.nfev,
-                     "at_bound": [n for n, b in zip(names, res.at_bound) if b]}
+                     "at_bound": [n for n, b in zip(names, res.at_bound) if b],
+                     "stationarity_sigma": res.distance_sigma,
+                     "covariance": {"names": list(names),
+                                    "matrix": res.cov.tolist()}}
+        if search is not None:
+            extra_fit["search"] = search
     else:
         model_f = pred_x([])
         ok, msg, params = True, "no free parameters: model evaluated as given", {}
@@ -378,3 +488,76 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
                    "max_relative_route_difference": float(np.max(np.abs(f_t / f_lin_here - 1))),
                }},
         input_files=[table.provenance] if table.provenance else [])
+
+
+#: Modes beyond the highest measured one that a plan may ask for.
+PLAN_EXTRA_MODES = 3
+#: Tensions a plan may ask for: from this fraction of the smallest measured tension to this
+#: multiple of the largest (``beltid plan --tension-range`` sets the range).
+PLAN_TENSION_RANGE = (0.5, 1.5)
+
+
+class FrequencyPlanner:
+    """The measurements not in a frequencies table that a diagnosis may ask for, and what a
+    fitted model predicts there (docs/model.md §5, 'The measurement that separates them'):
+    every mode from 1 to the highest measured + ``PLAN_EXTRA_MODES``, at the measured tensions
+    and at 5 more across ``tension_range`` (N; default ``PLAN_TENSION_RANGE`` of the measured
+    ones), less the (tension, mode) points already measured. ``noise`` is the 1-sigma a new
+    point would carry: the larger of the table's median stated uncertainty and its median
+    relative uncertainty times the predicted frequency (else the diagnosis' noise level).
+    For the ``string`` and ``span`` models; the drive's predictions would cost one drive solve
+    per tension and explanation (not offered)."""
+
+    unit = "Hz"
+    digits = 2
+
+    def __init__(self, table, cfg, model, tension_range=None, sigma_rms=None):
+        if model not in ("string", "span"):
+            raise InputError(f"a measurement plan is offered for the string and span models, "
+                             f"not '{model}'", column="--model")
+        self.cfg, self.model = cfg, model
+        Fm = np.unique(np.asarray(table.tension_N, dtype=float))
+        lo, hi = (tension_range if tension_range is not None
+                  else (PLAN_TENSION_RANGE[0] * Fm.min(), PLAN_TENSION_RANGE[1] * Fm.max()))
+        if not (0 < lo < hi):
+            raise InputError(f"tension range {lo:g}:{hi:g} N must be positive and increasing",
+                             column="--tension-range")
+        Fs = np.unique(np.round(np.concatenate([Fm, np.linspace(lo, hi, 5)]), 6))
+        n_modes = int(np.max(table.mode)) + PLAN_EXTRA_MODES
+        F, m = np.meshgrid(Fs, np.arange(1, n_modes + 1), indexing="ij")
+        F, m = F.ravel(), m.ravel()
+        have = set(zip(np.round(np.asarray(table.tension_N, dtype=float), 6).tolist(),
+                       np.asarray(table.mode, dtype=int).tolist()))
+        keep = np.array([(a, b) not in have for a, b in zip(F.tolist(), m.tolist())], bool)
+        self.keys = {"tension_N": F[keep], "mode": m[keep]}
+        u = table.uncertainty_Hz
+        if u is not None and np.all(np.isfinite(u)) and np.all(np.asarray(u) > 0):
+            self._abs = float(np.median(u))
+            self._rel = float(np.median(np.asarray(u) / np.asarray(table.frequency_Hz)))
+        else:
+            self._abs, self._rel = float(sigma_rms or 0.0), 0.0
+        self.noise = np.full(int(keep.sum()), self._abs)
+        self.grid_text = (f"modes 1-{n_modes} at {len(Fs)} tensions from {Fs.min():.4g} to "
+                          f"{Fs.max():.4g} N, {int(keep.sum())} points not in the data")
+
+    def predict(self, result):
+        """(frequencies, 1-sigma) in Hz of the fitted ``result`` at the plan's points; the
+        1-sigma from the fit's covariance through the model's exact derivatives."""
+        effects = dict(result.extra.get("effects_given") or {})
+        ctx = effect_context(self.cfg, self.model)
+        values = {k: p.value for k, p in result.parameters.items()}
+        F, mode = self.keys["tension_N"], self.keys["mode"]
+        f = make_predictor(self.model, self.cfg, {}, None, effects, ctx)(values, F, mode)
+        cov = (result.extra.get("fit") or {}).get("covariance") or {}
+        names, C = cov.get("names") or [], np.asarray(cov.get("matrix") or [], dtype=float)
+        std = np.zeros_like(f)
+        jac = make_jacobian(self.model, self.cfg, {}, effects, ctx)
+        if names and jac is not None and C.shape == (len(names), len(names)):
+            J = jac(values, F, mode, list(names))
+            C = np.where(np.isfinite(C), C, 0.0)
+            std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", J, C, J), 0.0))
+        self.noise = np.maximum(self._abs, self._rel * f)
+        return f, std
+
+    def describe(self, i: int) -> str:
+        return f"mode {int(self.keys['mode'][i])} at {self.keys['tension_N'][i]:.4g} N"

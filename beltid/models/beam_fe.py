@@ -129,3 +129,43 @@ class SpanBeam:
         K, M = self.matrices(EI, F, rho, k_theta, masses)
         w2 = linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, n_modes - 1])
         return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)
+
+    def shape_rows(self, x):
+        """Rows (N(x), N'(x)) on the reduced dofs: the transverse displacement and slope at x (m)
+        of a reduced dof vector, (2, n_reduced)."""
+        xc = float(np.clip(x, 0, self.L))
+        e = int(np.clip(np.searchsorted(self.nodes, xc, side="right") - 1, 0, self.n - 1))
+        h = self.nodes[e + 1] - self.nodes[e]
+        xi = (xc - self.nodes[e]) / h
+        # d/dx of the Hermite functions (d/dxi divided by h)
+        dN = np.array([6 * xi**2 - 6 * xi, h * (1 - 4 * xi + 3 * xi**2), 6 * xi - 6 * xi**2,
+                       h * (3 * xi**2 - 2 * xi)]) / h
+        rows = np.zeros((2, self.ndof))
+        rows[0, 2 * e + np.arange(4)] = hermite(xi, h)
+        rows[1, 2 * e + np.arange(4)] = dN
+        return rows[:, self.free]
+
+    def sensitivities(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=()):
+        """First n_modes frequencies f (Hz) and their exact first-order derivatives (first-order
+        perturbation of the eigenproblem, d lambda = phi^T (dK - lambda dM) phi with
+        phi^T M phi = 1, lambda = (2 pi f)^2, df = d lambda / (8 pi^2 f); docs/model.md §5):
+        {"f", "EI" (per N m^2 whole belt), "F" (per N), "k_theta" (per N m/rad), "mass" (n_masses,
+        n_modes: per kg), "position" (n_masses, n_modes: per m)}. ``masses`` may hold zero masses:
+        their derivatives are those of a mass appearing there."""
+        K, M = self.matrices(EI, F, rho, k_theta, masses)
+        lam, phi = linalg.eigh(K, M, subset_by_index=[0, n_modes - 1])
+        lam = np.maximum(lam, 1e-300)
+        f = np.sqrt(lam) / (2 * np.pi)
+        to_f = 1.0 / (8 * np.pi**2 * f)
+        out = {"f": f,
+               "EI": np.einsum("im,ij,jm->m", phi, self._Kb, phi) * to_f,
+               "F": np.einsum("im,ij,jm->m", phi, self._Kg, phi) * to_f,
+               "k_theta": (phi[0] ** 2 + phi[-1] ** 2) * to_f}
+        dm, dx = [], []
+        for m, x in masses:
+            w, slope = self.shape_rows(x) @ phi      # (n_modes,) each
+            dm.append(-lam * w * w * to_f)
+            dx.append(-lam * float(m) * 2 * w * slope * to_f)
+        out["mass"] = np.array(dm).reshape(len(dm), n_modes)
+        out["position"] = np.array(dx).reshape(len(dx), n_modes)
+        return out

@@ -25,6 +25,16 @@ def frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2):
     return np.sqrt(bend + F / rho_kg_m * (i / (2 * span_m)) ** 2)
 
 
+def eq11_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2):
+    """Equation (11) and its derivatives: {"f" (Hz), "EI" (Hz per N m^2 whole belt), "F" (Hz per
+    N)} at each (tension, mode) point; from f^2 = EI/rho (pi i^2/(2 L^2))^2 + F/rho (i/(2 L))^2."""
+    i = np.asarray(mode, dtype=float)
+    f = frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2)
+    inv = 1.0 / (2 * rho_kg_m * np.maximum(f, 1e-300))
+    return {"f": f, "EI": (np.pi * i**2 / (2 * span_m**2)) ** 2 * inv,
+            "F": (i / (2 * span_m)) ** 2 * inv}
+
+
 _BEAMS: dict = {}
 _MAX_BEAMS = 64
 
@@ -62,4 +72,31 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
         sel = (F == Fk) & (Ls == Lk)
         f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
         out[sel] = f[mode[sel] - 1]
+    return out
+
+
+def fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
+                   n_elements=None):
+    """The FE span's frequencies (as :func:`frequencies_fe`, one span length) and their exact
+    first-order derivatives at each (tension, mode) point (:meth:`SpanBeam.sensitivities`):
+    {"f", "EI", "F", "k_theta"} arrays like ``tension_N``, {"mass", "position"} arrays
+    (n_masses, n_points). Zero masses count (their derivatives say what a mass there would do)
+    but put no node in the mesh."""
+    if n_elements is None:
+        n_elements = 24
+    F = np.asarray(tension_N, dtype=float)
+    mode = np.asarray(mode, dtype=int)
+    nmax = int(mode.max())
+    b = beam(float(span_m), n_elements, [x for m, x in masses if m])
+    nm = len(masses)
+    out = {k: np.empty(F.shape) for k in ("f", "EI", "F", "k_theta")}
+    out["mass"], out["position"] = np.empty((nm,) + F.shape), np.empty((nm,) + F.shape)
+    for Fk in np.unique(F):
+        sel = F == Fk
+        d = b.sensitivities(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+        ix = mode[sel] - 1
+        for k in ("f", "EI", "F", "k_theta"):
+            out[k][sel] = d[k][ix]
+        out["mass"][:, sel] = d["mass"][:, ix]
+        out["position"][:, sel] = d["position"][:, ix]
     return out
