@@ -172,14 +172,17 @@ set_ = set  # the builtin, under another name: ``set`` is a parameter name of th
 
 
 def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagnose=False,
-           config=None, set=(), effects=()):
+           config=None, set=(), effects=(), plan_tensions=None):
     """EI (N m^2/rib) and the enabled effects' parameters by least squares to span natural
     frequencies (docs/model.md §4.2): ``model`` ``string`` | ``span`` (equation (11)) | ``drive``
     (two-pulley ANCF model; ``method`` ``linear`` modes or ``time`` free response, ``elements``,
     ``jobs`` parallel processes). ``freqs``: a frequencies table
     (``tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]``), path or DataFrame.
     ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
-    each candidate effect and rank them (``result.extra["diagnosis"]``)."""
+    each candidate effect and rank them (``result.extra["diagnosis"]``, with the measurement
+    that best separates the leading explanations, ``"next_measurement"``, for the string and
+    span models); ``plan_tensions``: (low, high) tension range in N of that plan (default: half
+    the smallest to 1.5 times the largest measured tension)."""
     cfg = load_config(config, set)
     pool = None
     if model == "drive" and method == "linear":
@@ -189,15 +192,17 @@ def fit_ei(freqs, *, model="span", method="linear", elements=None, jobs=1, diagn
         # imports the fitting layer and reads the table
         pool = start_pool(cfg, jobs, elements)
     try:
-        return _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool)
+        return _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool,
+                       plan_tensions)
     finally:
         if pool is not None:
             pool.close()
 
 
-def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
+def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool, plan_tensions=None):
     from beltid.effects import resolve_effects
     from beltid.identify.diagnose import candidates_for, rank_effects
+    from beltid.identify.span_ei import FrequencyPlanner
     from beltid.identify.span_ei import fit_ei as _fit
     from beltid.identify.span_ei import fit_ei_time_route
     from beltid.io import read_frequencies
@@ -249,7 +254,10 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
                                               "model's optimum least squares ended above it")
                         return again
                     return first
-            result.extra["diagnosis"] = rank_effects(refit, result, eff, cands, len(table))
+            planner = (FrequencyPlanner(table, cfg, model, plan_tensions)
+                       if model in ("string", "span") else None)
+            result.extra["diagnosis"] = rank_effects(refit, result, eff, cands, len(table),
+                                                     planner=planner)
     finally:
         for sv in (solver, time_solver):
             if sv is not None:

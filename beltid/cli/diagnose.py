@@ -90,24 +90,21 @@ def _config_args(argv) -> str | None:
     return None
 
 
-@click.command("diagnose")
-@click.argument("store", type=click.Path(dir_okay=False))
-@click.argument("run", default="last")
-@click.option("--format", "fmt", type=click.Choice(["json", "table"]), default="json",
-              show_default=True, help="The diagnosis object as JSON, or its ranking as a table.")
-@guarded
-def command(store, run, fmt):
-    """Re-run the fit RUN of STORE (a run id, a unique prefix, or 'last') with each candidate
-    effect added; print the verdict (adequate | missing-effect | unexplained) and the ranking."""
+def rerun_diagnosis(store, run, extra_args=()) -> tuple[dict, dict]:
+    """Re-run the fit RUN of STORE with --diagnose (and ``extra_args``), as the module docstring
+    says; returns (the stored run, the diagnosis object with its run and command)."""
     from beltid.cli.main import cli
-    from beltid.report.diagnosis import diagnosis_table
     from beltid.store import read_run
 
     r = read_run(store, run)
     a = r["attrs"]
     argv = list(a.get("argv") or [])
+    command = str(a.get("command") or "")
     if not argv:
         raise InputError(f"run {r['run_id']} has no stored command line to re-run", path=store)
+    if command not in _DIAGNOSABLE:
+        raise InputError(f"run {r['run_id']} is a '{command or 'unknown'}' run; only the fits "
+                         f"({', '.join(_DIAGNOSABLE)}) have a diagnosis", path=store)
     check_inputs(a.get("input_files") or [])
     tmp = None
     try:
@@ -117,7 +114,7 @@ def command(store, run, fmt):
             fd, tmp = tempfile.mkstemp(prefix="beltid-diagnose-", suffix=".toml")
             with os.fdopen(fd, "w") as fh:
                 fh.write(cfg_text)
-        args = rerun_argv(argv, tmp)
+        args = rerun_argv(argv, tmp) + list(extra_args)
         click.echo(f"beltid: re-running run {r['run_id']}: beltid {' '.join(args)}", err=True)
         buf = io.StringIO()
         status = 0
@@ -137,12 +134,31 @@ def command(store, run, fmt):
     try:
         out = json.loads(buf.getvalue())
     except json.JSONDecodeError:
-        raise InputError(f"the re-run of '{a.get('command')}' printed no JSON result",
+        raise InputError(f"the re-run of '{command}' printed no JSON result",
                          path=store) from None
     d = out.get("diagnosis")
     if d is None:
-        raise InputError(f"command '{a.get('command')}' has no --diagnose", path=store)
-    d = {"run": r["run_id"], "command": a.get("command"), **d}
+        raise InputError(f"command '{command}' has no --diagnose", path=store)
+    return r, {"run": r["run_id"], "command": command, **d}
+
+
+#: The fitting commands, which have --diagnose.
+_DIAGNOSABLE = ("fit-longitudinal", "fit-ei", "fit-rayleigh", "fit-frf")
+
+
+@click.command("diagnose")
+@click.argument("store", type=click.Path(dir_okay=False))
+@click.argument("run", default="last")
+@click.option("--format", "fmt", type=click.Choice(["json", "table"]), default="table",
+              show_default=True, help="The diagnosis object as JSON, or its ranking as a table.")
+@guarded
+def command(store, run, fmt):
+    """Re-run the fit RUN of STORE (a run id, a unique prefix, or 'last') with each candidate
+    effect added; print the verdict (adequate | missing-effect | unexplained) and the ranking."""
+    from beltid.report.diagnosis import diagnosis_table
+
+    r, d = rerun_diagnosis(store, run)
+    a = r["attrs"]
     if fmt == "table":
         click.echo(f"run {r['run_id']} ({a.get('command')}, model {a.get('model')})")
         click.echo(diagnosis_table(d), nl=False)

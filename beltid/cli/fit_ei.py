@@ -7,7 +7,7 @@ import sys
 import click
 
 from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis, finish,
-                                guarded, lazy_plotter)
+                                guarded, lazy_plotter, parse_range)
 
 
 @click.command("fit-ei")
@@ -21,10 +21,13 @@ from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis,
               help="drive only: tensions solved in parallel processes.")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them (docs/model.md §5).")
+@click.option("--plan-tensions", "plan_tensions", default=None, metavar="LO:HI",
+              help="With --diagnose: tension range (N) of the measurements the plan may ask for "
+                   "(default: half the smallest to 1.5 times the largest measured tension).")
 @common_options(quantities=("frequency",))
 @guarded
-def command(freqs, model, method, elements, jobs, diagnose, config_path, overrides, effects, fmt,
-            store_path, plot_path):
+def command(freqs, model, method, elements, jobs, diagnose, plan_tensions, config_path, overrides,
+            effects, fmt, store_path, plot_path):
     """Fit EI (N m^2/rib) to a frequencies table (tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]).
 
     FREQS may be '-' (standard input), e.g. the CSV of `beltid frequencies` or `beltid circle-fit`.
@@ -36,7 +39,8 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
     started = utc_now()
     check_plot_path(plot_path)
     result = api.fit_ei(freqs, model=model, method=method, elements=elements, jobs=jobs,
-                        diagnose=diagnose, config=config_path, set=overrides, effects=effects)
+                        diagnose=diagnose, config=config_path, set=overrides, effects=effects,
+                        plan_tensions=parse_range(plan_tensions, "--plan-tensions"))
     if diagnose:
         echo_diagnosis(result)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_ei,

@@ -329,6 +329,24 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
     return run_id
 
 
+def parse_range(text, option: str):
+    """``LO:HI`` -> (lo, hi) floats, positive and increasing (None stays None); InputError naming
+    the option otherwise."""
+    if text is None:
+        return None
+    lo, sep, hi = str(text).partition(":")
+    try:
+        a, b = float(lo), float(hi)
+    except ValueError:
+        a = b = float("nan")
+    import math
+
+    if not sep or not (math.isfinite(a) and math.isfinite(b) and 0 < a < b):
+        raise InputError(f"{option} {text!r}: give LO:HI, two positive numbers with LO < HI",
+                         column=option)
+    return a, b
+
+
 def check_plot_path(plot_path):
     """Fail before any work if the figure could not be written (unknown extension, no folder)."""
     if plot_path is None:
@@ -341,4 +359,4 @@ def check_plot_path(plot_path):
 
 
 __all__ = ["common_options", "config_options", "output_options", "effect_option", "guarded",
-           "finish", "fail", "check_plot_path", "EXIT_INTERNAL"]
+           "finish", "fail", "check_plot_path", "parse_range", "EXIT_INTERNAL"]

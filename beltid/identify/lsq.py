@@ -11,7 +11,9 @@ own test must be met (relative cost change ``ftol``, step ``xtol`` or gradient `
 the Gauss–Newton step to the optimum of the local linear model, taken on the parameters that are
 not held by an active bound (a bound the gradient pushes against) and clipped to the bounds,
 must be shorter than ``STATIONARY_SIGMA`` standard deviations (the Mahalanobis length
-sqrt(dchi2 / s^2), dchi2 the step's predicted fall of chi^2 and s^2 the covariance scale below).
+sqrt(dchi2 / s^2), dchi2 the step's predicted fall of chi^2 and s^2 the covariance scale below),
+or below ``ROUND_OFF_STEP`` of every parameter's scale (a fit to noise-free data, whose residual
+scatter is the model's own round-off, has standard deviations of that order).
 Why both: least squares stops on a small step or a small relative cost change far from the
 optimum when the scaling is poor (measured: a fit of EI, a point mass and a tension offset stopped
 at chi^2 = 1437 with gradient [1.07e4, -2.66e4, 827]; the optimum of the same model is at chi^2
@@ -75,9 +77,13 @@ class LsqResult:
 STATIONARY_SIGMA = 0.1
 #: Restarts of a least-squares fit that stopped short of a stationary point.
 RESTARTS = 2
+#: A Gauss–Newton step below this fraction of every parameter's scale also counts as stationary:
+#: below what the models resolve (the drive's exact solves: ~5e-9 relative), as in a fit to
+#: noise-free data, whose residual scatter is the models' own round-off.
+ROUND_OFF_STEP = 1e-7
 
 
-def stationarity(J, r_w, x, lower, upper, s2) -> dict:
+def stationarity(J, r_w, x, lower, upper, s2, scale=None) -> dict:
     """How far (in standard deviations) the least-squares point ``x`` is from the optimum of the
     local linear model r_w + J dx (module docstring). ``J`` = d r_w/dx (n, p), ``r_w`` the weighted
     residuals, ``s2`` the covariance scale. Returns {"distance_sigma", "gradient", "active"}:
@@ -100,8 +106,12 @@ def stationarity(J, r_w, x, lower, upper, s2) -> dict:
     chi2 = float(r_w @ r_w)
     r_new = r_w + J @ dx
     drop = max(chi2 - float(r_new @ r_new), 0.0)
-    scale = s2 if np.isfinite(s2) and s2 > 0 else max(chi2 / max(len(r_w), 1), 1e-300)
-    return {"distance_sigma": float(np.sqrt(drop / scale)), "gradient": g, "active": active}
+    s2_ = s2 if np.isfinite(s2) and s2 > 0 else max(chi2 / max(len(r_w), 1), 1e-300)
+    ref = np.maximum(np.abs(x), np.abs(np.asarray(scale, dtype=float))) if scale is not None \
+        else np.abs(x)
+    rel = float(np.max(np.abs(dx) / np.maximum(ref, 1e-300))) if dx.size else 0.0
+    return {"distance_sigma": float(np.sqrt(drop / s2_)), "gradient": g, "active": active,
+            "relative_step": rel}
 
 
 def _tolerances(tol) -> dict:
@@ -148,12 +158,17 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     res = optimize.least_squares(fun, x0, **kw)
     nfev = int(res.nfev)
 
+    typ = None if isinstance(kw["x_scale"], str) else kw["x_scale"]
+
     def where(r):
         return stationarity(r.jac, r.fun, r.x, lower, upper,
-                            _scale(float(r.fun @ r.fun), n - p, known))
+                            _scale(float(r.fun @ r.fun), n - p, known), typ)
+
+    def still(st):
+        return st["distance_sigma"] > STATIONARY_SIGMA and st["relative_step"] > ROUND_OFF_STEP
 
     st, restarts = where(res), 0
-    while st["distance_sigma"] > STATIONARY_SIGMA and restarts < RESTARTS:
+    while still(st) and restarts < RESTARTS:
         # why restart rather than tighten: the trust region has shrunk in a badly scaled valley;
         # a fresh start from the point reached, with the other scaling (the Jacobian's own, then
         # the given one), re-opens it
@@ -183,7 +198,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     span = np.maximum(np.abs(upper - lower), 1.0)
     at_bound = (np.isfinite(lower) & (np.abs(x - lower) < 1e-9 * span)) | (
         np.isfinite(upper) & (np.abs(x - upper) < 1e-9 * span))
-    stationary = st["distance_sigma"] <= STATIONARY_SIGMA
+    stationary = not still(st)
     ok = bool(res.success) and res.status > 0 and stationary
     msg = res.message
     if bool(res.success) and not stationary:

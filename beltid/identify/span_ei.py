@@ -114,10 +114,8 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
         if model == "string" and EI is None:
             return string_model.frequencies(Feff, mode, Lsp, g["rho"])
         if model in ("string", "span"):
-            if k or masses:
-                return span_model.frequencies_fe(Feff, mode, Lsp, g["rho"], EI, k_theta=k,
-                                                 masses=masses)
-            return span_model.frequencies_eq11(Feff, mode, Lsp, g["rho"], EI)
+            return span_model.frequencies(Feff, mode, Lsp, g["rho"], EI or 0.0, k_theta=k,
+                                          masses=masses)
         if drive_solver is None:
             raise InputError("the drive model needs the ANCF simulator", column="--model")
         if es.changes_length() or k:
@@ -164,13 +162,14 @@ def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
     def jac(values, F, mode, names):
         v = {**fixed, **values}
         Feff, EI, k, masses = inputs(v, F)
+        if np.any(Feff <= 0):             # as the predictor: no model there
+            return np.full((len(Feff), len(names)), np.nan)
         if model == "string" and EI is None:
             d = {"f": string_model.frequencies(Feff, mode, L, rho)}
             d["F"] = d["f"] / (2 * Feff)
             d["EI"] = np.zeros_like(d["f"])
         elif structural:
-            d = span_model.fe_derivatives(Feff, mode, L, rho, EI or 0.0, k_theta=k,
-                                          masses=masses)
+            d = span_model.derivatives(Feff, mode, L, rho, EI or 0.0, k_theta=k, masses=masses)
         else:
             d = span_model.eq11_derivatives(Feff, mode, L, rho, EI or 0.0)
         J = np.zeros((len(Feff), len(names)))
@@ -547,15 +546,22 @@ class FrequencyPlanner:
         ctx = effect_context(self.cfg, self.model)
         values = {k: p.value for k, p in result.parameters.items()}
         F, mode = self.keys["tension_N"], self.keys["mode"]
-        f = make_predictor(self.model, self.cfg, {}, None, effects, ctx)(values, F, mode)
+        pred = make_predictor(self.model, self.cfg, {}, None, effects, ctx)
+        f = np.full(F.shape, np.nan)
+        for Fk in np.unique(F):
+            # tension by tension: where a model's span force would not be positive (a large
+            # negative offset at a low tension) it has no prediction, the others still do
+            sel = F == Fk
+            f[sel] = pred(values, F[sel], mode[sel])
+        ok = np.isfinite(f)
         cov = (result.extra.get("fit") or {}).get("covariance") or {}
         names, C = cov.get("names") or [], np.asarray(cov.get("matrix") or [], dtype=float)
         std = np.zeros_like(f)
         jac = make_jacobian(self.model, self.cfg, {}, effects, ctx)
-        if names and jac is not None and C.shape == (len(names), len(names)):
-            J = jac(values, F, mode, list(names))
+        if names and jac is not None and C.shape == (len(names), len(names)) and ok.any():
+            J = jac(values, F[ok], mode[ok], list(names))
             C = np.where(np.isfinite(C), C, 0.0)
-            std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", J, C, J), 0.0))
+            std[ok] = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", J, C, J), 0.0))
         self.noise = np.maximum(self._abs, self._rel * f)
         return f, std
 

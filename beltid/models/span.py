@@ -54,11 +54,12 @@ def beam(span_m, n_elements=24, nodes_at=()) -> SpanBeam:
 
 
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None):
+                   n_elements=None, nodes_at=None):
     """Natural frequencies in Hz at each (tension, mode) point from the FE span (a node at each
     point mass); modes are numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one
     per point. ``n_elements`` default 24 (plus the refinement beside each point mass,
-    :data:`beltid.models.beam_fe.MASS_REFINEMENT`)."""
+    :data:`beltid.models.beam_fe.MASS_REFINEMENT`). ``nodes_at``: the points with nodes instead
+    of the masses' positions (the same mesh with and without masses, :func:`frequencies`)."""
     if n_elements is None:
         n_elements = 24
     F = np.asarray(tension_N, dtype=float)
@@ -66,7 +67,7 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     Ls = np.broadcast_to(np.asarray(span_m, dtype=float), F.shape)
     out = np.empty(F.shape)
     nmax = int(mode.max())
-    at = [x for m, x in masses if m]
+    at = [x for m, x in masses if m] if nodes_at is None else list(nodes_at)
     pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
     for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
@@ -75,19 +76,59 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     return out
 
 
+def frequencies(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
+                n_elements=None):
+    """Natural frequencies in Hz of the span with end springs and point masses: equation (11)
+    plus the FE span's change from the springs and masses,
+    f = f_(11) + f_FE(k, masses) - f_FE(0, none), both FE spans on one mesh (nodes at the
+    masses). Why the difference: it is exactly (11) where the springs and masses are zero, so
+    the model is continuous as they appear (a spring of 1e-20 N m/rad had switched from (11) to
+    the FE span, whose 1e-6 discretisation error then stood above a baseline the refit
+    contained), and the FE's error on the smooth part of the modes cancels."""
+    masses = [(m, x) for m, x in masses if m]
+    f11 = frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2)
+    if not k_theta and not masses:
+        return f11
+    at = [x for _, x in masses]
+    kw = dict(n_elements=n_elements, nodes_at=at)
+    return (f11 + frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, k_theta=k_theta,
+                                 masses=masses, **kw)
+            - frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw))
+
+
+def derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
+                n_elements=None):
+    """:func:`frequencies` and its exact derivatives ({"f", "EI", "F", "k_theta", "mass",
+    "position"} as :func:`fe_derivatives`): those of (11) plus the FE span's change, the springs'
+    and masses' own from the FE span with them (zero masses count)."""
+    d11 = eq11_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2)
+    at = [x for m, x in masses if m]
+    kw = dict(n_elements=n_elements, nodes_at=at)
+    d = fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, k_theta=k_theta,
+                       masses=masses, **kw)
+    if not k_theta and not at:
+        d.update(d11)
+        return d
+    d0 = fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw)
+    for k in ("f", "EI", "F"):
+        d[k] = d11[k] + d[k] - d0[k]
+    return d
+
+
 def fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None):
+                   n_elements=None, nodes_at=None):
     """The FE span's frequencies (as :func:`frequencies_fe`, one span length) and their exact
     first-order derivatives at each (tension, mode) point (:meth:`SpanBeam.sensitivities`):
     {"f", "EI", "F", "k_theta"} arrays like ``tension_N``, {"mass", "position"} arrays
     (n_masses, n_points). Zero masses count (their derivatives say what a mass there would do)
-    but put no node in the mesh."""
+    but put no node in the mesh (``nodes_at``: the points with nodes instead)."""
     if n_elements is None:
         n_elements = 24
     F = np.asarray(tension_N, dtype=float)
     mode = np.asarray(mode, dtype=int)
     nmax = int(mode.max())
-    b = beam(float(span_m), n_elements, [x for m, x in masses if m])
+    b = beam(float(span_m), n_elements,
+             [x for m, x in masses if m] if nodes_at is None else list(nodes_at))
     nm = len(masses)
     out = {k: np.empty(F.shape) for k in ("f", "EI", "F", "k_theta")}
     out["mass"], out["position"] = np.empty((nm,) + F.shape), np.empty((nm,) + F.shape)

@@ -34,7 +34,8 @@ N_ELEMENTS = 16
 def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_ELEMENTS):
     """:class:`DampingMatrices` of the FE span at tension F (N), whole-belt EI (N m^2), rho
     (kg/m), end springs k_theta (N m/rad) and point masses [(kg, m from the left pin)]."""
-    b = span_model.beam(span_m, n_elements)
+    # a node at every point mass (the kink it puts in the mode shapes)
+    b = span_model.beam(span_m, n_elements, [x for m, x in masses if m])
     K, M = b.matrices(EI, F, rho, k_theta, masses)
     ix = np.ix_(b.free, b.free)
     KM = EI * b.Kb[ix]

@@ -18,18 +18,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from beltid.models.beam_fe import hermite
 from beltid.models.span import beam
 
 
 def _shape_vector(b, x):
-    """N(x) on the reduced (pinned) dofs of the assembled span ``b``."""
-    x = float(np.clip(x, 0.0, b.L))
-    e = min(int(x / b.h), b.n - 1)
-    xi = (x - e * b.h) / b.h
-    full = np.zeros(b.ndof)
-    full[2 * e + np.arange(4)] = hermite(xi, b.h)
-    return full[b.free]
+    """N(x) on the reduced (pinned) dofs of the assembled span ``b`` (any node spacing)."""
+    return b.shape_rows(x)[0]
+
+
+def _span(span_m, n_elements, masses, force_at_m, response_at_m):
+    """The FE span with a node at every point mass, the force point and every sensor
+    (:func:`beltid.models.beam_fe.mesh_with_nodes_at`): a point load, a point mass or a point
+    response inside an element puts the kink of the mode shapes where the cubic shape
+    functions cannot follow it (measured: a 25 g mass at the excitation point between nodes left
+    a misfit of 0.078 dB against 0.067 dB of noise over 3486 FRF lines)."""
+    pts = [x for m, x in masses if m] + [force_at_m] + list(np.atleast_1d(response_at_m))
+    return beam(span_m, n_elements, pts)
 
 
 def span_receptance(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_1_s, beta_s,
@@ -46,11 +50,11 @@ def span_receptance(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_
     B = [[K, 0], [0, -M]], the eigenpairs (lambda_r, psi_r = [phi_r, lambda_r phi_r]) normalised
     by a_r = psi_r^T A psi_r give H(omega) = sum_r phi_r(x_s) phi_r(x_f) / (a_r (i omega - lambda_r)).
     """
+    b = _span(span_m, n_elements, masses, force_at_m, response_at_m)
     K, C, M = span_matrices(tension_N=tension_N, span_m=span_m, rho_kg_m=rho_kg_m, EI_Nm2=EI_Nm2,
                             alpha_1_s=alpha_1_s, beta_s=beta_s, k_theta=k_theta, masses=masses,
-                            eta=eta, n_elements=n_elements)
+                            eta=eta, n_elements=n_elements, beam_=b)
     lam, phi, a = complex_modes(K, C, M)
-    b = beam(span_m, n_elements)
     nf = _shape_vector(b, force_at_m)
     Ns = np.stack([_shape_vector(b, x) for x in np.atleast_1d(response_at_m)])  # (n_s, ndof)
     part = (Ns @ phi) * (nf @ phi)[None, :] / a[None, :]                       # (n_s, n_modes)
@@ -59,9 +63,10 @@ def span_receptance(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_
 
 
 def span_matrices(*, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_1_s, beta_s, k_theta=0.0,
-                  masses=(), eta=0.0, n_elements=24):
-    """(K (1 + i eta), C, M) of the damped FE span on its reduced (pinned) dofs (module docstring)."""
-    b = beam(span_m, n_elements)
+                  masses=(), eta=0.0, n_elements=24, beam_=None):
+    """(K (1 + i eta), C, M) of the damped FE span on its reduced (pinned) dofs (module
+    docstring); ``beam_`` the assembled span to use (default: nodes at the point masses)."""
+    b = beam(span_m, n_elements, [x for m, x in masses if m]) if beam_ is None else beam_
     K, Mb = b.matrices(EI_Nm2, tension_N, rho_kg_m, k_theta)
     M = b.matrices(EI_Nm2, tension_N, rho_kg_m, 0.0, masses)[1] if masses else Mb
     f = b.free
@@ -91,11 +96,11 @@ def span_receptance_derivatives(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI
     whole-belt EI (N m^2), alpha (1/s) and beta (s): (H, {"EI": dH, "alpha": dH, "beta": dH}),
     each (n_s, n_f). From dH/dtheta = -N_s^T D^-1 (dD/dtheta) D^-1 N_f with D^-1 in complex
     modes, dD/dEI = K_b (1 + i eta) + s beta K_b, dD/dalpha = s M_belt, dD/dbeta = s EI K_b."""
+    b = _span(span_m, n_elements, masses, force_at_m, response_at_m)
     K, C, M = span_matrices(tension_N=tension_N, span_m=span_m, rho_kg_m=rho_kg_m, EI_Nm2=EI_Nm2,
                             alpha_1_s=alpha_1_s, beta_s=beta_s, k_theta=k_theta, masses=masses,
-                            eta=eta, n_elements=n_elements)
+                            eta=eta, n_elements=n_elements, beam_=b)
     lam, phi, a = complex_modes(K, C, M)
-    b = beam(span_m, n_elements)
     fr = b.free
     Kb = b.Kb[np.ix_(fr, fr)]
     Mb = rho_kg_m * b.M0[np.ix_(fr, fr)]

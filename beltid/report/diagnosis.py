@@ -33,17 +33,20 @@ def diagnosis_table(d: dict) -> str:
            f"  baseline: effects {', '.join(b.get('effects', [])) or '-'}, RMS "
            f"{_g(b.get('rms_residual'))} over {b.get('n_points')} points, "
            f"{test.get('test') or 'no test'} p = {_g(test.get('p_value'), 2)}"]
-    rows = [["rank", "candidate", "setting", "rms", "dAICc", "p(noise)", "plausible", "verdict",
-             "parameters"]]
+    if b.get("at_bound"):
+        out.append(f"  baseline parameters on a bound: {', '.join(b['at_bound'])} (the refits "
+                   "also started inside the bounds)")
+    rows = [["rank", "candidate", "fits", "rms", "dAICc", "weight", "p(noise)", "plausible",
+             "verdict", "parameters / to enable it"]]
     for k, c in enumerate(d.get("candidates", []), 1):
-        fixed = c.get("fixed") or {}
-        setting = ("; ".join(f"{e}:{v}" for e, v in fixed.items() if v) if len(c.get("effects", [])) > 1
-                   else ", ".join(f"{q}={v}" for q, v in fixed.items()))
         word = ("explains" if c.get("explains") else "partial" if c.get("clearly_better")
                 else "error" if "error" in c else "-")
-        rows.append([str(k), c.get("effect", ""), setting or "-", _g(c.get("rms_residual")),
-                     _g(c.get("delta_aicc"), 3), _g(c.get("p_value"), 2),
-                     "yes" if c.get("plausible") else "no", word, _params(c.get("parameters", {}))])
+        if c.get("effect") in (d.get("ambiguous") or []) and c.get("explains"):
+            word = "tied"
+        rows.append([str(k), c.get("effect", ""), c.get("form") or "-", _g(c.get("rms_residual")),
+                     _g(c.get("delta_aicc"), 3), _g(c.get("akaike_weight"), 2),
+                     _g(c.get("p_value"), 2), "yes" if c.get("plausible") else "no", word,
+                     _params(c.get("parameters", {})) + "   " + (c.get("setting") or "")])
     widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]) - 1)]
     out.append("candidates (best first):")
     for r in rows:
@@ -54,4 +57,22 @@ def diagnosis_table(d: dict) -> str:
                    + p["kinds_of_effect"])
     for s in d.get("skipped", []):
         out.append(f"  skipped {s['effect']}: {s['reason']}")
+    sr = d.get("search") or {}
+    if sr:
+        out.append(f"  searched: {sr.get('singles', 0)} single candidates, {sr.get('pairs', 0)} "
+                   f"pairs, {sr.get('triples', 0)} triples (at most "
+                   f"{(sr.get('budget') or {}).get('triples')} triples)")
+    ma = d.get("model_average")
+    if ma and ma.get("parameters"):
+        out.append(f"model-averaged parameters (over {ma.get('over')}; Akaike weights; the std "
+                   "includes the spread between the models):")
+        for k, p in ma["parameters"].items():
+            out.append(f"  {k} = {_g(p['value'], 6)} ± {_g(p['std'], 2)} {p.get('unit') or ''}"
+                       + (f"   (in {', '.join(p['in'])})" if d.get("ambiguous") else ""))
+    nm = d.get("next_measurement")
+    if nm and nm.get("suggestions"):
+        out.append(f"next measurement (separates {', '.join(nm['explanations'])}; searched "
+                   f"{nm['grid']}):")
+        for s in nm["suggestions"][:3]:
+            out.append(f"  {s['text']}")
     return "\n".join(out) + "\n"

@@ -47,7 +47,7 @@ def test_diagnose_store_run_matches_fit_and_checks_inputs(tmp_path, monkeypatch)
             "--store", "s.h5", "--diagnose", "--format", "json")
     assert r.exit_code == 0, r.output
     direct = json.loads(r.stdout)["diagnosis"]
-    r = run("diagnose", "s.h5")
+    r = run("diagnose", "s.h5", "--format", "json")
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert {"verdict", "baseline", "candidates", "patterns"} <= set(d)
