@@ -16,6 +16,8 @@ hook (all optional)                         what a model does with it
 ``effective_length(L, p, F) -> L'``         vibrating length (span m, or belt-weight specimen m;
                                             ``F`` the effective tension, None for belt-weight)
 ``extra_damping(p) -> eta``                 a frequency-independent loss factor
+``matrices(parts, p, ctx) -> {K, M, C}``    matrices added to the model's assembled ones, given
+                                            its parts (see "The matrix hook" below)
 ``defaults(ctx) -> {param: value}``         values held fixed unless the user gives a value or
                                             ``"free"`` (e.g. a mass at the transducer position)
 ``starts(ctx) -> {param: value}``           context-dependent start values of a fit
@@ -26,6 +28,34 @@ hook (all optional)                         what a model does with it
 every parameter present (neutral values where not fitted). ``ctx`` describes the rig of the fit
 (``span_m``, ``rho_kg_m``, ``ribs``, ``excitation_m``, ``transducer_mass_kg``, ``EI_per_rib``,
 ``model``; belt-weight fits: ``lengths_m``).
+
+The matrix hook
+---------------
+``matrices(parts, p, ctx)`` returns a dict with any of ``"K"`` (stiffness), ``"M"`` (mass) and
+``"C"`` (damping) to add to the model's own matrices, each of the shape of ``parts["M0"]``.
+``parts`` describes the model where it is evaluated (docs/model.md §5, "Effects as matrix
+perturbations"):
+
+=================  ==========================================================================
+``model``          which model built the parts: ``"span-fe"`` (the tensioned-beam FE of
+                   :mod:`beltid.models.beam_fe`, for frequencies and damping)
+``M0``             belt mass matrix per unit mass per length, integral N^T N dx
+``Kb``             bending stiffness per unit EI, integral N''^T N'' dx
+``Kg``             geometric stiffness per unit tension, integral N'^T N' dx
+``K3``             integral N'''^T N''' dx per unit EI: a bending energy that grows with the
+                   square of the wave number (shear-, rotary-inertia-like)
+``EI``, ``F``,     whole-belt EI (N m^2), span force after every effective_tension hook (N),
+``rho``, ``L``     mass per length (kg/m), span length (m)
+``shape(x)``       the interpolation vector N(x) at x (m from the left end): a point mass m
+                   at x adds m N N^T
+``ends``           the indices of the two end rotations (end springs add k there)
+=================  ==========================================================================
+
+The span models (frequencies: :mod:`beltid.models.span`; damping ratios:
+:mod:`beltid.models.span_damping`) apply the hook. The ANCF drive does not: its linearised
+matrices have no separate geometric part and every drive solve is a nonlinear static solve, so
+an effect reaches the drive through the other hooks only; a drive fit with a matrix effect is
+an InputError.
 
 Built-in effects are the modules listed in ``BUILTIN_MODULES``, each defining ``EFFECT``. A module
 that still describes its effect the old way (no ``EFFECT``; the table entry in ``_LEGACY`` below)
@@ -44,6 +74,7 @@ from __future__ import annotations
 import importlib
 import logging
 from collections.abc import Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -102,6 +133,7 @@ class Effect:
     end_springs: Callable | None = None
     effective_length: Callable | None = None
     extra_damping: Callable | None = None
+    matrices: Callable | None = None      # matrices(parts, p, ctx) -> {"K", "M", "C"} to add
     defaults: Callable | None = None
     starts: Callable | None = None
     check: Callable | None = None
@@ -132,7 +164,7 @@ class Effect:
 
 
 HOOKS = ("effective_tension", "point_masses", "end_springs", "effective_length", "extra_damping",
-         "defaults", "starts", "check")
+         "matrices", "defaults", "starts", "check")
 
 
 # ---- old-style descriptions: used for a built-in module that defines no EFFECT ----------------------
@@ -227,6 +259,24 @@ class _Registry(Mapping):
     def reload(self):
         """Forget what was loaded (tests; after installing a plugin in the same process)."""
         self._effects = None
+
+    @contextmanager
+    def transient(self, effects):
+        """Register ``effects`` (Effect objects) for the duration of a ``with`` block: how
+        :mod:`beltid.identify.discover` refits a discovered term through the same fit code as an
+        installed effect. A name that is already registered is a ValueError."""
+        known = self._load()
+        added = []
+        try:
+            for eff in effects:
+                if eff.name in known:
+                    raise ValueError(f"effect '{eff.name}' is already registered")
+                known[eff.name] = eff
+                added.append(eff.name)
+            yield
+        finally:
+            for n in added:
+                known.pop(n, None)
 
     def __getitem__(self, name):
         return self._load()[name]
@@ -393,6 +443,25 @@ class EffectSet:
     def extra_damping(self) -> float:
         return float(sum(e.extra_damping(self._p(e)) for e in self.effects
                          if e.extra_damping is not None))
+
+    def has_matrices(self) -> bool:
+        """True when an enabled effect adds to the model's matrices (the ``matrices`` hook)."""
+        return any(e.matrices is not None for e in self.effects)
+
+    def matrices(self, parts: dict) -> dict:
+        """The sum of the enabled effects' ``matrices(parts, p, ctx)``: {"K", "M", "C"} (only the
+        keys some effect gave), each an array of the shape of ``parts["M0"]``."""
+        out = {}
+        for e in self.effects:
+            if e.matrices is None:
+                continue
+            for key, A in (e.matrices(parts, self._p(e), self.ctx) or {}).items():
+                if key not in ("K", "M", "C"):
+                    raise ValueError(f"effect '{e.name}': its matrices hook gave '{key}' "
+                                     "(K, M or C)")
+                A = np.asarray(A, dtype=float)
+                out[key] = out[key] + A if key in out else A
+        return out
 
     def warnings(self) -> list:
         out = []

@@ -106,12 +106,13 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
         Lsp = es.effective_length(g["span_m"], Feff) if es.changes_length() else g["span_m"]
         if np.any(~(np.asarray(Lsp) > 0)):
             return np.full(np.shape(F), np.nan)
-        if model == "string" and EI is None:
+        extra = es.matrices if es.has_matrices() else None   # the effects' matrix hook
+        if model == "string" and EI is None and extra is None:
             return string_model.frequencies(Feff, mode, Lsp, g["rho"])
         if model in ("string", "span"):
-            if k or masses:
-                return span_model.frequencies_fe(Feff, mode, Lsp, g["rho"], EI, k_theta=k,
-                                                 masses=masses)
+            if k or masses or extra is not None:
+                return span_model.frequencies_fe(Feff, mode, Lsp, g["rho"], EI or 0.0, k_theta=k,
+                                                 masses=masses, extra=extra)
             return span_model.frequencies_eq11(Feff, mode, Lsp, g["rho"], EI)
         if drive_solver is None:
             raise InputError("the drive model needs the ANCF simulator", column="--model")
@@ -119,6 +120,10 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
             raise InputError("an enabled effect changes the span length or adds end springs, "
                              "which the drive model has physically (the belt wrap on the pulleys); "
                              "use it with --model span", column="--effect")
+        if extra is not None:
+            raise InputError("an enabled effect adds to the model's matrices (the matrix hook), "
+                             "which the drive model does not apply (docs/model.md §5); use it "
+                             "with --model span", column="--effect")
         return drive_solver(Feff, mode, EI, masses)
 
     return predict

@@ -100,14 +100,46 @@ class SpanBeam:
         self.ndof = ndof
         f = self.free
         self._Kb, self._Kg, self._M0 = (A[np.ix_(f, f)].copy() for A in (self.Kb, self.Kg, self.M0))
+        # a bending energy growing with the wave number squared, for the matrix hook
+        # (beltid/effects/registry.py): sym(Kg M0^-1 Kb), whose modal value on the pinned span's
+        # modes is (k pi/L)^6, to 3e-5 at mode 3 with 24 elements (the element integral of
+        # (w''')^2, piecewise constant for cubics, converges as h^2 only: 8e-3)
+        A = self._Kg @ np.linalg.solve(self._M0, self._Kb)
+        self._K3 = 0.5 * (A + A.T)
         self._red = -np.ones(ndof, dtype=int)   # full dof -> reduced dof (-1: dropped)
         self._red[f] = np.arange(len(f))
 
-    def matrices(self, EI, F, rho, k_theta=0.0, masses=()):
+    def shape(self, x):
+        """The interpolation vector N(x) in the reduced dofs at x (m from the left end)."""
+        xc = float(np.clip(x, 0, self.L))
+        e = int(np.clip(np.searchsorted(self.nodes, xc, side="right") - 1, 0, self.n - 1))
+        h = self.nodes[e + 1] - self.nodes[e]
+        out = np.zeros(len(self.free))
+        d = self._red[2 * e + np.arange(4)]
+        ok = d >= 0
+        out[d[ok]] = hermite((xc - self.nodes[e]) / h, h)[ok]
+        return out
+
+    def parts(self, EI, F, rho) -> dict:
+        """The model's parts for the effects' matrix hook (beltid/effects/registry.py): reduced
+        M0, Kb, Kg, K3, the values EI (N m^2), F (N), rho (kg/m), L (m), ``shape(x)`` and the end
+        rotation indices ``ends``."""
+        return {"model": "span-fe", "M0": self._M0, "Kb": self._Kb, "Kg": self._Kg,
+                "K3": self._K3, "EI": float(EI), "F": float(F), "rho": float(rho), "L": self.L,
+                "shape": self.shape, "ends": (0, len(self.free) - 1)}
+
+    def matrices(self, EI, F, rho, k_theta=0.0, masses=(), extra=None):
         """Reduced (K, M) for whole-belt EI (N m^2), tension F (N), rho (kg/m), end springs
-        k_theta (N m/rad) and point masses [(m_kg, x_m), ...]."""
+        k_theta (N m/rad) and point masses [(m_kg, x_m), ...]; ``extra(parts) -> {"K", "M"}``
+        adds matrices (the effects' matrix hook, :meth:`parts`)."""
         K = EI * self._Kb + F * self._Kg
         M = rho * self._M0
+        if extra is not None:
+            add = extra(self.parts(EI, F, rho))
+            if "K" in add:
+                K = K + add["K"]
+            if "M" in add:
+                M = M + add["M"]
         if k_theta:
             K[0, 0] += k_theta      # rotation dofs of the two ends: first and last reduced dof
             K[-1, -1] += k_theta
@@ -124,8 +156,8 @@ class SpanBeam:
             M[np.ix_(d[ok], d[ok])] += m * np.outer(N[ok], N[ok])
         return K, M
 
-    def frequencies(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=()):
+    def frequencies(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=(), extra=None):
         """First n_modes natural frequencies in Hz (generalised symmetric eigenproblem)."""
-        K, M = self.matrices(EI, F, rho, k_theta, masses)
+        K, M = self.matrices(EI, F, rho, k_theta, masses, extra)
         w2 = linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, n_modes - 1])
         return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)

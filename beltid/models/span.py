@@ -44,11 +44,12 @@ def beam(span_m, n_elements=24, nodes_at=()) -> SpanBeam:
 
 
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None):
+                   n_elements=None, extra=None):
     """Natural frequencies in Hz at each (tension, mode) point from the FE span (a node at each
     point mass); modes are numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one
     per point. ``n_elements`` default 24 (plus the refinement beside each point mass,
-    :data:`beltid.models.beam_fe.MASS_REFINEMENT`)."""
+    :data:`beltid.models.beam_fe.MASS_REFINEMENT`). ``extra(parts) -> {"K", "M"}``: matrices
+    the enabled effects add (their matrix hook, :meth:`beltid.models.beam_fe.SpanBeam.parts`)."""
     if n_elements is None:
         n_elements = 24
     F = np.asarray(tension_N, dtype=float)
@@ -60,6 +61,7 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
     for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
-        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses,
+                                                extra)
         out[sel] = f[mode[sel] - 1]
     return out
