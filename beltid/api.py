@@ -28,7 +28,7 @@ from beltid.errors import ConvergenceError, InputError
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
-           "load_config", "fit_rayleigh", "fit_frf"]
+           "load_config", "fit_rayleigh", "fit_frf", "discover", "new_effect_package"]
 
 TWO_PI = 6.283185307179586
 
@@ -692,3 +692,88 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
     return result
+
+
+def discover(fit, *, config=None, set=()):
+    """Which term outside the catalogue is missing from a ``fit_ei`` result ``fit`` (string or
+    span model): the discovery object of docs/model.md §5 ("Beyond the catalogue"), a dict with
+    the selected terms (value, 1-sigma, unit, physical reading, bootstrap stability), the exact
+    refit's RMS and verdict, the steps and the runner-up subsets. ``config``/``set``: the config
+    the fit was made with (as in :func:`fit_ei`). The table is the fit's own (measured values,
+    keys and stated uncertainties)."""
+    import numpy as np
+
+    from beltid.identify.discover import discover_frequencies
+    from beltid.io.types import FrequencyTable
+
+    if getattr(fit, "command", None) != "fit-ei" or "frequency" not in fit.tables:
+        raise InputError("discover takes a fit-ei result (span natural frequencies)",
+                         column="fit")
+    cfg = load_config(config, set)
+    t = fit.tables["frequency"]
+    sigma = (fit.extra.get("noise") or {}).get("sigma")
+    table = FrequencyTable(np.asarray(t.keys["tension_N"], dtype=float),
+                           np.asarray(t.keys["mode"], dtype=int), np.asarray(t.measured),
+                           t.keys.get("sensor"),
+                           None if sigma is None else np.asarray(sigma, dtype=float),
+                           source="fit")
+    effects = fit.extra.get("effects_given", {e: {} for e in fit.effects})
+    _log.info("discover: %d point(s), model %s, effects %s", len(table), fit.model,
+              ", ".join(effects) or "none")
+    return discover_frequencies(fit, table, cfg, model=fit.model, effects=effects)
+
+
+def new_effect_package(name, discovery, *, term=None, output=None, source=None):
+    """Write an installable effect package for a discovered term (``beltid effects new``):
+    ``name`` the effect's name (lower case, digits, '-'); ``discovery`` the object of
+    :func:`discover`; ``term`` which selected term (its library name, e.g. ``foundation``, or
+    its label; default the first selected); ``output`` the package folder (default ./NAME; it
+    must not exist); ``source`` where the discovery came from (text for the package's docs).
+    Returns the folder's path. The package is written to a temporary folder beside it and
+    renamed, so a failure leaves nothing behind."""
+    import re
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from beltid.effects import EFFECTS
+    from beltid.report.effect_package import package_files
+
+    if not re.fullmatch(r"[a-z][a-z0-9]*(-[a-z0-9]+)*", str(name or "")):
+        raise InputError(f"effect name '{name}': use lower-case letters, digits and single '-' "
+                         "(e.g. elastic-support)", column="NAME")
+    if name in EFFECTS:
+        raise InputError(f"an effect '{name}' is already registered ({EFFECTS[name].source}); "
+                         "choose another name", column="NAME")
+    selected = (discovery or {}).get("selected") or []
+    if not selected:
+        raise InputError("the discovery selected no term, so there is nothing to turn into an "
+                         "effect" + (f" ({discovery.get('summary')})" if discovery else ""),
+                         column="--from")
+    if term is None:
+        row = selected[0]
+    else:
+        row = next((s for s in selected if term in (s.get("name"), s.get("term"))), None)
+        if row is None:
+            raise InputError(f"term '{term}' was not selected by the discovery; selected: "
+                             + ", ".join(f"{s['name']} ({s['term']})" for s in selected),
+                             column="--term")
+    out = Path(output) if output is not None else Path(name)
+    if out.exists():
+        raise InputError("the package folder exists already; give another --output or remove "
+                         "it", path=str(out))
+    if not out.parent.exists():
+        raise InputError("the folder to write the package in does not exist",
+                         path=str(out.parent))
+    files = package_files(name, row, discovery, source=source)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        for rel, text in files.items():
+            f = tmp / rel
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_text(text, encoding="utf-8")
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return str(out)

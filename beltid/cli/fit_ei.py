@@ -21,10 +21,13 @@ from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis,
               help="drive only: tensions solved in parallel processes.")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them (docs/model.md §5).")
+@click.option("--discover", is_flag=True,
+              help="string/span: find the missing term outside the catalogue (library of model "
+                   "perturbations, sparse selection, exact refit; docs/model.md §5).")
 @common_options(quantities=("frequency",))
 @guarded
-def command(freqs, model, method, elements, jobs, diagnose, config_path, overrides, effects, fmt,
-            store_path, plot_path):
+def command(freqs, model, method, elements, jobs, diagnose, discover, config_path, overrides,
+            effects, fmt, store_path, plot_path):
     """Fit EI (N m^2/rib) to a frequencies table (tension_N,mode,frequency_Hz[,sensor][,uncertainty_Hz]).
 
     FREQS may be '-' (standard input), e.g. the CSV of `beltid frequencies` or `beltid circle-fit`.
@@ -35,9 +38,17 @@ def command(freqs, model, method, elements, jobs, diagnose, config_path, overrid
 
     started = utc_now()
     check_plot_path(plot_path)
+    if discover and model == "drive":
+        from beltid.errors import InputError
+
+        raise InputError("--discover is defined for --model string and span (the library "
+                         "perturbs the span FE's matrices; docs/model.md §5)", column="--discover")
     result = api.fit_ei(freqs, model=model, method=method, elements=elements, jobs=jobs,
                         diagnose=diagnose, config=config_path, set=overrides, effects=effects)
     if diagnose:
         echo_diagnosis(result)
+    if discover and result.success:
+        result.extra["discovery"] = api.discover(result, config=config_path, set=overrides)
+        click.echo("beltid: discovery: " + result.extra["discovery"]["summary"], err=True)
     finish(result, fmt=fmt, store_path=store_path, plot_path=plot_path, plotter=plot_ei,
            argv=["beltid"] + sys.argv[1:], config_text=result.config_text, started_utc=started)

@@ -29,6 +29,7 @@ _COMMANDS = [
     "batch",
     "effects",
     "diagnose",
+    "discover",
     "compare",
 ]
 

@@ -204,10 +204,10 @@ class _Selector:
             self._crit[key] = float(np.quantile(t, 1 - ALPHA))
         return self._crit[key]
 
-    def forward(self, e):
+    def forward(self, e, max_steps=MAX_TERMS):
         """[(term index, statistic, threshold)] of the forward steps that pass."""
         chosen, steps = [], []
-        while len(chosen) < MAX_TERMS:
+        while len(chosen) < max_steps:
             C, nc, Q = self._columns(chosen)
             if not np.any(np.linalg.norm(C, axis=0) > 0):
                 break
@@ -241,23 +241,6 @@ class _Selector:
     def aicc(self, rss, k):
         return np.array([lsq.aicc(self.n * np.log(r / self.n), self.n, self.p + k + 1)
                          if np.isfinite(r) else np.inf for r in np.atleast_1d(rss)])
-
-
-def _stability(sel: _Selector, chosen, theta, library, rng):
-    """Share of wild-bootstrap resamples whose forward selection contains each chosen term (the
-    point-mass grid as one family)."""
-    fitted = sel.C0[:, chosen] @ theta if chosen else np.zeros(sel.n)
-    res = sel.e0 - fitted
-    fam = [t.name for t in library]
-    hits = np.zeros(len(chosen))
-    for _ in range(N_BOOT):
-        e = fitted + res * rng.choice((-1.0, 1.0), size=sel.n)
-        e -= sel.Q0 @ (sel.Q0.T @ e)
-        got = {fam[j] if library[j].position_m is not None else j for j, *_ in sel.forward(e)}
-        for i, j in enumerate(chosen):
-            key = fam[j] if library[j].position_m is not None else j
-            hits[i] += key in got
-    return hits / N_BOOT
 
 
 # ---- the exact refit ----------------------------------------------------------------------------
@@ -317,9 +300,63 @@ def reading(term: Term, value, std, ctx, F) -> str:
 
 # ---- the whole discovery ------------------------------------------------------------------------
 
+def _linearise(library, current, cur_effects, table, cfg, model, ctx, w):
+    """The fit ``current`` linearised at its optimum: its weighted residual and library columns
+    with its own parameters' directions projected out (module docstring, 1.)."""
+    specs, fixed = span_ei.parameter_specs(model, cur_effects, cfg, ctx)
+    names = [s.name for s in specs]
+    x0 = [current.parameters[nm].value for nm in names]
+    typical = [s.typical if s.typical else (abs(s.start) or 1.0) for s in specs]
+    predict = span_ei.make_predictor(model, cfg, fixed, None, cur_effects, ctx)
+    F, mode, f = table.tension_N, np.asarray(table.mode, dtype=int), table.frequency_Hz
+    values = dict(zip(names, x0))
+    S, _ = library_sensitivities(library, values, F, mode, ctx=ctx, effects=cur_effects,
+                                 fixed=fixed, model=model)
+    J = baseline_jacobian(predict, names, x0, typical, F, mode)
+    y = (f - predict(values, F, mode)) * w
+    Q0 = _basis(J * w[:, None])
+    Sw = S * w[:, None]
+    C0 = Sw - Q0 @ (Q0.T @ Sw)
+    separable = (np.linalg.norm(C0, axis=0)
+                 > SEPARABLE * np.maximum(np.linalg.norm(Sw, axis=0), 1e-300))
+    C0 = np.where(separable, C0, 0.0)
+    same = _equivalent(C0, separable)
+    C0 = np.where([j not in same for j in range(len(library))], C0, 0.0)
+    return {"e0": y - Q0 @ (Q0.T @ y), "C0": C0, "Q0": Q0, "S": S, "separable": separable,
+            "same": same, "n_params": len(names), "values": values}
+
+
+def _family(library, j):
+    """The stability family of term j: the point-mass grid is one."""
+    return library[j].name if library[j].position_m is not None else j
+
+
+def _step_stability(sel: _Selector, j, theta, library, rng) -> float:
+    """Share of wild-bootstrap resamples (Rademacher signs on the residuals of the first-order
+    model with term j) whose first forward step selects term j's family."""
+    fitted = sel.C0[:, j] * theta
+    res = sel.e0 - fitted
+    fam = _family(library, j)
+    hits = 0
+    for _ in range(N_BOOT):
+        e = fitted + res * rng.choice((-1.0, 1.0), size=sel.n)
+        e -= sel.Q0 @ (sel.Q0.T @ e)
+        got = sel.forward(e, max_steps=1)
+        hits += bool(got) and _family(library, got[0][0]) == fam
+    return hits / N_BOOT
+
+
 def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
     """The discovery object (docs/model.md §5) for a ``fit-ei`` result ``baseline`` of ``table``
-    (:class:`~beltid.io.types.FrequencyTable`) with ``model`` and enabled ``effects``."""
+    (:class:`~beltid.io.types.FrequencyTable`) with ``model`` and enabled ``effects``.
+
+    Terms are selected one at a time (module docstring, 2.-4.): at each step the current model
+    (the baseline with the terms selected so far, refitted exactly) is linearised again, so that a
+    term whose effect is not linear in its parameter (a point mass whose position the exact refit
+    moves off the grid) leaves no first-order remainder for the next step to mistake for another
+    term."""
+    from contextlib import ExitStack
+
     from beltid.identify import diagnose
 
     if model not in ("string", "span"):
@@ -332,130 +369,137 @@ def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
                          column="--discover")
     effects = dict(effects or {})
     ctx = span_ei.effect_context(cfg, model)
-    specs, fixed = span_ei.parameter_specs(model, effects, cfg, ctx)
-    names = [s.name for s in specs]
-    x0 = [baseline.parameters[nm].value for nm in names]
-    typical = [s.typical if s.typical else (abs(s.start) or 1.0) for s in specs]
-    predict = span_ei.make_predictor(model, cfg, fixed, None, effects, ctx)
-    F, mode, f = table.tension_N, np.asarray(table.mode, dtype=int), table.frequency_Hz
-    n = len(f)
+    F, mode = table.tension_N, np.asarray(table.mode, dtype=int)
+    n = len(table.frequency_Hz)
     _, w = lsq.weights(table.uncertainty_Hz, n)
-    f_fit = predict(dict(zip(names, x0)), F, mode)
     library = frequency_library(ctx["span_m"])
-    S, _ = library_sensitivities(library, dict(zip(names, x0)), F, mode, ctx=ctx,
-                                 effects=effects, fixed=fixed, model=model)
-    J = baseline_jacobian(predict, names, x0, typical, F, mode)
-
-    y = (f - f_fit) * w
-    Q0 = _basis(J * w[:, None])
-    e0 = y - Q0 @ (Q0.T @ y)
-    Sw = S * w[:, None]
-    C0 = Sw - Q0 @ (Q0.T @ Sw)
-    separable = np.linalg.norm(C0, axis=0) > SEPARABLE * np.maximum(np.linalg.norm(Sw, axis=0), 1e-300)
-    C0 = np.where(separable, C0, 0.0)
-    same = _equivalent(C0, separable)
-    C0 = np.where([j not in same for j in range(len(library))], C0, 0.0)
     rng = np.random.default_rng(SEED)
-    sel = _Selector(e0, C0, Q0, [t.sign for t in library], len(names), rng)
-    steps = sel.forward(e0)
-    k = len(steps)
-
-    # every subset up to MAX_TERMS, ranked by AICc
-    ranked = []
-    for kk in range(MAX_TERMS + 1):
-        idx, theta, rss = sel.subsets(kk)
-        a = sel.aicc(rss, kk)
-        for i in range(len(idx)):
-            if np.isfinite(a[i]) and all(separable[idx[i]]) and not any(j in same for j in idx[i]):
-                res = (e0 - C0[:, idx[i]] @ theta[i]) / w
-                ranked.append((float(a[i]), tuple(int(j) for j in idx[i]), theta[i],
-                               float(np.sqrt(np.mean(res**2)))))
-    ranked.sort(key=lambda t: t[0])
-    base_aicc = next(r[0] for r in ranked if r[1] == ())
-    best_k = [r for r in ranked if len(r[1]) == k]
-    chosen = list(best_k[0][1]) if k and best_k else []
-    theta = _coefficients(e0, C0, chosen, sel.sign)
-    stab = _stability(sel, chosen, theta, library, rng) if chosen else np.zeros(0)
-    unstable = [{"term": library[j].label, "stability": float(st)}
-                for j, st in zip(chosen, stab) if st < STABLE]
-    if unstable:
-        keep = [i for i in range(len(chosen)) if stab[i] >= STABLE]
-        chosen, stab = [chosen[i] for i in keep], stab[keep]
-        theta = _coefficients(e0, C0, chosen, sel.sign)
-        ok = [i for i, j in enumerate(chosen) if j in set(_feasible(e0, C0, chosen, sel.sign))]
-        chosen, stab = [chosen[i] for i in ok], stab[ok]
-        theta = _coefficients(e0, C0, chosen, sel.sign)
-
     noise = diagnose.noise_model(baseline)
     base_cons = diagnose.consistency(baseline, noise)
+    base_aicc = float(baseline.extra["fit"]["aicc"])
+
+    current, cur_effects = baseline, dict(effects)
+    chosen = []            # (library index, term, effect name, stage record)
+    steps, unstable, rejected, runners = [], [], [], []
+    lin0 = None
+    with ExitStack() as stack:
+        for stage in range(MAX_TERMS):
+            lin = _linearise(library, current, cur_effects, table, cfg, model, ctx, w)
+            for j, *_ in chosen:
+                lin["C0"][:, j] = 0.0
+            if lin0 is None:
+                lin0 = lin
+            sel = _Selector(lin["e0"], lin["C0"], lin["Q0"], [t.sign for t in library],
+                            lin["n_params"], rng)
+            if stage == 0:
+                runners = _runners_up(sel, lin, library, w)
+            ex = np.array([_explained(lin["e0"], lin["C0"][:, j], t.sign)
+                           for j, t in enumerate(library)])
+            crit = sel.critical([])
+            top = [{"term": library[j].label, "explained": float(ex[j])}
+                   for j in np.argsort(-ex)[:3] if ex[j] > 0]
+            got = sel.forward(lin["e0"], max_steps=1)
+            record = {"step": stage + 1, "threshold": crit, "best_candidates": top}
+            if not got:
+                record["result"] = "no term beats the pure-noise threshold"
+                steps.append(record)
+                break
+            j = got[0][0]
+            t = library[j]
+            theta = _coef(lin["e0"], lin["C0"][:, j])
+            stab = _step_stability(sel, j, theta, library, rng)
+            record.update(term=t.label, explained=float(ex[j]), stability=stab,
+                          first_order_value=theta)
+            if stab < STABLE:
+                record["result"] = f"unstable (selected in {100 * stab:.0f} % of the resamples)"
+                unstable.append({"term": t.label, "stability": stab})
+                steps.append(record)
+                break
+            nm = _effect_name(t, {c[2] for c in chosen})
+            eff = term_effect(t, nm, theta, ctx["span_m"])
+            stack.enter_context(EFFECTS.transient([eff]))
+            starts = {**{k_: p.value for k_, p in current.parameters.items()},
+                      f"{nm}.{t.param}": theta}
+            if t.position_m is not None:
+                starts[f"{nm}.position_m"] = t.position_m
+            trial = span_ei.fit_ei(table, model, cfg, {**cur_effects, nm: {}}, starts=starts)
+            d_step = float(trial.extra["fit"]["aicc"] - current.extra["fit"]["aicc"])
+            record["delta_aicc_exact"] = d_step
+            if not (trial.success and d_step < diagnose.CLEARLY_BETTER):
+                record["result"] = ("the exact refit does not confirm it (dAICc "
+                                    f"{d_step:.1f}{'' if trial.success else ', not converged'})")
+                rejected.append({"term": t.label, "delta_aicc": d_step,
+                                 "success": bool(trial.success)})
+                steps.append(record)
+                break
+            record["result"] = "selected"
+            steps.append(record)
+            chosen.append((j, t, nm, record, lin["S"][:, j].copy(), lin["same"]))
+            current, cur_effects = trial, {**cur_effects, nm: {}}
+
     out = {
         "model": model,
+        "rig": {"span_m": ctx["span_m"], "rho_kg_m": ctx["rho_kg_m"], "ribs": ctx["ribs"]},
         "baseline": {"effects": list(effects), "rms_residual": baseline.rms_residual,
-                     "aicc": float(baseline.extra.get("fit", {}).get("aicc", np.nan)),
-                     "n_points": n, "noise": {k_: v for k_, v in noise.items() if k_ != "sigma"},
+                     "aicc": base_aicc, "n_points": n,
+                     "noise": {k_: v for k_, v in noise.items() if k_ != "sigma"},
                      "test": base_cons},
         "library": [{"term": t.label, "parameter": t.param, "unit": t.unit, "what": t.what,
-                     "hook": t.hook, "catalogue": t.catalogue, "separable": bool(separable[j]),
-                     "indistinguishable_from": library[same[j]].label if j in same else None,
-                     "explained": _explained(e0, C0[:, j], t.sign),
-                     "first_order_value": _coef(e0, C0[:, j])}
+                     "hook": t.hook, "catalogue": t.catalogue,
+                     "separable": bool(lin0["separable"][j]),
+                     "indistinguishable_from": (library[lin0["same"][j]].label
+                                                if j in lin0["same"] else None),
+                     "explained": _explained(lin0["e0"], lin0["C0"][:, j], t.sign),
+                     "first_order_value": _coef(lin0["e0"], lin0["C0"][:, j])}
                     for j, t in enumerate(library)],
-        "steps": [{"term": library[j].label, "explained": t, "threshold": c} for j, t, c in steps],
-        "method": {"selection": "forward steps against the pure-noise maximum over the library, "
-                                "then the best subset of that size by AICc",
+        "steps": steps,
+        "runners_up": runners,
+        "unstable": unstable, "not_confirmed": rejected,
+        "method": {"selection": "forward steps, each against the pure-noise maximum over the "
+                                "library and relinearised after the exact refit of the last",
                    "alpha": ALPHA, "null_draws": N_NULL, "bootstrap": N_BOOT,
                    "stability_min": STABLE, "max_terms": MAX_TERMS,
                    "sensitivities": "first-order eigen-perturbation phi^T (dK - omega^2 dM) phi "
                                     "of the span FE, one eigen-solve per tension"},
-        "unstable": unstable,
-        "not_in_library": ["the drive model (no matrix hook: use --model span)",
+        "not_in_library": ["the drive model (no matrix hook: discover on --model span)",
                            "damping and longitudinal terms (discover runs on fit-ei results)"],
     }
-    sel_key = tuple(sorted(chosen))
-    out["runners_up"] = [{"terms": [library[j].label for j in r[1]],
-                          "delta_aicc_vs_selected": r[0] - (next((q[0] for q in ranked if q[1] == sel_key), base_aicc)),
-                          "rms_first_order_Hz": r[3]}
-                         for r in ranked if r[1] != sel_key][:N_RUNNERS]
     if not chosen:
-        out.update(selected=[], refit=None, verdict="nothing-found",
-                   summary=("nothing found: no term of the library (" + str(int(separable.sum()))
-                            + " separable terms) explains part of the residuals beyond what pure "
-                            f"noise would (level {ALPHA})" + (
-                                "; " + ", ".join(f"{u['term']} was selected in only "
-                                                 f"{100 * u['stability']:.0f} % of the resamples"
-                                                 for u in unstable) if unstable else "")))
+        why = ("no term of the library (" + str(int(lin0["separable"].sum()))
+               + " separable terms) explains part of the residuals beyond what pure noise would "
+               f"(level {ALPHA})")
+        if unstable:
+            why = (f"{unstable[0]['term']} passes the test but is selected in only "
+                   f"{100 * unstable[0]['stability']:.0f} % of the resamples")
+        if rejected:
+            why = (f"{rejected[0]['term']} passes the first-order test but its exact refit does "
+                   f"not confirm it (dAICc {rejected[0]['delta_aicc']:.1f})")
+        out.update(selected=[], refit=None, verdict="nothing-found", summary="nothing found: " + why)
         return out
 
-    # exact refit: the selected terms as transient effects, with the baseline's parameters
-    taken, terms_eff, starts = set(), [], dict(zip(names, x0))
-    for j, th in zip(chosen, theta):
-        t = library[j]
-        nm = _effect_name(t, taken)
-        taken.add(nm)
-        terms_eff.append((j, t, nm))
-        eff = term_effect(t, nm, float(th), ctx["span_m"])
-        starts[f"{nm}.{t.param}"] = float(th)
-        if t.position_m is not None:
-            starts[f"{nm}.position_m"] = float(t.position_m)
-        terms_eff[-1] = (j, t, nm, eff)
-    with EFFECTS.transient([e for *_, e in terms_eff]):
-        refit = span_ei.fit_ei(table, model, cfg, {**effects, **{nm: {} for _, _, nm, _ in terms_eff}},
-                               starts=starts)
-        patterns = diagnose.residual_patterns(refit, model)
+    refit = current
+    patterns = diagnose.residual_patterns(refit, model)
+    patterns = [{**p_, "effects_in_catalogue": [e for e in p_["effects_in_catalogue"]
+                                                if e not in cur_effects or e in effects]}
+                for p_ in patterns]
     cons = diagnose.consistency(refit, noise)
-    d_aicc = float(refit.extra["fit"]["aicc"] - baseline.extra["fit"]["aicc"])
+    d_aicc = float(refit.extra["fit"]["aicc"] - base_aicc)
     selected = []
-    for (j, t, nm, _), th, st in zip(terms_eff, theta, stab):
+    for j, t, nm, record, s_col, same in chosen:
         p = refit.parameters[f"{nm}.{t.param}"]
-        row = {"term": t.label, "name": t.name, "effect": nm, "parameter": f"{nm}.{t.param}",
+        label = t.label
+        if t.position_m is not None:
+            label = f"{t.name}@{refit.parameters[f'{nm}.position_m'].value:.4g}m"
+        row = {"term": label, "name": t.name, "effect": nm, "parameter": f"{nm}.{t.param}",
+               "sign": t.sign,
                "short_name": t.param, "value": p.value, "std": p.std, "unit": t.unit,
-               "first_order_value": float(th), "stability": float(st), "hook": t.hook,
-               "catalogue": t.catalogue, "what": t.what, "signature": t.signature,
-               "patterns": list(t.patterns),
+               "first_order_value": record["first_order_value"], "stability": record["stability"],
+               "hook": t.hook, "catalogue": t.catalogue, "what": t.what,
+               "signature": t.signature, "patterns": list(t.patterns),
                "indistinguishable_from": [library[i].label for i, r in same.items() if r == j],
                "reading": reading(t, p.value, p.std, ctx, F),
                "shift_Hz": [{"tension_N": float(a), "mode": int(b), "df_Hz": float(c)}
-                            for a, b, c in zip(F, mode, S[:, j] * p.value)]}
+                            for a, b, c in zip(F, mode, s_col * p.value)]}
         if t.position_m is not None:
             q = refit.parameters[f"{nm}.position_m"]
             row["position_m"] = {"value": q.value, "std": q.std, "unit": "m",
@@ -464,35 +508,55 @@ def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
                                f"its mirror {_g(ctx['span_m'] - q.value)} m: a symmetric span "
                                "cannot tell them apart)")
         if t.catalogue:
-            row["reading"] += f"; the catalogue's '{t.catalogue}' is this term: --effect {t.catalogue}"
+            row["reading"] += (f"; the catalogue's '{t.catalogue}' is this term: --effect "
+                               f"{t.catalogue}")
         if row["indistinguishable_from"]:
             row["reading"] += ("; these data cannot tell it from: "
                                + ", ".join(row["indistinguishable_from"]))
         selected.append(row)
-    ok = bool(refit.success and d_aicc < diagnose.CLEARLY_BETTER)
-    if ok and cons["consistent"]:
+    if cons["consistent"]:
         verdict = "adequate"
-    elif ok:
-        verdict = "partial"
     else:
-        verdict = "not-confirmed"
+        verdict = "partial"
     words = {"adequate": "the exact refit brings the residuals to the noise",
-             "partial": "the exact refit lowers the AICc clearly but leaves residuals above the noise",
-             "not-confirmed": "the exact refit does not confirm the first-order selection"}
+             "partial": "the exact refit lowers the AICc clearly but leaves residuals above the noise"}
+    pv = cons.get("p_value")
     out.update(
         selected=selected, verdict=verdict,
         refit={"effects": list(refit.effects), "success": bool(refit.success),
                "rms_residual": refit.rms_residual, "delta_aicc": d_aicc,
-               "p_value": cons.get("p_value"), "consistent_with_noise": cons.get("consistent"),
+               "p_value": pv, "consistent_with_noise": cons.get("consistent"),
                "parameters": {k_: p.to_dict() for k_, p in refit.parameters.items()},
                "patterns": patterns if verdict != "adequate" else [],
                "warnings": list(refit.warnings)},
         summary=(f"{verdict}: " + "; ".join(
-            f"{s['reading']} (stability {100 * s['stability']:.0f} %)" for s in selected)
+            f"{s_['reading']} (stability {100 * s_['stability']:.0f} %)" for s_ in selected)
             + f"; {words[verdict]} (RMS {baseline.rms_residual:.4g} -> {refit.rms_residual:.4g}, "
-              f"dAICc {d_aicc:.1f}" + (f", p = {cons['p_value']:.2g}" if cons.get("p_value") is not None else "")
-            + ")"))
+              f"dAICc {d_aicc:.1f}" + (f", p = {pv:.2g}" if pv is not None else "") + ")"
+            + (f"; the baseline was already consistent with the noise (p = "
+               f"{base_cons['p_value']:.2g})" if base_cons.get("consistent") else "")))
     return out
+
+
+def _runners_up(sel: _Selector, lin, library, w) -> list:
+    """The best subsets of up to MAX_TERMS terms at the baseline by first-order AICc (relative to
+    the baseline's), with their first-order RMS in Hz."""
+    ranked = []
+    base = None
+    for kk in range(MAX_TERMS + 1):
+        idx, theta, rss = sel.subsets(kk)
+        a = sel.aicc(rss, kk)
+        for i in range(len(idx)):
+            if kk == 0:
+                base = float(a[i])
+                continue
+            if np.isfinite(a[i]) and all(np.linalg.norm(lin["C0"][:, j]) > 0 for j in idx[i]):
+                res = (lin["e0"] - lin["C0"][:, idx[i]] @ theta[i]) / w
+                ranked.append((float(a[i]), [library[j].label for j in idx[i]],
+                               float(np.sqrt(np.mean(res**2)))))
+    ranked.sort(key=lambda r: r[0])
+    return [{"terms": r[1], "delta_aicc_first_order": r[0] - base, "rms_first_order_Hz": r[2]}
+            for r in ranked[:N_RUNNERS]]
 
 
 def _equivalent(C, separable, tol=1e-6) -> dict:

@@ -158,6 +158,10 @@ def to_table(result: FitResult, max_rows: int = 40) -> str:
         from beltid.report.diagnosis import diagnosis_table
 
         out.append(diagnosis_table(result.extra["diagnosis"]).rstrip("\n"))
+    if (result.extra or {}).get("discovery"):
+        from beltid.report.discovery import discovery_table
+
+        out.append(discovery_table(result.extra["discovery"]).rstrip("\n"))
     if result.run_id:
         out.append(f"stored as run {result.run_id}")
     return "\n".join(out) + "\n"
