@@ -60,8 +60,6 @@ SEED = 20260522
 #: A term whose column keeps less than this share of its norm after projecting out the
 #: baseline's parameters cannot be told from them.
 SEPARABLE = 1e-6
-#: Runner-up subsets reported.
-N_RUNNERS = 5
 
 TWO_PI = 2.0 * np.pi
 
@@ -412,7 +410,9 @@ def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
                           first_order_value=theta)
             if stab < STABLE:
                 record["result"] = f"unstable (selected in {100 * stab:.0f} % of the resamples)"
-                unstable.append({"term": t.label, "stability": stab})
+                rival = next((c for c in top if c["term"] != t.label
+                              and not c["term"].startswith(t.name + "@")), None)
+                unstable.append({"term": t.label, "stability": stab, "rival": rival})
                 steps.append(record)
                 break
             nm = _effect_name(t, {c[2] for c in chosen})
@@ -469,8 +469,12 @@ def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
                + " separable terms) explains part of the residuals beyond what pure noise would "
                f"(level {ALPHA})")
         if unstable:
-            why = (f"{unstable[0]['term']} passes the test but is selected in only "
-                   f"{100 * unstable[0]['stability']:.0f} % of the resamples")
+            u = unstable[0]
+            why = (f"{u['term']} passes the test but is selected in only "
+                   f"{100 * u['stability']:.0f} % of the resamples" + (
+                       f" ({u['rival']['term']} explains almost as much of the residual: "
+                       f"{100 * u['rival']['explained']:.0f} % against "
+                       f"{100 * steps[-1]['explained']:.0f} %)" if u.get("rival") else ""))
         if rejected:
             why = (f"{rejected[0]['term']} passes the first-order test but its exact refit does "
                    f"not confirm it (dAICc {rejected[0]['delta_aicc']:.1f})")
@@ -539,8 +543,9 @@ def discover_frequencies(baseline, table, cfg, *, model, effects) -> dict:
 
 
 def _runners_up(sel: _Selector, lin, library, w) -> list:
-    """The best subsets of up to MAX_TERMS terms at the baseline by first-order AICc (relative to
-    the baseline's), with their first-order RMS in Hz."""
+    """The best two subsets of each size up to MAX_TERMS at the baseline by first-order AICc
+    (relative to the baseline's), with their first-order RMS in Hz: what the forward steps
+    weighed, including what they did not take."""
     ranked = []
     base = None
     for kk in range(MAX_TERMS + 1):
@@ -554,9 +559,12 @@ def _runners_up(sel: _Selector, lin, library, w) -> list:
                 res = (lin["e0"] - lin["C0"][:, idx[i]] @ theta[i]) / w
                 ranked.append((float(a[i]), [library[j].label for j in idx[i]],
                                float(np.sqrt(np.mean(res**2)))))
-    ranked.sort(key=lambda r: r[0])
-    return [{"terms": r[1], "delta_aicc_first_order": r[0] - base, "rms_first_order_Hz": r[2]}
-            for r in ranked[:N_RUNNERS]]
+    out = []
+    for kk in range(1, MAX_TERMS + 1):           # the best two of every size
+        best = sorted((r for r in ranked if len(r[1]) == kk), key=lambda r: r[0])[:2]
+        out += [{"terms": r[1], "delta_aicc_first_order": r[0] - base, "rms_first_order_Hz": r[2]}
+                for r in best]
+    return out
 
 
 def _equivalent(C, separable, tol=1e-6) -> dict:
