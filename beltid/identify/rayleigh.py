@@ -39,10 +39,10 @@ METHODS = ("modal", "frf-time")
 def damping_effects(model: str) -> tuple:
     """Names of the registered effects that act on the damping ratios of ``model``: those the
     damping models apply through their hooks (a loss factor, point masses, the span force, and
-    for the span also end springs), from the registry, so that plugins take part."""
+    for the span also end springs and the matrix hook), from the registry, so that plugins take part."""
 
     hooks = ("extra_damping", "point_masses", "effective_tension") + (
-        ("end_springs",) if model == "span" else ())
+        ("end_springs", "matrices") if model == "span" else ())
     return tuple(n for n in EFFECTS if model in get_effect(n).models
                  and any(getattr(get_effect(n), h) is not None for h in hooks))
 

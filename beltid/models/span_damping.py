@@ -31,15 +31,21 @@ from beltid.models.modal_damping import (DampingMatrices, TransducerEffects, com
 N_ELEMENTS = 16
 
 
-def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_ELEMENTS):
+def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_ELEMENTS,
+                  extra=None):
     """:class:`DampingMatrices` of the FE span at tension F (N), whole-belt EI (N m^2), rho
-    (kg/m), end springs k_theta (N m/rad) and point masses [(kg, m from the left pin)]."""
+    (kg/m), end springs k_theta (N m/rad) and point masses [(kg, m from the left pin)];
+    ``extra(parts) -> {"K", "M", "C"}`` the enabled effects' matrix hook (K and M added to the
+    model's, C to its damping beside Rayleigh's; beltid/effects/registry.py)."""
     b = span_model.beam(span_m, n_elements)
-    K, M = b.matrices(EI, F, rho, k_theta, masses)
+    K, M = b.matrices(EI, F, rho, k_theta, masses, extra)
     ix = np.ix_(b.free, b.free)
     KM = EI * b.Kb[ix]
     MB = rho * b.M0[ix]
-    return DampingMatrices(M, K, MB, KM, np.zeros_like(M))
+    C0 = np.zeros_like(M)
+    if extra is not None:
+        C0 = C0 + extra(b.parts(EI, F, rho)).get("C", 0.0)
+    return DampingMatrices(M, K, MB, KM, C0)
 
 
 def span_damping(F, n_modes, *, span_m, rho, EI, alpha, beta, eta=0.0, k_theta=0.0, masses=(),
@@ -80,12 +86,18 @@ class SpanDampingModel(TransducerEffects):
         masses = self.masses(v, es)
         a, b, eta = float(v["alpha"]), float(v["beta"]), es.extra_damping()
         nmax = int(mode.max())
+        extra = es.matrices if es.has_matrices() else None
+        # the matrix effects' values are part of the cache key (their matrices depend on them)
+        mkey = tuple(sorted((n, float(x)) for n, x in v.items() if "." in n
+                            and any(e.matrices is not None and n.startswith(e.name + ".")
+                                    for e in es.effects)))
         out = np.empty(F.shape)
         for Fk in np.unique(Feff):
-            key = (float(Fk), masses, k, nmax)
+            key = (float(Fk), masses, k, nmax, mkey)
             if key not in self._mats:
                 mats = span_matrices(Fk, span_m=self.span_m, rho=self.rho, EI=self.EI,
-                                     k_theta=k, masses=masses, n_elements=self.n_elements)
+                                     k_theta=k, masses=masses, n_elements=self.n_elements,
+                                     extra=extra)
                 self._mats[key] = (mats, *undamped_modes(mats, nmax))
             mats, w, phi = self._mats[key]
             lam = complex_modes_newton(mats, a, b, eta, w, phi)

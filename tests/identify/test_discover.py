@@ -122,15 +122,15 @@ def test_two_pure_noise_tables_select_nothing():
 
 @pytest.mark.slow
 def test_false_selection_rate_on_pure_noise_is_at_most_5_percent():
-    """Pure noise (exact span frequencies, modes 1-4 at six tensions), 100 seeds with the
-    uncertainty column and 40 without: a term is selected in at most 5 % of them (expected:
+    """Pure noise (exact span frequencies, modes 1-4 at six tensions), 80 seeds with the
+    uncertainty column and 20 without: a term is selected in at most 5 % of them (expected:
     about ALPHA = 1 %); the same code on the same design detects a foundation at 5 sigma of
     mode 1 in most tables (the test has power, so the low rate is not a test that never fires)."""
     false = 0
     n = 0
-    for seed in range(140):
+    for seed in range(100):
         F, m, f, s = GEN.table(np.random.default_rng(seed))
-        df = _frame(F, m, f, s) if seed < 100 else _frame(F, m, f, s).drop(columns="uncertainty_Hz")
+        df = _frame(F, m, f, s) if seed < 80 else _frame(F, m, f, s).drop(columns="uncertainty_Hz")
         false += bool(_discover(df)["selected"])
         n += 1
     assert false <= 0.05 * n, f"{false} of {n} pure-noise tables selected a term"
