@@ -42,8 +42,8 @@ perturbations"):
 ``M0``             belt mass matrix per unit mass per length, integral N^T N dx
 ``Kb``             bending stiffness per unit EI, integral N''^T N'' dx
 ``Kg``             geometric stiffness per unit tension, integral N'^T N' dx
-``K3``             integral N'''^T N''' dx per unit EI: a bending energy that grows with the
-                   square of the wave number (shear-, rotary-inertia-like)
+``K3``             sym(Kg M0^-1 Kb) per unit EI: a bending energy whose modal value is
+                   (k pi/L)^6 (it grows with the square of the wave number)
 ``EI``, ``F``,     whole-belt EI (N m^2), span force after every effective_tension hook (N),
 ``rho``, ``L``     mass per length (kg/m), span length (m)
 ``shape(x)``       the interpolation vector N(x) at x (m from the left end): a point mass m
@@ -52,7 +52,8 @@ perturbations"):
 =================  ==========================================================================
 
 The span models (frequencies: :mod:`beltid.models.span`; damping ratios:
-:mod:`beltid.models.span_damping`) apply the hook. The ANCF drive does not: its linearised
+:mod:`beltid.models.span_damping`) apply the hook; the span FRFs (:mod:`beltid.models.span_frf`)
+do not yet. The ANCF drive does not: its linearised
 matrices have no separate geometric part and every drive solve is a nonlinear static solve, so
 an effect reaches the drive through the other hooks only; a drive fit with a matrix effect is
 an InputError.

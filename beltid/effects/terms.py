@@ -46,6 +46,12 @@ def mass_matrices(parts, p, ctx):
     return {"M": p["drho_kg_m"] * parts["M0"]}
 
 
+def bending_matrices(parts, p, ctx):
+    """A bending stiffness of EI N m^2 (whole belt) added to the model's: K += EI K_b (what a
+    string lacks; with EI fitted it adds nothing new)."""
+    return {"K": p["EI_Nm2"] * parts["Kb"]}
+
+
 def span_length(length_m, p, tension_N=None):
     """A span length different from the config's: L + dL (m)."""
     return np.asarray(length_m, dtype=float) + p["dL_m"]
@@ -120,6 +126,9 @@ FREQUENCY_TERMS = (
          "every mode too low by a similar fraction that falls with tension", "end_springs",
          end_springs, sign=+1, catalogue="end-restraint", patterns=("offset", "tension"),
          typical=1.0),
+    Term("bending", "EI_Nm2", "N m^2", "a bending stiffness (whole belt) the model lacks",
+         "the error grows with mode number squared", "matrices", bending_matrices, sign=+1,
+         catalogue="bending-stiffness", patterns=("mode_squared", "mode"), typical=1e-2),
     Term("mass-per-length", "drho_kg_m", "kg/m", "a mass per length different from the config's",
          "every frequency off by about the same fraction", "matrices", mass_matrices,
          patterns=("offset",), typical=1e-3),
