@@ -30,6 +30,7 @@ _COMMANDS = [
     "effects",
     "diagnose",
     "plan",
+    "discover",
     "compare",
 ]
 

@@ -38,10 +38,13 @@ POSITION_FRACTIONS = np.linspace(0.1, 1.0, 10)
 
 def scan_values(kind, plausible, lower, upper, neutral=0.0, span_m=None, mirror=True):
     """Grid values of one parameter over its plausible range (module docstring, step 1), inside
-    [lower, upper]. ``kind`` None infers: a position scan is never inferred; a range from 0 (or
-    above) is "log", a range round the neutral value 1 is "linear", a range across 0
-    "signed-log"."""
+    [lower, upper]; none (empty) when the plausible range is not finite. ``kind`` None infers:
+    a position scan is never inferred; a range from 0 (or above) is "log", a range round the
+    neutral value 1 is "linear", a range across 0 "signed-log"."""
     lo, hi = (float(plausible[0]), float(plausible[1]))
+    if kind != "position" and not (np.isfinite(lo) and np.isfinite(hi)):
+        # no plausible range declared (a plugin's or discover's term): its configured start only
+        return np.array([])
     lo, hi = max(lo, lower), min(hi, upper)
     if kind is None:
         if neutral == 1.0 and lo > 0:

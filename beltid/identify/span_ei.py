@@ -111,17 +111,22 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
         Lsp = es.effective_length(g["span_m"], Feff) if es.changes_length() else g["span_m"]
         if np.any(~(np.asarray(Lsp) > 0)):
             return np.full(np.shape(F), np.nan)
-        if model == "string" and EI is None:
+        extra = es.matrices if es.has_matrices() else None   # the effects' matrix hook
+        if model == "string" and EI is None and extra is None:
             return string_model.frequencies(Feff, mode, Lsp, g["rho"])
         if model in ("string", "span"):
             return span_model.frequencies(Feff, mode, Lsp, g["rho"], EI or 0.0, k_theta=k,
-                                          masses=masses)
+                                          masses=masses, extra=extra)
         if drive_solver is None:
             raise InputError("the drive model needs the ANCF simulator", column="--model")
         if es.changes_length() or k:
             raise InputError("an enabled effect changes the span length or adds end springs, "
                              "which the drive model has physically (the belt wrap on the pulleys); "
                              "use it with --model span", column="--effect")
+        if extra is not None:
+            raise InputError("an enabled effect adds to the model's matrices (the matrix hook), "
+                             "which the drive model does not apply (docs/model.md §5); use it "
+                             "with --model span", column="--effect")
         return drive_solver(Feff, mode, EI, masses)
 
     return predict
@@ -140,19 +145,23 @@ def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
     Exact where it matters and cheap everywhere: the model's derivatives with respect to its
     physical inputs -- EI, the span force, end springs, each point mass and its position -- are
     analytic (equation (11) differentiated, or the FE span's eigenvalue sensitivities,
-    :func:`beltid.models.span.fe_derivatives`); how each parameter moves those inputs comes from
+    :func:`beltid.models.span.derivatives`); how each parameter moves those inputs comes from
     differences of the effects' hooks alone (no model evaluation), by the chain rule."""
     if model not in ("string", "span"):
         return None
     ctx = effect_context(cfg, model) if ctx is None else ctx
     names_eff = list(effects)
-    if EffectSet(names_eff, {}, ctx).changes_length():
+    probe = EffectSet(names_eff, {}, ctx)
+    if probe.changes_length() or probe.has_matrices():
+        # a length or matrix effect: differences of the whole model (no sensitivities here)
         return None
     L, rho, ribs = ctx["span_m"], ctx["rho_kg_m"], ctx["ribs"]
     # the FE span's sensitivities whenever an effect can add springs or masses (even at zero:
     # the derivative of a spring or mass about to appear)
     structural = any(e.end_springs is not None or e.point_masses is not None
                      for e in EffectSet(names_eff, {}, ctx).effects)
+
+    predict = make_predictor(model, cfg, fixed, None, effects, ctx)
 
     def inputs(v, F):
         es = EffectSet(names_eff, v, ctx)
@@ -184,8 +193,10 @@ def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
                 J[:, j] += d["k_theta"] * (kp - k) / h
             if mp != masses:
                 if len(mp) != len(masses):
-                    raise ValueError("an effect's point masses change in number with "
-                                     f"{nm}: no derivative")
+                    # a hook that drops its zero masses: the difference of the whole model
+                    J[:, j] = (predict({**v, nm: v.get(nm, 0.0) + h}, F, mode)
+                               - predict(v, F, mode)) / h
+                    continue
                 for i, ((m0, x0), (m1, x1)) in enumerate(zip(masses, mp)):
                     J[:, j] += d["mass"][i] * (m1 - m0) / h + d["position"][i] * (x1 - x0) / h
         return J

@@ -54,12 +54,14 @@ def beam(span_m, n_elements=24, nodes_at=()) -> SpanBeam:
 
 
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None, nodes_at=None):
+                   n_elements=None, nodes_at=None, extra=None):
     """Natural frequencies in Hz at each (tension, mode) point from the FE span (a node at each
     point mass); modes are numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one
     per point. ``n_elements`` default 24 (plus the refinement beside each point mass,
     :data:`beltid.models.beam_fe.MASS_REFINEMENT`). ``nodes_at``: the points with nodes instead
-    of the masses' positions (the same mesh with and without masses, :func:`frequencies`)."""
+    of the masses' positions (the same mesh with and without masses, :func:`frequencies`).
+    ``extra(parts) -> {"K", "M"}``: matrices the enabled effects add (their matrix hook,
+    :meth:`beltid.models.beam_fe.SpanBeam.parts`)."""
     if n_elements is None:
         n_elements = 24
     F = np.asarray(tension_N, dtype=float)
@@ -71,28 +73,30 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
     for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
-        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses)
+        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses,
+                                                extra)
         out[sel] = f[mode[sel] - 1]
     return out
 
 
 def frequencies(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                n_elements=None):
+                n_elements=None, extra=None):
     """Natural frequencies in Hz of the span with end springs and point masses: equation (11)
     plus the FE span's change from the springs and masses,
     f = f_(11) + f_FE(k, masses) - f_FE(0, none), both FE spans on one mesh (nodes at the
     masses). Why the difference: it is exactly (11) where the springs and masses are zero, so
     the model is continuous as they appear (a spring of 1e-20 N m/rad had switched from (11) to
     the FE span, whose 1e-6 discretisation error then stood above a baseline the refit
-    contained), and the FE's error on the smooth part of the modes cancels."""
+    contained), and the FE's error on the smooth part of the modes cancels. ``extra``: the
+    effects' matrix hook (:func:`frequencies_fe`), in the FE span with the springs and masses."""
     masses = [(m, x) for m, x in masses if m]
     f11 = frequencies_eq11(tension_N, mode, span_m, rho_kg_m, EI_Nm2)
-    if not k_theta and not masses:
+    if not k_theta and not masses and extra is None:
         return f11
     at = [x for _, x in masses]
     kw = dict(n_elements=n_elements, nodes_at=at)
     return (f11 + frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, k_theta=k_theta,
-                                 masses=masses, **kw)
+                                 masses=masses, extra=extra, **kw)
             - frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw))
 
 
