@@ -247,6 +247,9 @@ def _signals_deferred():
 
 def _new_run_id(existing) -> str:
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    # never before the newest stored stamp: a clock that stepped back (NTP, another machine
+    # writing the store) would otherwise sort the new run before older ones ('last', history)
+    stamp = max([stamp] + [r.split("-", 1)[0] for r in existing])
     return f"{stamp}-{len(existing) + 1:04d}"
 
 

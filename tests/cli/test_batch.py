@@ -155,7 +155,11 @@ def test_killed_or_interrupted_coordinator_leaves_a_readable_store(campaign_dir,
         ("third", "fit-ei", ["all.csv", "--model", "string"]),
     ])
     env = {**os.environ, "BELTID_BATCH_TEST_SIGNAL": sig}
-    code = "import sys; from beltid.cli.main import cli; sys.exit(cli())"
+    # the child sets its own SIGINT disposition: started from a background job, pytest (and so
+    # the child) would inherit an ignored SIGINT, and Python installs its KeyboardInterrupt
+    # handler only where SIGINT is not ignored
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from beltid.cli.main import cli; sys.exit(cli())")
     p = subprocess.run([sys.executable, "-c", code, "batch", str(camp), "--store", str(store)],
                        env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == status, p.stderr

@@ -290,7 +290,16 @@ def test_sigint_after_the_commit_says_stored_and_history_marks_the_rerun(tmp_pat
     assert "rerun" not in lines[1]
 
 
-def test_sigint_inside_the_commit_is_held_back_until_the_run_is_recorded(tmp_path):
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raises KeyboardInterrupt during the test, whatever disposition pytest inherited (a
+    run started in the background ignores SIGINT); the old one is restored afterwards."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_sigint_inside_the_commit_is_held_back_until_the_run_is_recorded(tmp_path, sigint_raises):
     """A SIGINT raised while the store swaps the new file in is delivered only after on_commit
     has recorded the run: the caller cannot mistake a stored run for a lost one."""
     p = _store(tmp_path)
@@ -357,10 +366,44 @@ def test_history_marks_reruns_by_argv_and_input_hashes(tmp_path):
     write_run(p, _result(0.5), argv=["beltid", "fit-ei", "x.csv"], input_files=[{"sha256": "aa"}])
     write_run(p, _result(), argv=["beltid", "fit-ei", "x.csv", "--model", "string"],
               input_files=[{"sha256": "aa"}])
+    # same command line and inputs, another config: not a rerun; the same config again: one
+    cfg_b = '[belt]\nEI_Nm2_per_rib = 5e-3\n'
+    c = write_run(p, _result(), argv=["beltid", "fit-ei", "x.csv"], input_files=[{"sha256": "aa"}],
+                  config_text=cfg_b)
+    write_run(p, _result(), argv=["beltid", "fit-ei", "x.csv"], input_files=[{"sha256": "aa"}],
+              config_text=cfg_b)
+    want = [None, None, a, None, None, c]
     runs = mark_reruns(list_runs(p))
-    assert [r["rerun_of"] for r in runs] == [None, None, a, None]
+    assert [r["rerun_of"] for r in runs] == want
+    assert runs[4]["config_sha256"] == hashlib.sha256(cfg_b.encode()).hexdigest()
+    assert runs[0]["config_sha256"] == hashlib.sha256(b"").hexdigest()
     r = run("history", p, "--format", "json")
-    assert [x["rerun_of"] for x in json.loads(r.stdout)] == [None, None, a, None]
+    assert [x["rerun_of"] for x in json.loads(r.stdout)] == want
+
+
+def test_run_ids_keep_the_write_order_when_the_clock_steps_back(tmp_path, monkeypatch):
+    """A run written after the clock stepped back an hour still sorts after the earlier runs:
+    'last' is the newest run and history lists them in the order they were made."""
+    import datetime as dt
+
+    from beltid.store import hdf5
+
+    p = tmp_path / "c.h5"
+    first = write_run(p, _result(1.0), argv=["beltid", "a"])
+    early = dt.datetime.now(dt.timezone.utc) - dt.timedelta(hours=1)
+
+    class SteppedBack(dt.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return early
+
+    monkeypatch.setattr(hdf5, "datetime", SteppedBack)
+    second = write_run(p, _result(0.5), argv=["beltid", "b"])
+    third = write_run(p, _result(0.25), argv=["beltid", "c"])
+    ids = [r["run_id"] for r in list_runs(p)]
+    assert ids == [first, second, third]
+    assert read_run(p, "last")["run_id"] == third
+    assert [r["argv"][1] for r in list_runs(p)] == ["a", "b", "c"]
 
 
 def test_history_columns_stay_aligned_after_trend_marks(tmp_path):
