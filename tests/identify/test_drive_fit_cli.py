@@ -120,21 +120,33 @@ def _failing_warm_up():
 
 
 def _slow_warm_up():
+    import os
     import time
+    from pathlib import Path
 
+    Path(os.environ["BELTID_TEST_WARM_DIR"], str(os.getpid())).touch()   # in the warm-up now
     time.sleep(30)
 
 
-def test_executor_started_but_unused_closes_without_waiting_for_its_warm_up():
+def test_executor_started_but_unused_closes_without_waiting_for_its_warm_up(tmp_path, monkeypatch):
     """A pool started early whose command then fails on its input is closed at once: its workers,
-    still warming up, are stopped rather than waited for."""
+    still warming up, are stopped (terminated: exit status -SIGTERM) rather than waited for (they
+    would exit 0 after the 30 s warm-up). No clock: the workers say when they are in the warm-up."""
+    import signal
     import time
 
+    monkeypatch.setenv("BELTID_TEST_WARM_DIR", str(tmp_path))
     ex = Executor(2, progress=False, warm_up=_slow_warm_up).start()
-    time.sleep(0.5)                                  # the workers are in their warm-up
-    t0 = time.perf_counter()
+    for _ in range(600):                              # wait (up to a minute) for both workers
+        if len(list(tmp_path.iterdir())) == 2:
+            break
+        time.sleep(0.1)
+    procs = list(ex._pool._processes.values())
+    assert len(procs) == 2 and len(list(tmp_path.iterdir())) == 2
     ex.close()
-    assert time.perf_counter() - t0 < 5.0
+    for p in procs:
+        p.join(timeout=60)
+        assert p.exitcode == -signal.SIGTERM, p.exitcode
 
 
 def test_executor_warm_up_runs_in_every_worker_and_its_errors_are_ignored():
