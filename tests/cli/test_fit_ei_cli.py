@@ -15,13 +15,47 @@ def run(*args, input=None):
     return CliRunner().invoke(cli, list(args), input=input)
 
 
+def _eq11_fit():
+    """EI per rib, its 1-sigma and the model frequencies of equation (11) fitted here to the
+    published table by unweighted least squares (scipy, closed form written out): the reference
+    the CLI's numbers are checked against."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    import pandas as pd
+
+    d = pd.read_csv(FREQS, comment="#")
+    F, i, f = (d[c].to_numpy(float) for c in ("tension_N", "mode", "frequency_Hz"))
+    rho, L, ribs = 0.096, 0.515, 5
+
+    def model(EI):
+        return np.sqrt(EI * ribs / rho * (np.pi * i**2 / (2 * L**2)) ** 2 + F / rho * (i / (2 * L)) ** 2)
+
+    sol = least_squares(lambda x: f - model(x[0]), [1e-2], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    EI = float(sol.x[0])
+    J = sol.jac[:, 0]
+    r = f - model(EI)
+    std = float(np.sqrt(r @ r / (len(f) - 1) / (J @ J)))
+    return EI, std, F, i, f, model(EI)
+
+
 def test_span_json_and_residuals():
     r = run("fit-ei", FREQS, "--model", "span", "--format", "json")
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
-    assert d["parameters"]["EI"]["unit"] == "N m^2/rib" and d["parameters"]["EI"]["std"] > 0
-    assert d["parameters"]["EI"]["whole_belt"] == pytest.approx(5 * d["parameters"]["EI"]["value"])
-    assert d["n_points"] == 18 and {"tension_N", "mode", "measured", "model", "residual"} <= set(d["residuals"][0])
+    EI, std, F, i, f, fm = _eq11_fit()
+    p = d["parameters"]["EI"]
+    assert p["unit"] == "N m^2/rib" and p["per_rib"] is True
+    assert p["value"] == pytest.approx(EI, rel=1e-6)
+    assert p["std"] == pytest.approx(std, rel=1e-4)
+    assert p["whole_belt"] == pytest.approx(5 * p["value"]) and p["whole_belt_std"] == pytest.approx(5 * p["std"])
+    assert d["n_points"] == 18 and len(d["residuals"]) == 18
+    for row, Fk, ik, fk, mk in zip(d["residuals"], F, i, f, fm):
+        assert (row["tension_N"], row["mode"]) == (Fk, ik)
+        assert row["measured"] == pytest.approx(fk, rel=1e-12)
+        assert row["model"] == pytest.approx(mk, rel=1e-8)
+        assert row["residual"] == pytest.approx(fk - mk, abs=1e-8)
+    assert d["rms_residual"]["value"] == pytest.approx(float(((f - fm) ** 2).mean() ** 0.5), rel=1e-6)
 
 
 def test_loop_string_then_effects_error_history(tmp_path):
@@ -39,8 +73,18 @@ def test_loop_string_then_effects_error_history(tmp_path):
 
 
 def test_stdin_pipe():
+    """The table through standard input gives the file's numbers, as the documented CSV row
+    name,value,std,unit,per_rib."""
     r = run("fit-ei", "-", "--format", "csv", input=open(FREQS).read())
-    assert r.exit_code == 0 and r.stdout.splitlines()[1].startswith("EI,")
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert lines[0] == "name,value,std,unit,per_rib"
+    name, value, std, unit, per_rib = lines[1].split(",")
+    EI, s, *_ = _eq11_fit()
+    assert (name, unit, per_rib) == ("EI", "N m^2/rib", "true")
+    assert float(value) == pytest.approx(EI, rel=1e-6) and float(std) == pytest.approx(s, rel=1e-4)
+    f = json.loads(run("fit-ei", FREQS, "--format", "json").stdout)["parameters"]["EI"]
+    assert float(value) == pytest.approx(f["value"], rel=1e-9)
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -18,15 +18,55 @@ def run(*args, input=None):
     return CliRunner().invoke(cli, list(args), input=input, catch_exceptions=False)
 
 
+def _reference_joint_fit():
+    """EA, cA (whole belt) and their 1-sigma for the published table, computed here: one EA and cA
+    by weighted least squares of f_i = sqrt(EA/(m L_i))/(2 pi) and delta_i = cA/(2 sqrt(EA m L_i))
+    (equation (10)), each group weighted by the RMS of its own residuals with n - 1 = 2 degrees of
+    freedom (docs/model.md §4.1), covariance (J_w^T J_w)^-1 with a central-difference Jacobian."""
+    from scipy.optimize import least_squares
+
+    L, m = np.array([0.2, 0.3, 0.39]), 66.4
+    f, z = np.array([16.9, 13.7, 12.5]), np.array([0.007, 0.0065, 0.005])
+
+    def pred(x):
+        return np.sqrt(x[0] / (m * L)) / (2 * np.pi), x[1] / (2 * np.sqrt(x[0] * m * L))
+
+    def fun(x, sf=1.0, sz=1.0):
+        fm, zm = pred(x)
+        return np.r_[(f - fm) / sf, (z - zm) / sz]
+
+    x = least_squares(lambda x: fun(x, 0.01, 1e-4), [1.5e5, 20.0], x_scale=[1e5, 10.0],
+                      xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    fm, zm = pred(x)
+    sf, sz = np.sqrt(np.sum((f - fm) ** 2) / 2), np.sqrt(np.sum((z - zm) ** 2) / 2)
+    x = least_squares(lambda x: fun(x, sf, sz), x, x_scale=[1e5, 10.0], xtol=1e-15, ftol=1e-15,
+                      gtol=1e-15).x
+    J = np.column_stack([(fun(x + h, sf, sz) - fun(x - h, sf, sz)) / (2 * h[j])
+                         for j, h in enumerate(np.diag(1e-6 * x))])
+    std = np.sqrt(np.diag(np.linalg.inv(J.T @ J)))
+    return x, std, L, m, f, z
+
+
 def test_modal_table_json():
     r = run("fit-longitudinal", MODAL, "--format", "json")
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
-    assert d["parameters"]["EA"]["unit"] == "N/rib" and d["parameters"]["cA"]["unit"] == "N s/rib"
-    assert 2.9e4 < d["parameters"]["EA"]["value"] < 3.1e4
-    assert d["parameters"]["EA"]["std"] > 0 and d["parameters"]["cA"]["std"] > 0
-    assert len(d["groups"]) == 3 and all("EA" in g["parameters"] for g in d["groups"])
+    x, std, L, m, f, z = _reference_joint_fit()
+    EA, cA = d["parameters"]["EA"], d["parameters"]["cA"]
+    assert EA["unit"] == "N/rib" and cA["unit"] == "N s/rib"
+    assert EA["whole_belt"] == pytest.approx(x[0], rel=1e-8) and EA["value"] == pytest.approx(x[0] / 5, rel=1e-8)
+    assert cA["whole_belt"] == pytest.approx(x[1], rel=1e-8)
+    assert EA["whole_belt_std"] == pytest.approx(std[0], rel=1e-4)
+    assert cA["whole_belt_std"] == pytest.approx(std[1], rel=1e-4)
+    # per specimen: equation (10) itself, EA = omega0^2 m L, cA = 2 delta m L omega0 (per rib)
+    assert len(d["groups"]) == 3
+    for g, Li, fi, zi in zip(d["groups"], L, f, z):
+        w0 = 2 * np.pi * fi
+        assert g["parameters"]["EA"]["value"] == pytest.approx(w0**2 * m * Li / 5, rel=1e-12)
+        assert g["parameters"]["cA"]["value"] == pytest.approx(2 * zi * m * Li * w0 / 5, rel=1e-12)
     assert d["n_points"] == 3 and len(d["residuals"]) == 3
+    fm = np.sqrt(x[0] / (m * L)) / (2 * np.pi)
+    assert np.array([row["residual"] for row in d["residuals"]]) == pytest.approx(f - fm, abs=1e-9)
 
 
 def test_csv_format():

@@ -22,7 +22,12 @@ def test_published_tables_read():
     assert len(ft) == 18 and set(ft.mode) == {1, 2, 3}
     dt = read_damping(DATA / "span_damping.csv")
     assert len(dt) == 36 and set(dt.sensor) == {"quarter", "sixth"}
-    assert ft.provenance["rows"] == 18 and len(ft.provenance["sha256"]) == 64
+    import hashlib
+
+    for t, name in ((mt, "longitudinal_modal.csv"), (ft, "span_frequencies.csv"),
+                    (dt, "span_damping.csv")):
+        assert t.provenance["sha256"] == hashlib.sha256((DATA / name).read_bytes()).hexdigest()
+    assert ft.provenance["rows"] == 18 and dt.provenance["rows"] == 36
 
 
 def test_missing_column(tmp_path):
