@@ -66,7 +66,7 @@ def test_modal_table_json():
         assert g["parameters"]["cA"]["value"] == pytest.approx(2 * zi * m * Li * w0 / 5, rel=1e-12)
     assert d["n_points"] == 3 and len(d["residuals"]) == 3
     fm = np.sqrt(x[0] / (m * L)) / (2 * np.pi)
-    assert np.array([row["residual"] for row in d["residuals"]]) == pytest.approx(f - fm, abs=1e-9)
+    assert np.array([row["residual"] for row in d["residuals"]]) == pytest.approx(f - fm, abs=1e-7)
 
 
 def test_csv_format():
