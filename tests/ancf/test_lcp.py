@@ -112,6 +112,7 @@ def test_degenerate_random_psd_terminates():
     # rank-deficient PSD + skew part with b built from a degenerate solution (x_i = y_i = 0 for
     # some i): solvable, highly degenerate; the lexicographic rule must terminate
     rng = np.random.default_rng(3)
+    solved = 0
     for _ in range(50):
         n = int(rng.integers(2, 25))
         B = rng.standard_normal((n, max(1, n // 2)))
@@ -124,8 +125,21 @@ def test_degenerate_random_psd_terminates():
         res = lemke(A, b, raise_on_failure=False)
         if res.success:
             assert_solution(A, b, res)
+            solved += 1
         else:
+            # the rounding of b may make a problem infeasible; for a PSD (copositive-plus) A
+            # Lemke's ray termination proves exactly that: no x >= 0 with A x + b >= 0 (LP here)
             assert "ray" in res.message
+            assert not _feasible(A, b), "ray termination on a feasible PSD problem"
+    assert solved >= 40
+
+
+def _feasible(A, b) -> bool:
+    """Is {x >= 0 : A x + b >= 0} non-empty? (scipy's HiGHS LP, zero objective)."""
+    from scipy.optimize import linprog
+
+    r = linprog(np.zeros(len(b)), A_ub=-A, b_ub=b, bounds=[(0, None)] * len(b), method="highs")
+    return r.status == 0
 
 
 def test_known_solution_feasible_psd_always_solved():

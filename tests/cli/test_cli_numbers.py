@@ -120,11 +120,28 @@ def test_fit_ei_drive_linear_route_through_cli_jobs_2_equals_serial(tmp_path):
     one = run_json("fit-ei", p, "--model", "drive", "--elements", 16)
     two = run_json("fit-ei", p, "--model", "drive", "--elements", 16, "--jobs", 2)
     assert one["parameters"]["EI"] == two["parameters"]["EI"]
-    assert 0.0 < one["parameters"]["EI"]["value"] < 0.05
     r = one["residuals"]
     assert len(r) == 6
     for row in r:
         assert row["residual"] == pytest.approx(row["measured"] - row["model"], abs=1e-9)
+    # the optimum, checked outside the fit: exact drive solves (no lattice) at the reported EI
+    # give the reported model column, and moving EI by +-1 % of itself raises the RSS
+    from beltid.io import load_config
+    from beltid.models.drive import DriveFrequencySolver
+
+    EI = one["parameters"]["EI"]["value"] * 5
+    F = np.array([row["tension_N"] for row in r])
+    m = np.array([row["mode"] for row in r])
+    f = np.array([row["measured"] for row in r])
+    s = DriveFrequencySolver(load_config(), elements=16, lattice=0)
+    try:
+        fm = s(F, m, EI)
+        assert fm == pytest.approx(np.array([row["model"] for row in r]), rel=1e-6)
+        rss = float(np.sum((f - fm) ** 2))
+        for k in (0.99, 1.01):
+            assert float(np.sum((f - s(F, m, k * EI)) ** 2)) > rss
+    finally:
+        s.close()
 
 
 @pytest.mark.slow

@@ -328,7 +328,9 @@ def test_frf_time_method_h1_matches_linearised():
     d = json.loads(ok(run("frf", "--model", "span", "--elements", "8", "--method", "time",
                           "--fmax", "150", "--lines", "30", "--t-end", "0.5",
                           "--set", "belt.alpha_1_s=3.0", "--format", "json")).stdout)
-    for c in d["h1_vs_linearised"]:
+    comps = d["h1_vs_linearised"]
+    assert len(comps) == 2       # one per FRF sensor of the config (quarter, sixth)
+    for c in comps:
         assert c["lines_coherence_ge_0.9"] >= 15 and abs(c["median_dB"]) < 1.0
 
 

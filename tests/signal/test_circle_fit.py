@@ -207,8 +207,12 @@ def test_noise_robustness_seeded():
             err = ft.loss_factor / c.loss_factor - 1
             errs.append(err)
             assert abs(err) < tol, (ft.mode, err, tol)
-            assert ft.damping_ratio_std > 0
-    assert np.std(errs) > 0  # the noise did something
+            # the stated 1-sigma covers the error (it is conservative, tests/calibration) and
+            # is of the size the noise implies, not a placeholder
+            assert abs(ft.loss_factor - c.loss_factor) < 3 * ft.loss_factor_std, ft.mode
+            assert 0.1 * tol / 4 < ft.loss_factor_std / c.loss_factor < 10 * tol, ft.mode
+            assert ft.damping_ratio_std == pytest.approx(ft.loss_factor_std / 2)
+    assert min(abs(e) for e in errs) > 1e-6   # the noise did something to every estimate
 
 
 # ---------------------------------------------------------------------------------- warnings
