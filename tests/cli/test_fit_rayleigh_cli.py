@@ -49,6 +49,17 @@ def test_from_store_takes_EI_and_records_the_source(tmp_path):
     src = d["material_source"]["EI"]
     assert "store" in src["source"] and "fit-ei" in src["source"]
     assert src["value_per_rib"] != pytest.approx(9.6e-3, rel=1e-6)
+    # the stored EI is per rib: the same fit with it given by --set has the same alpha and beta
+    # (a whole-belt value taken as per rib would be 5x too stiff: beta 3x smaller)
+    ei = json.loads(run("fit-ei", DATA / "span_frequencies.csv", "--model", "span", "--format",
+                        "json").stdout)["parameters"]["EI"]["value"]
+    assert src["value_per_rib"] == pytest.approx(ei, rel=1e-12)
+    assert d["material_whole_belt"]["EI"] == pytest.approx(5 * ei, rel=1e-12)
+    direct = json.loads(run("fit-rayleigh", PUBLISHED, "--set", f"belt.EI_Nm2_per_rib={ei!r}",
+                            "--format", "json").stdout)
+    for name in ("alpha", "beta"):
+        assert d["parameters"][name]["value"] == pytest.approx(direct["parameters"][name]["value"],
+                                                               rel=1e-9)
     with h5py.File(store) as f:
         last = sorted(f["runs"])[-1]
         prov = json.loads(f["runs"][last].attrs["input_files"])

@@ -232,3 +232,22 @@ def test_frf_time_route_agrees_with_the_modal_route_within_the_circle_fit_error(
         assert abs(xt[k] - xm[k]) <= 2 * sd + bias * xm[k] + 1e-4, (m, xt[k], xm[k], sd, bias)
     # the sixth sensor measures the same modes
     assert np.isfinite(recs[("sixth", 1)][0]) and np.isfinite(recs[("sixth", 2)][0])
+
+
+@pytest.mark.parametrize("n_points,ok", [(2, False), (3, True)])
+def test_a_fit_needs_more_distinct_points_than_parameters(n_points, ok):
+    """alpha and beta (2 parameters) on 2 distinct (tension, mode) points would fit them exactly
+    with nothing left for an uncertainty: bad input naming the column; 3 points are enough."""
+    from beltid.errors import InputError
+    from beltid.identify.rayleigh import check_table
+    from beltid.io.types import DampingTable
+
+    F = np.array([198.0, 198.0, 396.0])[:n_points]
+    m = np.array([1, 2, 1])[:n_points]
+    tab = DampingTable(F, m, np.full(n_points, 0.004), source="d.csv")
+    if ok:
+        check_table(tab, [], n_free=2)
+    else:
+        with pytest.raises(InputError, match="need at least 3") as e:
+            check_table(tab, [], n_free=2)
+        assert "tension_N" in str(e.value)
