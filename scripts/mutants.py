@@ -10,8 +10,10 @@ passes. The tree this script runs from is never modified.
 Why a curated list beside mutmut (``pip install '.[mutation]'``, configured in pyproject.toml
 ``[tool.mutmut]``; ``scripts/mutation.sh`` runs it): mutmut's exhaustive mutants of the formula
 modules number in the thousands, each needing a test run — days on the 2-core reference machine.
-These 24 are the formulas whose error would change a result (a parameter, its 1-sigma, a
-frequency, a ranking) by more than its stated uncertainty.
+These are the formulas whose error would change a result (a parameter, its 1-sigma, a
+frequency, a ranking, a verdict, which run is compared) by more than its stated uncertainty: 24
+from issue 16, 24 survivors of issue 26 (error bars, the diagnosis's statistics, bookkeeping) and
+more of their kind.
 
     python scripts/mutants.py                 # all mutants
     python scripts/mutants.py --only ea_std decay_cov   # some
@@ -46,6 +48,12 @@ SPAN = ["tests/identify/test_span_ei*.py", "tests/identify/test_*reference.py",
 H1 = ["tests/signal/test_h1*.py", "tests/signal/test_circle_fit*.py",
       "tests/signal/test_*reference.py", "tests/cli/test_frf*.py", "tests/cli/test_*numbers.py"]
 DRIVE = ["tests/identify/test_drive*.py", "tests/ancf/test_drive.py", "tests/cli/test_*numbers.py"]
+CAL_EI = ["tests/calibration/test_fit_ei_calibration.py"]
+CAL_RAY = ["tests/calibration/test_fit_rayleigh_calibration.py"]
+CAL_CIRCLE = ["tests/calibration/test_circle_fit_calibration.py"]
+CAL_FREQ = ["tests/calibration/test_frequencies_calibration.py"]
+DIAG = ["tests/identify/test_diagnose_statistics.py"]
+COMPARE = ["tests/report/test_compare_history.py"]
 
 #: (id, file, original, mutated, test globs); original/mutated may be lists of alternatives (the
 #: first original found exactly once is used), so that the list survives refactors of the code
@@ -116,7 +124,89 @@ MUTANTS = [
     ("ga_gamma", "beltid/ancf/integrate.py",
      "gamma = 0.5 + alpha_f - alpha_m", "gamma = 0.5 + alpha_f - 0.9 * alpha_m",
      ["tests/ancf/test_integrate.py"]),
+    # --- survivors named in issue 26: error bars
+    ("lsq_birge_removed", "beltid/identify/lsq.py",
+     "s2 = max(1.0, chi2 / dof) if dof > 0 else 1.0", "s2 = 1.0 if dof > 0 else 1.0", CAL_EI),
+    ("lsq_birge_unfloored", "beltid/identify/lsq.py",
+     "s2 = max(1.0, chi2 / dof) if dof > 0 else 1.0", "s2 = chi2 / dof if dof > 0 else 1.0",
+     CAL_EI),
+    ("time_route_dof", "beltid/identify/span_ei.py",
+     "n, p = len(f), len(x)\n        s2 = float(r @ r) / max(n - p, 1)",
+     "n, p = len(f), len(x)\n        s2 = float(r @ r) / max(n, 1)", CAL_EI),
+    ("frf_time_birge_removed", "beltid/identify/rayleigh.py",
+     "cov = np.linalg.pinv(Jw.T @ Jw) * s2", "cov = np.linalg.pinv(Jw.T @ Jw)", CAL_RAY),
+    ("longitudinal_dof_z", "beltid/identify/longitudinal.py",
+     "dof_f, dof_z = n - p_f, n - 1", "dof_f, dof_z = n - p_f, n", LONG),
+    ("circle_spread_over_sqrt_n", "beltid/signal/circle_fit.py",
+     "eta_std = float(np.std(vals, ddof=1)) if vals.size > 1 else 0.0",
+     "eta_std = float(np.std(vals, ddof=1) / np.sqrt(vals.size)) if vals.size > 1 else 0.0",
+     CAL_CIRCLE),
+    ("circle_resolution_slope_halved", "beltid/signal/circle_fit.py",
+     "slope = 4.0 / (eta * fr)", "slope = 2.0 / (eta * fr)", CAL_CIRCLE),
+    ("frequencies_consensus_weights", "beltid/signal/frequencies.py",
+     "1.0 / np.where(s > 0, s, 1.0) ** 2", "1.0 / np.where(s > 0, s, 1.0)", CAL_FREQ),
+    # --- survivors named in issue 26: the diagnosis
+    ("chi2_dof", "beltid/identify/diagnose.py", "dof = max(n - p, 1)", "dof = max(n, 1)", DIAG),
+    ("lack_of_fit_numerator", "beltid/identify/diagnose.py",
+     "Fst = max(rss - ss, 0.0) / d1 / (ss / dof_s)", "Fst = rss / d1 / (ss / dof_s)", DIAG),
+    ("pattern_sigma", "beltid/identify/diagnose.py", "PATTERN_SIGMA = 3.0", "PATTERN_SIGMA = 2.0",
+     DIAG),
+    ("offset_z_without_sqrt_n", "beltid/identify/diagnose.py",
+     "z = abs(np.nanmean(rel)) / (np.nanstd(rel, ddof=1) / np.sqrt(len(rel)))",
+     "z = abs(np.nanmean(rel)) / np.nanstd(rel, ddof=1)", DIAG),
+    ("pair_gain_rule_off", "beltid/identify/diagnose.py",
+     'if pr["explains"] and not (pr["delta_aicc"] - best_member < CLEARLY_BETTER):',
+     'if False and pr["explains"] and not (pr["delta_aicc"] - best_member < CLEARLY_BETTER):', DIAG),
+    ("determined_loosened", "beltid/identify/diagnose.py",
+     "(par.std >= abs(par.value) and par.std > 0)", "(par.std >= 3 * abs(par.value) and par.std > 0)",
+     DIAG),
+    ("clearly_better_threshold", "beltid/identify/diagnose.py", "CLEARLY_BETTER = -4.0",
+     "CLEARLY_BETTER = -2.0", DIAG),
+    ("longitudinal_aicc_k", "beltid/identify/longitudinal.py", "k = n_params + len(tables)",
+     "k = n_params", DIAG),
+    ("longitudinal_aicc_correction", "beltid/identify/longitudinal.py",
+     'return {"aicc": aicc(m2lnL, n, k), "criterion": "AICc"',
+     'return {"aicc": float(m2lnL + 2 * k), "criterion": "AICc"', DIAG),
+    ("span_no_parameter_aicc", "beltid/identify/span_ei.py",
+     '"aicc": n * np.log(rss / n) + 2 + 4 / max(n - 2, 1)', '"aicc": n * np.log(rss / n) + 2', DIAG),
+    # --- survivors named in issue 26: bookkeeping
+    ("from_store_whole_belt", "beltid/api.py",
+     'cfg["belt"][key] = float(v)', 'cfg["belt"][key] = float(v) * 5', ["tests/cli/test_fit_rayleigh_cli.py"]),
+    ("history_config_sha_constant", "beltid/store/hdf5.py",
+     '"config_sha256": hashlib.sha256(str(g.attrs.get("config", "")).encode()).hexdigest()',
+     '"config_sha256": hashlib.sha256(b"").hexdigest()', ["tests/store/test_safety.py"]),
+    ("compare_pairs_by_row", "beltid/report/stored_run.py",
+     "residual_b=[float(rb[j]) for _, j in common]", "residual_b=[float(rb[i]) for i, _ in common]",
+     COMPARE),
+    ("compare_default_pair_ignores_inputs", "beltid/cli/compare.py",
+     "and _inputs(a) == _inputs(b)", "", COMPARE),
+    ("frf_coherence_weight_exponent", "beltid/identify/frf_fit.py",
+     "w = np.sqrt(g / (1.0 - g))", "w = g / (1.0 - g)", ["tests/calibration/test_fit_frf_calibration.py"]),
+    ("rayleigh_point_count", "beltid/identify/rayleigh.py",
+     "if len(pts) <= n_free:", "if len(pts) < n_free:", ["tests/identify/test_rayleigh.py"]),
+    # --- more of the same kind (issue 26)
+    ("lsq_unknown_dof", "beltid/identify/lsq.py",
+     "s2 = chi2 / dof if dof > 0 else np.nan", "s2 = chi2 / (dof + 1) if dof > 0 else np.nan", CAL_EI),
+    ("frf_time_birge_unfloored", "beltid/identify/rayleigh.py",
+     "            s2 = max(1.0, s2)\n", "", CAL_RAY),
+    ("frf_time_unweighted_residual", "beltid/identify/rayleigh.py",
+     "r = (xi - xi_t) * w", "r = (xi - xi_t)", CAL_RAY),
+    ("diagnosis_alpha", "beltid/identify/diagnose.py", "ALPHA = 0.01\n", "ALPHA = 0.05\n", DIAG),
+    ("frf_weight_median", "beltid/identify/frf_fit.py", "w = w / np.median(w[w > 0])", "w = w",
+     ["tests/calibration/test_fit_frf_calibration.py"]),
+    ("executor_waits_for_warm_up", "beltid/executor.py", "proc.terminate()", "pass",
+     ["tests/identify/test_drive_fit_cli.py"]),
+    ("run_id_clock_step_back", "beltid/store/hdf5.py",
+     'stamp = max([stamp] + [r.split("-", 1)[0] for r in existing])', "pass",
+     ["tests/store/test_safety.py"]),
+    ("ancf_bending_EI", "beltid/ancf/element.py",
+     'A = np.einsum("eg,ega,egb->eab", self.wL * self.EI[:, None], self.ddN, self.ddN)',
+     'A = np.einsum("eg,ega,egb->eab", self.wL * 0.9 * self.EI[:, None], self.ddN, self.ddN)',
+     ["tests/ancf/test_drive_exudyn_reference.py"]),
 ]
+
+#: mutants in files the lead engineer is rewriting (issue 21): listed in the report, not edited
+LEAD_FILES = ("beltid/identify/diagnose.py", "beltid/identify/lsq.py", "beltid/identify/span_ei.py")
 
 
 def tree_files(root: Path) -> list[str]:
