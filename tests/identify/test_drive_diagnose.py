@@ -16,6 +16,7 @@ from beltid.models.drive import drive_options
 N_EL = 24
 
 
+@pytest.mark.slow   # 13-19 s: a full drive refit per candidate
 def test_drive_diagnosis_finds_a_hidden_tension_scale():
     cfg = load_config()
     opts = drive_options(cfg, N_EL)

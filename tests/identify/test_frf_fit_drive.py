@@ -111,6 +111,7 @@ def test_parameters_recovered_from_noisy_drive_frfs():
     assert 0 < fit["statics"] <= 2 * len(TENSIONS) * fit["evaluations"]
 
 
+@pytest.mark.slow   # 13-19 s: a full drive refit per candidate
 def test_diagnose_finds_a_hidden_added_mass_on_the_drive():
     """fit-frf --model drive --diagnose on drive FRFs made by the simulator (not the fit's code
     path) with a 30 g point mass at the excitation point that the fitted model is not told of
