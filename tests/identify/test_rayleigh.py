@@ -115,7 +115,15 @@ def test_recovers_alpha_beta_from_a_noisy_span_table(weighted):
     # sigma against the noise propagated through the (linear) closed form
     A = np.column_stack([closed_form(F, mode, 1.0, 0.0), closed_form(F, mode, 0.0, 1.0)])
     cov = sd**2 * np.linalg.inv(A.T @ A)
-    assert 0.5 < pa.std / np.sqrt(cov[0, 0]) < 2 and 0.5 < pb.std / np.sqrt(cov[1, 1]) < 2
+    # and exactly: with stated sigmas (J^T W J)^-1 times the Birge ratio floored at 1, without
+    # them (J^T J)^-1 RSS/(n - 2) (the closed form's J: the FE span matches it to 1e-4)
+    res = xi - r.tables["damping"].model
+    n = F.size
+    if weighted:
+        want = np.sqrt(np.diag(cov) * max(1.0, float(np.sum((res / sd) ** 2)) / (n - 2)))
+    else:
+        want = np.sqrt(np.diag(np.linalg.inv(A.T @ A)) * float(res @ res) / (n - 2))
+    assert [pa.std, pb.std] == pytest.approx(want, rel=0.01)
     corr = r.extra["correlation_alpha_beta"]
     assert corr == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), abs=0.1)
     assert ("weighted by 1/damping_ratio_std" if weighted else "unweighted") in r.extra["fit"]["weights"]

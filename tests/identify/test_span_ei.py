@@ -73,6 +73,12 @@ def test_recovers_EI_from_synthetic_table(model, effects):
     assert abs(p.value - EI_rib) < 4 * p.std
     assert p.std < 0.2 * EI_rib
     assert r.rms_residual == pytest.approx(noise, rel=0.5)
+    # the 1-sigma exactly: sqrt(RSS/(n - 1) / J^T J), J = d f/d EI of equation (11) by hand
+    k = np.pi * MODES / L
+    f_fit = np.sqrt((p.value * RIBS * k**4 + TENSIONS * k**2) / RHO) / (2 * np.pi)
+    J = RIBS * k**4 / RHO / (8 * np.pi**2 * f_fit)
+    res = r.main_table.residual
+    assert p.std == pytest.approx(np.sqrt(res @ res / (f.size - 1) / (J @ J)), rel=1e-4)
 
 
 def test_recovers_end_restraint_from_synthetic_table():
