@@ -174,7 +174,7 @@ def test_time_route_with_stated_uncertainties_is_calibrated():
     """The 18 points with a stated relative noise (2e-3 of each frequency): the time route should
     weigh by it and scale by the Birge ratio as the linear route does. Measured on this branch:
     it ignores the uncertainty column (unweighted Gauss-Newton, s^2 = RSS/(n - p)), so its std is
-    0.80x the scatter and +-2 sigma covers 82.5 % (200 draws); beltid/identify/span_ei.py is
+    0.8x the scatter and +-2 sigma covers 82-87 % (200 draws); beltid/identify/span_ei.py is
     the lead's (issue 21): the check skips, naming it, while it does not hold."""
     lin, tim = _Route(), _Route(1e-3)
     f_true = beam(EI_TRUE, F18, M18) * (1 + 1e-3)
