@@ -192,3 +192,19 @@ def test_time_route_with_stated_uncertainties_is_calibrated():
         pytest.skip(f"issue 21 (beltid/identify/span_ei.py, the lead's): the time route ignores "
                     f"uncertainty_Hz: std {rt:.2f}x the scatter, +-2 sigma covers {cv:.1%}")
     mc.check(est, std, EI_TRUE, dof=17, c=1.0, label="time route, stated")
+
+
+@pytest.mark.parametrize("n", [3, 18])
+def test_time_route_std_is_the_jacobian_std_with_n_minus_p_dof(n):
+    """The time route's 1-sigma exactly: sqrt(RSS_time/(n - p) / J^T J), J = d f/d EI of the
+    linear route (here the closed form, by hand); on 3 points RSS/n would be 18 % small."""
+    F, M = F18[:n], M18[:n]
+    f_true = beam(EI_TRUE, F, M) * (1 + 1e-3)
+    rng = np.random.default_rng(n + 7)
+    f = f_true + 10 * REL_NOISE * f_true.mean() * rng.standard_normal(n)
+    r = fit_ei_time_route(FrequencyTable(F, M, f), CFG, {}, _Route(), _Route(1e-3))
+    e = r.parameters["EI"].value
+    k = np.pi * M / L_SP
+    J = RIBS * k**4 / RHO / (8 * np.pi**2 * beam(e, F, M))        # d f/d EI (per rib)
+    res = r.main_table.residual
+    assert r.parameters["EI"].std == pytest.approx(np.sqrt(res @ res / (n - 1) / (J @ J)), rel=2e-3)
