@@ -188,7 +188,7 @@ MUTANTS = [
     ("lsq_unknown_dof", "beltid/identify/lsq.py",
      "s2 = chi2 / dof if dof > 0 else np.nan", "s2 = chi2 / (dof + 1) if dof > 0 else np.nan", CAL_EI),
     ("frf_time_birge_unfloored", "beltid/identify/rayleigh.py",
-     "            s2 = max(1.0, s2)\n", "", CAL_RAY),
+     "            s2 = max(1.0, s2)\n", "            s2 = s2\n", CAL_RAY),
     ("frf_time_unweighted_residual", "beltid/identify/rayleigh.py",
      "r = (xi - xi_t) * w", "r = (xi - xi_t)", CAL_RAY),
     ("diagnosis_alpha", "beltid/identify/diagnose.py", "ALPHA = 0.01\n", "ALPHA = 0.05\n", DIAG),

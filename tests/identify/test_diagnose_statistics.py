@@ -17,9 +17,8 @@ import pytest
 from scipy import stats
 
 from beltid.identify import lsq
-from beltid.identify.diagnose import (ALPHA, CLEARLY_BETTER, candidates_for, consistency,
-                                      noise_model, rank_effects, residual_patterns,
-                                      residual_structure)
+from beltid.identify.diagnose import (candidates_for, consistency, noise_model, rank_effects,
+                                      residual_patterns, residual_structure)
 from beltid.identify.longitudinal import SpecimenObs, fit_longitudinal
 from beltid.identify.span_ei import fit_ei
 from beltid.io import FrequencyTable, load_config
@@ -28,6 +27,10 @@ from tests.conftest import CA_TRUE, EA_TRUE, MASS_KG, RIBS, modal_of
 
 CFG = load_config()
 L, RHO = 0.515, 0.096
+# the documented thresholds (docs/model.md §5), written out: the module's constants are what is
+# tested, so they are not imported
+ALPHA = 0.01            # level of the noise-consistency test
+CLEARLY_BETTER = -4.0   # dAICc below which a candidate is clearly better
 F18 = np.repeat([198.0, 297.0, 396.0, 495.0, 594.0, 693.0], 3)
 M18 = np.tile([1, 2, 3], 6)
 
