@@ -40,6 +40,8 @@ def test_reference_provenance_matches_the_stored_table():
     assert prov["code"].startswith("Exudyn") and prov["elements"] == 160
     assert "beltid" not in (REF / "make.py").read_text().split('"""', 2)[2].replace(
         "no beltid import", "")
+    harness = (REF.parents[2] / "benchmarks" / "exudyn_models.py").read_text()
+    assert "import beltid" not in harness and "from beltid" not in harness
 
 
 @pytest.fixture(scope="module")
