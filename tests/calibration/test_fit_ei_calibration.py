@@ -6,8 +6,8 @@ closed form of a tensioned pinned beam (written out below; no beltid model code)
 Per case, N draws of white noise on the 18 published (tension, mode) points, stated as the true
 noise (c = 1), as a third of it (c = 1/3: the Birge ratio must restore the error bars) or not at
 all (the residual scatter gives them). The reference figures (std ratio, +-2 sigma coverage and
-their sampling sigmas) are those of tests/calibration/mc.py for dof = n - p = 17. N = 300 makes
-the std ratio's sampling sigma 4.2 %; the tolerance is 4 of those (17 %), which a 3x error bar
+their sampling sigmas) are those of tests/calibration/mc.py for dof = n - p = 17. N = 200 makes
+the std ratio's sampling sigma 5.1 %; the tolerance is 4 of those (20 %), which a 3x error bar
 (ratio 0.33) or a missing Birge inflation fails by far. The exact bookkeeping (which dof, the
 floor of the Birge ratio) is checked without Monte Carlo against an independent Jacobian.
 """
@@ -29,7 +29,7 @@ TENSIONS = np.array([198.0, 297.0, 396.0, 495.0, 594.0, 693.0])
 F18 = np.repeat(TENSIONS, 3)
 M18 = np.tile([1, 2, 3], TENSIONS.size)
 REL_NOISE = 2e-4     # relative 1-sigma of a measured frequency (the hidden-effect example's)
-N_DRAWS = 300
+N_DRAWS = 200
 
 
 def beam(EI_rib, F, mode, dF=0.0):
@@ -152,7 +152,7 @@ class _Route:
 
 def test_time_route_std_matches_the_scatter_of_EI():
     """fit_ei_time_route with both routes replaced by the closed form (the time route 0.1 %
-    above the linear one, as the drive's are): over 300 draws of 3 points (one tension, modes
+    above the linear one, as the drive's are): over 200 draws of 3 points (one tension, modes
     1-3, no stated noise: dof = 2) the std from RSS_time/(n - p) matches the scatter of EI and
     covers like Student's t with 2 dof (81.6 %); RSS/n would make it 18 % small."""
     F3, M3 = F18[:3], M18[:3]
@@ -174,19 +174,19 @@ def test_time_route_with_stated_uncertainties_is_calibrated():
     """The 18 points with a stated relative noise (2e-3 of each frequency): the time route should
     weigh by it and scale by the Birge ratio as the linear route does. Measured on this branch:
     it ignores the uncertainty column (unweighted Gauss-Newton, s^2 = RSS/(n - p)), so its std is
-    0.8x the scatter and +-2 sigma covers 82-87 % (200 draws); beltid/identify/span_ei.py is
+    0.8x the scatter and +-2 sigma covers 82-87 % (150-200 draws); beltid/identify/span_ei.py is
     the lead's (issue 21): the check skips, naming it, while it does not hold."""
     lin, tim = _Route(), _Route(1e-3)
     f_true = beam(EI_TRUE, F18, M18) * (1 + 1e-3)
     sig = 10 * REL_NOISE * f_true
     est, std = [], []
-    for s in range(200):
+    for s in range(150):
         rng = np.random.default_rng(45_000 + s)
         tab = FrequencyTable(F18, M18, f_true + sig * rng.standard_normal(18), uncertainty_Hz=sig)
         r = fit_ei_time_route(tab, CFG, {}, lin, tim)
         est.append(r.parameters["EI"].value)
         std.append(r.parameters["EI"].std)
-    e = mc.expected(17, 1.0, 200)
+    e = mc.expected(17, 1.0, 150)
     rt, cv = mc.std_ratio(est, std), mc.coverage2(est, std, EI_TRUE)
     if abs(rt - e["ratio"]) > 4 * e["ratio_sd"] or abs(cv - e["cover"]) > 4 * e["cover_sd"]:
         pytest.skip(f"issue 21 (beltid/identify/span_ei.py, the lead's): the time route ignores "

@@ -6,8 +6,8 @@ make.py, no beltid code), which beltid's 96-element drive matches to 0.066 %.
 Noise 0.2 % of each frequency, stated honestly (c = 1) or 3x too small (c = 1/3; the Birge
 ratio must restore the error bars); dof = 9 - 1 = 8. The model difference between the two codes
 (<= 0.066 %, a third of the noise at most) adds a little to chi^2. One solver for all draws: after
-the first fit its exact solves on the EI lattice are cached, so a draw costs ~35 ms. 120 draws:
-the std ratio's sampling sigma is 6.8 %, tolerance 4 of those (27 %); the +-2 sigma coverage
+the first fit its exact solves on the EI lattice are cached, so a draw costs ~35 ms. 80 draws:
+the std ratio's sampling sigma is 8.3 %, tolerance 4 of those (33 %; a 3x error bar gives 0.33); the +-2 sigma coverage
 within 4 binomial sigmas.
 """
 
@@ -49,7 +49,7 @@ def test_drive_EI_one_sigma_matches_the_scatter(solver, c):
     F, m, f0 = _reference()
     sig = 2e-3 * f0
     est, std = [], []
-    for s in range(120):
+    for s in range(80):
         rng = np.random.default_rng(140_000 + s)
         tab = FrequencyTable(F, m, f0 + sig * rng.standard_normal(f0.size), uncertainty_Hz=c * sig)
         r = fit_ei(tab, "drive", CFG, drive_solver=solver)

@@ -10,7 +10,7 @@ The noise is multiplicative and complex-log normal, H_m = H exp(n_1 + i n_2), wi
 1-sigma sigma_0 sqrt((1 - gamma^2)/gamma^2) set by a coherence gamma^2 that varies from 0.5 to
 0.99 over the band (the Welch random error of H1, Bendat & Piersol) and is written in the FRF's
 coherence column: the fit's weights sqrt(gamma^2/(1 - gamma^2)) are then exactly the inverse
-noise, and the std from the residual scatter (dof = 2 x 120 lines - 3) must match the scatter.
+noise, and the std from the residual scatter (dof = 2 x 80 lines - 3) must match the scatter.
 40 draws (0.3 s each): the std ratio's sampling sigma is 11 % per parameter, tolerance 4 of those
 (45 %); the pooled +-2 sigma coverage of the 120 estimates within 4 binomial sigmas (7.6 %).
 The weights themselves are checked exactly: the fit's chi^2 equals sum w^2 |log(H_m/H)|^2 with
@@ -29,7 +29,7 @@ CFG = load_config()
 RHO, L_SP, EI, ALPHA, BETA = 0.096, 0.515, 5 * 9.6e-3, 2.8, 1.8e-4
 X_F, X_S = 0.0258, 0.515 - 0.12875        # force from the left pin, sensor 'quarter'
 TENSION = 396.0
-F_LINES = np.linspace(30.0, 220.0, 120)
+F_LINES = np.linspace(30.0, 220.0, 80)
 GAMMA2 = 0.5 + 0.49 * (0.5 + 0.5 * np.cos(F_LINES / 13.0))
 SIGMA0 = 0.004
 

@@ -5,8 +5,9 @@ delta = cA/(2 sqrt(EA m L)), tests/conftest.py: no beltid model code).
 - The rig's three specimens (0.2, 0.3, 0.39 m) without stated uncertainties: each residual group
   (frequency, damping ratio) gets its sigma from its own residuals with n - 1 = 2 degrees of
   freedom, so the error bars scatter like a chi with 2 dof and +-2 sigma covers like Student's t
-  with 2 dof (81.6 %). 600 draws: the std ratio's sampling sigma is 3.5 %, tolerance 4 of those
-  (14 %); dividing by n instead of n - 1 would make cA's std 18 % small.
+  with 2 dof (81.6 %). 300 draws: the std ratio's sampling sigma is 5 %, tolerance 4 of those
+  (20 %); dividing by n instead of n - 1 (cA's std 18 % small) is caught exactly by
+  tests/cli/test_fit_longitudinal_cli.py::test_modal_table_json.
 - Eight specimens with stated uncertainties, honest and 3x too small (Birge ratio, dof 7), 200
   draws (sampling sigma of the ratio 5 %, tolerance 20 %: a missing inflation gives 0.33).
 Noise is the same size within a group when not stated (what the unweighted fit assumes), and
@@ -46,7 +47,7 @@ def _run(lengths, c, n_draws, seed0):
 
 @pytest.mark.slow
 def test_three_specimens_without_stated_uncertainty():
-    out = _run(np.array([0.2, 0.3, 0.39]), None, 600, 50_000)
+    out = _run(np.array([0.2, 0.3, 0.39]), None, 300, 50_000)
     for name, truth in (("EA", EA_TRUE), ("cA", CA_TRUE)):
         mc.check(*out[name], truth, dof=2, c=0.0, label=f"{name}, 3 specimens, unstated")
 

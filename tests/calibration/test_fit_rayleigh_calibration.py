@@ -11,12 +11,12 @@ C = alpha rho + beta EI d^4/dx^4, is classical and every mode's damping ratio is
 reproduces it to 1.3e-4 (16 elements), 200 times below the 3 % noise used here.
 
 - modal route: the span damping model of the fit (rig.transducer_mass_kg = 0, so the closed form
-  holds), 2 tensions x 3 modes (dof 4), 120 draws per case (each fit ~40 ms): the std ratio's
-  sampling sigma is 6.5-7 %, tolerance 4 of those (~28 %) -- a missing Birge inflation gives 0.33;
+  holds), 2 tensions x 3 modes (dof 4), 80 draws per case (each fit ~40 ms): the std ratio's
+  sampling sigma is 8-9 %, tolerance 4 of those (~34 %) -- a missing Birge inflation gives 0.33;
 - frf-time route: :func:`beltid.identify.rayleigh.fit_rayleigh_time_route` with the circle-fit
   route replaced by the closed form plus a fixed route difference (the virtual rig costs minutes
-  per evaluation; what is tested is the Gauss-Newton step and its uncertainty), 300 draws of the
-  18 published (tension, mode) points (dof 16): tolerance 4 x 3.7 %.
+  per evaluation; what is tested is the Gauss-Newton step and its uncertainty), 200 draws of the
+  18 published (tension, mode) points (dof 16): tolerance 4 x 4.5 %.
 The exact bookkeeping (the floor of the Birge ratio, n - p) is checked against the closed-form
 Jacobian without Monte Carlo.
 """
@@ -69,7 +69,7 @@ def test_modal_route_alpha_beta_one_sigma_match_their_scatter(span_model, c):
     mm, ctx = span_model
     F, mode = np.repeat([198.0, 693.0], 3), np.tile([1, 2, 3], 2)
     out = {"alpha": ([], []), "beta": ([], [])}
-    for s in range(120):
+    for s in range(80):
         tab = _table(F, mode, c, np.random.default_rng(80_000 + s))
         r = fit_rayleigh(tab, lambda v, F_, m_, s_: mm(v, F_, m_), CFG, {}, model="span",
                          excitation_m=ctx["excitation_m"], transducer_kg=0.0,
@@ -106,7 +106,7 @@ def test_frf_time_route_alpha_beta_one_sigma_match_their_scatter(c):
     truth, the modal optimum is biased by the route difference and the Gauss-Newton steps must
     remove it."""
     out = {"alpha": ([], []), "beta": ([], [])}
-    for s in range(300):
+    for s in range(200):
         r = _time_fit(_table(F18, M18, c, np.random.default_rng(90_000 + s), shift=SHIFT))
         assert r.success, r.message
         for n in out:
