@@ -115,7 +115,15 @@ def test_recovers_alpha_beta_from_a_noisy_span_table(weighted):
     # sigma against the noise propagated through the (linear) closed form
     A = np.column_stack([closed_form(F, mode, 1.0, 0.0), closed_form(F, mode, 0.0, 1.0)])
     cov = sd**2 * np.linalg.inv(A.T @ A)
-    assert 0.5 < pa.std / np.sqrt(cov[0, 0]) < 2 and 0.5 < pb.std / np.sqrt(cov[1, 1]) < 2
+    # and exactly: with stated sigmas (J^T W J)^-1 times the Birge ratio floored at 1, without
+    # them (J^T J)^-1 RSS/(n - 2) (the closed form's J: the FE span matches it to 1e-4)
+    res = xi - r.tables["damping"].model
+    n = F.size
+    if weighted:
+        want = np.sqrt(np.diag(cov) * max(1.0, float(np.sum((res / sd) ** 2)) / (n - 2)))
+    else:
+        want = np.sqrt(np.diag(np.linalg.inv(A.T @ A)) * float(res @ res) / (n - 2))
+    assert [pa.std, pb.std] == pytest.approx(want, rel=0.01)
     corr = r.extra["correlation_alpha_beta"]
     assert corr == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), abs=0.1)
     assert ("weighted by 1/damping_ratio_std" if weighted else "unweighted") in r.extra["fit"]["weights"]
@@ -232,3 +240,22 @@ def test_frf_time_route_agrees_with_the_modal_route_within_the_circle_fit_error(
         assert abs(xt[k] - xm[k]) <= 2 * sd + bias * xm[k] + 1e-4, (m, xt[k], xm[k], sd, bias)
     # the sixth sensor measures the same modes
     assert np.isfinite(recs[("sixth", 1)][0]) and np.isfinite(recs[("sixth", 2)][0])
+
+
+@pytest.mark.parametrize("n_points,ok", [(2, False), (3, True)])
+def test_a_fit_needs_more_distinct_points_than_parameters(n_points, ok):
+    """alpha and beta (2 parameters) on 2 distinct (tension, mode) points would fit them exactly
+    with nothing left for an uncertainty: bad input naming the column; 3 points are enough."""
+    from beltid.errors import InputError
+    from beltid.identify.rayleigh import check_table
+    from beltid.io.types import DampingTable
+
+    F = np.array([198.0, 198.0, 396.0])[:n_points]
+    m = np.array([1, 2, 1])[:n_points]
+    tab = DampingTable(F, m, np.full(n_points, 0.004), source="d.csv")
+    if ok:
+        check_table(tab, [], n_free=2)
+    else:
+        with pytest.raises(InputError, match="need at least 3") as e:
+            check_table(tab, [], n_free=2)
+        assert "tension_N" in str(e.value)
