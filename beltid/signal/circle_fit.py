@@ -498,9 +498,47 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     ``min_coherence`` drops points of lower coherence. ``enbw_bins`` is the analysis window's
     equivalent noise bandwidth in lines for the leakage warning: 'auto' = 1.5 (Hann) when the FRF
     carries a coherence (so was estimated from time series), else no leakage check; None = never.
+
+    The steps of the module docstring, one function each: :func:`_band_points` (1, the band's
+    points), :func:`_circle_and_angles` (2), :func:`_natural_frequency` (3),
+    :func:`_damping_surface` (4), :func:`_modal_constant` (5) and :func:`_uncertainty` (the
+    resolution and leakage terms of the damping's 1-sigma, and their warnings).
     """
     if band is None:
         band = find_mode_bands(frf, 1, damping=damping, min_points=min_points)[0]
+    f, z, lo, hi = _band_points(frf, band, mode, damping, min_points, min_coherence)
+    warns: list[str] = []
+    where = f"{_frf_label(frf.tension_N, frf.sensor, frf.source)}, mode {mode}"
+    ip = int(np.argmax(np.abs(z)))
+    centre, radius, rms, psi, dpsi, sgn = _circle_and_angles(frf, mode, f, z, lo, hi, where, warns)
+    nat = _natural_frequency(f, psi, dpsi, damping, where, warns)
+    surf = _damping_surface(frf, mode, f, psi, nat, damping, lo, hi, min_angle_deg,
+                            max_angle_deg, alike_deg, where, warns)
+    f_peak = _peak_frequency(f, np.abs(z), ip)
+    z_r, modal_constant = _modal_constant(centre, radius, sgn, nat.psi_r, nat.fr, surf.eta,
+                                          damping)
+    eta_std, lines_hp = _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins,
+                                     min_lines_half_power, where, warns)
+    if rms > MAX_CIRCLE_RMS * radius:
+        warns.append(f"{where}: the points lie poorly on a circle (rms distance "
+                     f"{100 * rms / radius:.0f} % of the radius): noise or a neighbouring mode")
+    return CircleFit(
+        mode=int(mode), tension_N=frf.tension_N, sensor=frf.sensor, source=frf.source or "",
+        damping_model=damping, fitted_kind="receptance" if damping == "hysteretic" else "mobility",
+        frequency_Hz=float(nat.fr), frequency_sweep_discrete_Hz=float(nat.f_disc),
+        frequency_peak_Hz=f_peak, frequency_std_Hz=nat.fr_std, loss_factor=surf.eta,
+        loss_factor_std=eta_std, loss_factor_angle_fit=float(nat.eta_ang),
+        modal_constant=modal_constant, n_points=int(len(f)), n_pairs=int(surf.vals.size),
+        band_Hz=(lo, hi), centre=complex(centre), radius=float(radius), circle_rms=float(rms),
+        f_points=f, H_points=z, theta_deg=np.degrees(psi - nat.psi_r), f_above=surf.fa,
+        f_below=surf.fb, theta_above_deg=surf.ta_deg, theta_below_deg=surf.tb_deg,
+        eta_surface=surf.surface, diagonal=surf.diagonal, resonance_point=complex(z_r),
+        lines_half_power=float(lines_hp), warnings=warns)
+
+
+def _band_points(frf, band, mode, damping, min_points, min_coherence):
+    """Step 1: the band's lines (ascending f in Hz, the FRF in the damping model's form), with
+    enough points and the peak inside. Returns (f, z, lo, hi)."""
     lo, hi = float(min(band)), float(max(band))
     if not hi > lo:
         raise _err(frf, mode, f"band {lo:g}:{hi:g} Hz is empty")
@@ -521,18 +559,19 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     if ip == 0 or ip == n - 1:
         raise _err(frf, mode, f"no usable peak in the band {lo:g}:{hi:g} Hz: |H| is largest at "
                    f"the band edge ({f[ip]:g} Hz); move the band over the resonance")
-    warns: list[str] = []
-    where = f"{_frf_label(frf.tension_N, frf.sensor, frf.source)}, mode {mode}"
+    return f, z, lo, hi
 
-    # --- circle: algebraic, then geometric
+
+def _circle_and_angles(frf, mode, f, z, lo, hi, where, warns):
+    """Step 2: the circle (algebraic, then geometric) and the angles at its centre, unwrapped to
+    increase with frequency. Returns (centre, radius, rms, psi, dpsi, sgn): psi the angles (rad),
+    dpsi their steps, sgn the sweep direction (-1 clockwise, as passive FRFs sweep)."""
     try:
         centre, radius, rms = fit_circle(z)
     except ValueError as exc:
         raise _err(frf, mode, f"the points in {lo:g}:{hi:g} Hz do not form a circle ({exc})")
     if not (np.isfinite(radius) and radius > 0):
         raise _err(frf, mode, f"circle fit failed in {lo:g}:{hi:g} Hz")
-
-    # --- angles at the centre, increasing with frequency
     # Steps between neighbouring points in (-pi, pi]. The sweep direction is that of most steps
     # (passive FRFs sweep clockwise, sgn = -1). On coarse lines the step across the resonance can
     # exceed half a turn and then looks like a step backwards: a backward step of more than a
@@ -554,8 +593,27 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     if psi[-1] - psi[0] > 2 * np.pi:
         warns.append(f"{where}: the points in the band sweep more than one turn: the band holds "
                      "more than one mode; give narrower bands")
+    return centre, radius, rms, psi, dpsi, sgn
 
-    # --- natural frequency: discrete maximum of d(psi)/d(f^2), refined by the angle law
+
+@dataclass
+class _NaturalFrequency:
+    """Step 3's result: f_r (Hz) of the angle law and its 1-sigma, the discrete sweep-rate
+    maximum f_disc, the angle psi_r of the natural-frequency point, the law's loss factor eta_ang
+    (2 xi for the viscous form), the least-squares solution ``sol`` and whether it converged."""
+
+    fr: float
+    fr_std: float
+    f_disc: float
+    psi_r: float
+    eta_ang: float
+    sol: object
+    ok: bool
+
+
+def _natural_frequency(f, psi, dpsi, damping, where, warns) -> _NaturalFrequency:
+    """Step 3: the discrete maximum of d(psi)/d(f^2), refined by fitting the angle law."""
+    n = len(f)
     u = f**2
     rate = dpsi / np.diff(u)
     k = int(np.argmax(rate))
@@ -587,6 +645,7 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
 
     d0 = float(np.clip(d0, 1e-7, 5.0))
     p0 = [psi_r0, float(np.clip(f_disc, f[0], f[-1])), d0]
+    sol = None
     try:
         sol = scipy.optimize.least_squares(
             ang_res, p0, bounds=([-np.inf, f[0], 1e-9], [np.inf, f[-1], 10.0]),
@@ -604,9 +663,32 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     else:
         fr_std = _param_std(sol, 1)
     eta_ang = d_ang if damping == "hysteretic" else 2.0 * d_ang
+    return _NaturalFrequency(float(fr), fr_std, float(f_disc), float(psi_r), float(eta_ang),
+                             sol, ok)
 
-    # --- damping surface, equation (12)
-    theta = psi - psi_r  # signed, + above f_r
+
+@dataclass
+class _Surface:
+    """Step 4's result: the loss factor eta (2 xi viscous) and its spread eta_std, the diagonal
+    values ``vals``, the surface of equation (12) over the points above (fa, ta_deg) and below
+    (fb, tb_deg) f_r, and the mask of the pairs averaged."""
+
+    eta: float
+    eta_std: float
+    vals: np.ndarray
+    surface: np.ndarray
+    diagonal: np.ndarray
+    fa: np.ndarray
+    fb: np.ndarray
+    ta_deg: np.ndarray
+    tb_deg: np.ndarray
+
+
+def _damping_surface(frf, mode, f, psi, nat, damping, lo, hi, min_angle_deg, max_angle_deg,
+                     alike_deg, where, warns) -> _Surface:
+    """Step 4: equation (12) over every pair of points across f_r, and its diagonal mean."""
+    fr = nat.fr
+    theta = psi - nat.psi_r  # signed, + above f_r
     above, below = f > fr, f < fr
     fa, fb = f[above], f[below]
     ta, tb = theta[above], -theta[below]
@@ -628,26 +710,8 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         (B_ <= max_angle_deg)
     diag = finite & in_range & (np.abs(A_ - B_) <= alike_deg)
     if not diag.any():
-        # nearest-angle partner of every point above, among the usable angles
-        diag = np.zeros_like(finite)
-        cand = finite & in_range
-        for i in range(len(fa)):
-            js = np.flatnonzero(cand[i])
-            if js.size:
-                diag[i, js[np.argmin(np.abs(B_[i, js] - A_[i, js]))]] = True
-        if diag.any():
-            warns.append(f"{where}: no pair of points has angles within {alike_deg:g} deg of each "
-                         "other; the damping averages the nearest pairs (use a finer frequency "
-                         "resolution)")
-        else:
-            diag = finite & (A_ > 0) & (B_ > 0)
-            if not diag.any() and not ok:
-                raise _err(frf, mode, f"no pair of points on both sides of the natural frequency "
-                           f"{fr:.5g} Hz gives a damping value in {lo:g}:{hi:g} Hz")
-            if diag.any():
-                warns.append(f"{where}: no pair of points has both angles between "
-                             f"{min_angle_deg:g} and {max_angle_deg:g} deg; the damping uses all "
-                             "pairs and is uncertain (widen the band or use a finer resolution)")
+        diag = _nearest_pairs(finite, in_range, A_, B_, nat.ok, frf, mode, fr, lo, hi,
+                              min_angle_deg, max_angle_deg, alike_deg, where, warns)
     if diag.any():
         vals = surf[diag]
         eta = float(np.mean(vals))
@@ -656,8 +720,8 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         # no pair of points gives a positive value of (12): the damping of the angle law fitted to
         # all points of the circle, with its 1-sigma from that fit
         vals = np.zeros(0)
-        eta = float(eta_ang)
-        sd = _param_std(sol, 2)
+        eta = float(nat.eta_ang)
+        sd = _param_std(nat.sol, 2)
         eta_std = float(sd if damping == "hysteretic" else 2 * sd)
         warns.append(f"{where}: no pair of points on both sides of the natural frequency "
                      f"{fr:.5g} Hz gives a damping value of equation (12); the damping is that of "
@@ -669,20 +733,53 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         warns.append(f"{where}: the damping surface is not flat along its diagonal (spread "
                      f"{100 * eta_std / eta:.0f} %): noise, a neighbouring mode or leakage; check "
                      "the band and the FRF")
+    return _Surface(eta, eta_std, vals, surf, diag, fa, fb, ta_d, tb_d)
 
-    # --- peak-magnitude frequency (parabolic interpolation of |H|)
+
+def _nearest_pairs(finite, in_range, A_, B_, ok, frf, mode, fr, lo, hi, min_angle_deg,
+                   max_angle_deg, alike_deg, where, warns):
+    """Step 4 when no pair has alike angles: the nearest-angle partner of every point above
+    among the usable angles, else every pair with positive angles (each with its warning)."""
+    diag = np.zeros_like(finite)
+    cand = finite & in_range
+    for i in range(A_.shape[0]):   # one row per point above f_r: a handful
+        js = np.flatnonzero(cand[i])
+        if js.size:
+            diag[i, js[np.argmin(np.abs(B_[i, js] - A_[i, js]))]] = True
+    if diag.any():
+        warns.append(f"{where}: no pair of points has angles within {alike_deg:g} deg of each "
+                     "other; the damping averages the nearest pairs (use a finer frequency "
+                     "resolution)")
+        return diag
+    diag = finite & (A_ > 0) & (B_ > 0)
+    if not diag.any() and not ok:
+        raise _err(frf, mode, f"no pair of points on both sides of the natural frequency "
+                   f"{fr:.5g} Hz gives a damping value in {lo:g}:{hi:g} Hz")
+    if diag.any():
+        warns.append(f"{where}: no pair of points has both angles between "
+                     f"{min_angle_deg:g} and {max_angle_deg:g} deg; the damping uses all "
+                     "pairs and is uncertain (widen the band or use a finer resolution)")
+    return diag
+
+
+def _peak_frequency(f, mag, ip) -> float:
+    """Frequency (Hz) of the largest |H|, by the vertex of the parabola through the peak line and
+    its neighbours (possibly unevenly spaced)."""
     f_peak = float(f[ip])
     y0, y1, y2 = mag[ip - 1], mag[ip], mag[ip + 1]
     den = y0 - 2 * y1 + y2
     if den < 0:
         x0, x1, x2 = f[ip - 1], f[ip], f[ip + 1]
-        # vertex of the parabola through three (possibly unevenly spaced) points
         a = ((y2 - y1) / (x2 - x1) - (y1 - y0) / (x1 - x0)) / (x2 - x0)
         b = (y1 - y0) / (x1 - x0) - a * (x0 + x1)
         if a < 0:
             f_peak = float(np.clip(-b / (2 * a), x0, x2))
+    return f_peak
 
-    # --- modal constant from the diameter
+
+def _modal_constant(centre, radius, sgn, psi_r, fr, eta, damping):
+    """Step 5: the natural-frequency point z_r on the circle and the modal constant A_r (1/kg)
+    from the diameter (module docstring)."""
     phi_r = sgn * psi_r
     z_r = centre + radius * np.exp(1j * phi_r)
     wr = 2 * np.pi * fr
@@ -692,9 +789,16 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     else:
         A_mag = 2 * radius * eta * wr  # 2 D xi omega_r with eta = 2 xi, D = 2R
         A_ph = phi_r
-    modal_constant = complex(A_mag * np.exp(1j * A_ph))
+    return z_r, complex(A_mag * np.exp(1j * A_ph))
 
-    # --- resolution and leakage warnings
+
+def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_power, where,
+                 warns):
+    """The damping's 1-sigma: the diagonal's spread, widened on coarse lines (resolution-limited:
+    where f_r falls between the lines, angle law against pairs, window bias) and by the window's
+    resolution bias when that exceeds :data:`MAX_RESOLUTION_BIAS`. Returns (eta_std, lines in
+    the half-power band)."""
+    eta, eta_std, vals, fr = surf.eta, surf.eta_std, surf.vals, nat.fr
     df = float(np.median(np.diff(f)))
     bw = eta * fr  # half-power bandwidth (Hz): eta f_r (hysteretic), 2 xi f_r (viscous)
     lines_hp = bw / df if df > 0 else float("inf")
@@ -708,9 +812,10 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         # how well the angle law and the pairs agree and, for FRFs from time series, by the
         # window's resolution bias. The uncertainty says so.
         sens = 0.0
-        if vals.size and np.isfinite(fr_std) and fr_std > 0:
-            sens = _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping)
-        parts = [eta_std, abs(eta - eta_ang), sens, bias * eta]
+        if vals.size and np.isfinite(nat.fr_std) and nat.fr_std > 0:
+            sens = _fr_sensitivity(f, psi, fr, nat.psi_r, nat.fr_std, eta, surf.diagonal,
+                                   damping)
+        parts = [eta_std, abs(eta - nat.eta_ang), sens, bias * eta]
         eta_std = float(np.sqrt(np.sum(np.square(parts))))
         df_need = bw / min_lines_half_power
         warns.append(f"{where}: only {lines_hp:.1f} frequency lines lie inside the half-power "
@@ -732,21 +837,7 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
                          f"half-power bandwidth of {bw:.3g} Hz; included in the uncertainty): "
                          "estimate the FRF with longer "
                          f"segments (at least {t_need:.3g} s, i.e. a finer resolution)")
-    if rms > MAX_CIRCLE_RMS * radius:
-        warns.append(f"{where}: the points lie poorly on a circle (rms distance "
-                     f"{100 * rms / radius:.0f} % of the radius): noise or a neighbouring mode")
-
-    return CircleFit(
-        mode=int(mode), tension_N=frf.tension_N, sensor=frf.sensor, source=frf.source or "",
-        damping_model=damping, fitted_kind="receptance" if damping == "hysteretic" else "mobility",
-        frequency_Hz=float(fr), frequency_sweep_discrete_Hz=float(f_disc),
-        frequency_peak_Hz=f_peak, frequency_std_Hz=fr_std, loss_factor=eta,
-        loss_factor_std=eta_std, loss_factor_angle_fit=float(eta_ang),
-        modal_constant=modal_constant, n_points=int(n), n_pairs=int(vals.size),
-        band_Hz=(lo, hi), centre=complex(centre), radius=float(radius), circle_rms=float(rms),
-        f_points=f, H_points=z, theta_deg=np.degrees(theta), f_above=fa, f_below=fb,
-        theta_above_deg=ta_d, theta_below_deg=tb_d, eta_surface=surf, diagonal=diag,
-        resonance_point=complex(z_r), lines_half_power=float(lines_hp), warnings=warns)
+    return eta_std, lines_hp
 
 
 def _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping) -> float:
