@@ -840,16 +840,23 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
     return eta_std, lines_hp
 
 
+def angle_law_slope(fr, eta) -> float:
+    """d theta / d f (rad/Hz) of the angle law of step 3 at the natural frequency ``fr`` (Hz):
+    4 / (eta f_r) for both forms. Hysteretic: theta = theta_r + 2 atan(x), x = (f^2 - f_r^2) /
+    (eta f_r^2), dx/df = 2 / (eta f_r) at f_r. Viscous: x = (f^2 - f_r^2) / (2 xi f_r f),
+    dx/df = 1 / (xi f_r) at f_r, so 2 / (xi f_r) = 4 / (eta f_r) with eta = 2 xi (the viscous
+    fit's ``eta``). Before issue 26 the viscous branch used 2 / (eta f_r), half the slope, which
+    halved that branch's natural-frequency term of the resolution-limited uncertainty."""
+    return 4.0 / (eta * fr)
+
+
 def _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping) -> float:
     """Half the change of the diagonal mean of (12) when the natural frequency moves by +-fr_std
     (the natural-frequency point moving along the circle with it, by the angle law's slope)."""
     out = []
+    slope = angle_law_slope(fr, eta)
     for s in (-1.0, 1.0):
         fr2 = fr + s * fr_std
-        if damping == "hysteretic":
-            slope = 4.0 / (eta * fr)             # d psi / d f at f_r for the angle law
-        else:
-            slope = 2.0 / (eta * fr)
         th = psi - (psi_r + s * fr_std * slope)
         ab, be = f > fr, f < fr
         fa, fb = f[ab], f[be]
