@@ -202,8 +202,13 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
     from beltid.identify.span_ei import fit_ei_time_route
     from beltid.io import read_frequencies
 
+    from beltid.identify.mode_check import mode_label_warnings
+
     eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
     table = read_frequencies(freqs)
+    # issue 23: a mode column numbered past a missing mode is named before the fit trusts it
+    label_warnings = mode_label_warnings(table.tension_N, table.mode, table.frequency_Hz, cfg,
+                                         shaker=False, source=table.source)
     if method == "time" and model != "drive":
         raise InputError("--method time applies to --model drive only", column="--method")
     solver = time_solver = None
@@ -254,6 +259,7 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
         for sv in (solver, time_solver):
             if sv is not None:
                 sv.close()
+    result.warnings[:0] = [w for w in label_warnings if w not in result.warnings]
     result.config_text = cfg.text
     if not result.input_files and table.provenance:
         result.input_files = [table.provenance]
@@ -263,14 +269,18 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool):
 
 
 def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None, fmax=None,
-                numbering="rank", sensors=(), t_start=None, p_false_alarm=0.01):
+                numbering=None, sensors=(), t_start=None, p_false_alarm=0.01, config=None,
+                set=()):
     """Span natural frequencies (Hz, with 1-sigma) from free-response time series
     (``time_s,disp_<sensor>_m...``; paths, DataFrames or :class:`beltid.io.types.TimeSeries`), one
     tension each (``tension_N``, once for all or once per record, or a ``manifest``).
     ``records``: the records. ``n_modes``: report modes 1..n (default: all above the noise);
-    ``fmin``/``fmax``: band in Hz; ``numbering``: ``rank`` or ``harmonic``; ``sensors``: only
+    ``fmin``/``fmax``: band in Hz; ``numbering``: ``model`` (by the config's span model,
+    equation (11); the default when ``config`` or ``set`` is given), ``harmonic`` (the default
+    otherwise) or ``rank`` (:mod:`beltid.signal.mode_numbers`); ``sensors``: only
     these ``disp_<sensor>_m`` channels; ``t_start``: analyse from this time (s);
-    ``p_false_alarm``: probability that noise alone passes the detection threshold.
+    ``p_false_alarm``: probability that noise alone passes the detection threshold;
+    ``config``/``set``: the rig and belt for model numbering, as in :func:`fit_longitudinal`.
     ``result.extra["frequencies"]`` holds the rows; ``result.artifacts["records"]`` the
     extractions (spectra for plots)."""
     from beltid.io import read_manifest, read_timeseries
@@ -304,6 +314,7 @@ def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None
         if not F > 0:
             raise InputError(f"tension {F:g} N must be positive", path=name, column="--tension-N")
 
+    numbering, predict = _numbering(numbering, config, set, shaker=False)
     out, provenance, warnings = [], [], []
     for rec, F in entries:
         ts = rec if isinstance(rec, TimeSeries) else read_timeseries(rec, tension_N=F)
@@ -316,16 +327,40 @@ def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None
                                  f"{', '.join(channels) or 'none'})", path=ts.source,
                                  column=f"disp_{missing[0]}_m")
             channels = {s: channels[s] for s in sensors}
+        top = fmax if fmax is not None else 0.45 * ts.fs_Hz
         ex = extract_frequencies(ts.time_s, channels, n_modes=n_modes, fmin=fmin, fmax=fmax,
                                  numbering=numbering, source=ts.source, p_false_alarm=p_false_alarm,
-                                 t_start=t_start)
+                                 t_start=t_start,
+                                 predicted_Hz=None if predict is None else predict(F, top))
         warnings += [f"{ts.source}: {w}" for w in ex.warnings]
         out.append((F, ts.source, ex))
     settings = {"modes": n_modes, "fmin_Hz": fmin, "fmax_Hz": fmax, "numbering": numbering,
                 "sensors": list(sensors), "false_alarm": p_false_alarm, "t_start_s": t_start}
+    if predict is not None:
+        settings["numbering_model"] = predict.description
     result = frequencies_result(out, input_files=provenance, warnings=warnings, settings=settings)
     result.artifacts["records"] = out
     return result
+
+
+def _numbering(numbering, config, set, *, shaker):
+    """The mode-numbering rule of ``frequencies``/``circle-fit`` and its predictor: ``model``
+    (the default when a config or ``--set`` is given) with the config's span modes
+    (:class:`beltid.models.span_modes.SpanModes`; ``shaker``: with the transducer mass), else
+    ``harmonic``; ``rank`` only when asked for."""
+    from beltid.signal.mode_numbers import NUMBERINGS
+
+    given = config is not None or bool(_seq(set))
+    if numbering is None:
+        numbering = "model" if given else "harmonic"
+    if numbering not in NUMBERINGS:
+        raise InputError(f"numbering must be one of {', '.join(NUMBERINGS)}, not {numbering!r}",
+                         column="--numbering")
+    if numbering != "model":
+        return numbering, None
+    from beltid.models.span_modes import SpanModes
+
+    return numbering, SpanModes(load_config(config, set), shaker=shaker)
 
 
 def simulate(solution, *, model="drive", config=None, set=(), **options):
@@ -376,15 +411,18 @@ def _frfs(frf, *, kind=None, tension_N=None):
 
 
 def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coherence=None,
-               tension_N=None, kind=None):
+               tension_N=None, kind=None, numbering=None, config=None, set=()):
     """Natural frequency, loss factor, damping ratio and modal constant of each mode of each FRF
     by circle fit (docs/model.md §4.3, equation (12)). ``bands``: [(f_lo, f_hi)] in Hz or
     ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). ``frf``: a path (frf
     table, UFF 58), DataFrame, FRF object(s) or ``(frequency_Hz, H)`` arrays; ``damping``:
     ``hysteretic`` (receptance circle) or ``viscous`` (mobility circle); ``min_coherence``: leave
     out lines of lower coherence; ``tension_N``: for FRFs that carry none; ``kind``: UFF FRF kind
-    when the file does not say. The fits are in
-    ``result.artifacts["fits"]``, the FRFs in ``result.artifacts["frfs"]``."""
+    when the file does not say; ``numbering``: mode numbers of automatic peaks, ``model`` (the
+    config's span with the transducer mass; the default when ``config`` or ``set`` is given),
+    ``harmonic`` (the default otherwise) or ``rank``, pooled over the FRFs of one tension
+    (:mod:`beltid.signal.mode_numbers`); ``config``/``set``: as in :func:`fit_longitudinal`.
+    The fits are in ``result.artifacts["fits"]``, the FRFs in ``result.artifacts["frfs"]``."""
     import warnings as _warnings
 
     from beltid.signal.circle_fit import circle_fit as _fit
@@ -398,12 +436,16 @@ def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coher
         _warnings.simplefilter("always")
         frfs = _frfs(frf, kind=kind, tension_N=tension_N)
     read_warnings = [str(w.message) for w in caught]
-    fits = _fit(frfs, band_list, n_modes, damping=damping, min_coherence=min_coherence)
+    numbering, predict = _numbering(numbering, config, set, shaker=True)
+    fits = _fit(frfs, band_list, n_modes, damping=damping, min_coherence=min_coherence,
+                numbering=numbering, predict=predict)
     from beltid.io.types import frf_provenance
 
     provenance = frf_provenance(frfs)
     settings = {"damping": damping, "bands_Hz": [list(b) for b in band_list or []],
-                "modes": n_modes, "min_coherence": min_coherence}
+                "modes": n_modes, "min_coherence": min_coherence, "numbering": numbering}
+    if predict is not None:
+        settings["numbering_model"] = predict.description
     result = circle_fit_result(fits, input_files=provenance, warnings=read_warnings,
                                settings=settings)
     result.artifacts.update(fits=fits, frfs=frfs)

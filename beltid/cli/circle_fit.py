@@ -8,7 +8,8 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, lazy_plotter, output_options
+from beltid.cli.options import (check_plot_path, config_options, guarded, lazy_plotter,
+                                output_options)
 
 #: Columns of ``--format csv``: one row per (tension, sensor, mode); a damping table (docs/data.md §4)
 #: that is also a frequencies table (docs/data.md §2).
@@ -53,7 +54,16 @@ def damping_table_text(fits, damping: str) -> str:
               help="Frequency band of a mode in Hz, once per mode in mode order (repeatable). "
                    "Default: peaks found automatically.")
 @click.option("--modes", "n_modes", type=click.IntRange(min=1), default=None,
-              help="Fit the lowest N peaks found (default: every peak above the noise floor).")
+              help="Report modes 1..N (default: every peak above the noise floor); a mode not "
+                   "found is warned about.")
+@click.option("--numbering", type=click.Choice(["model", "harmonic", "rank"]), default=None,
+              help="Mode numbers of automatic peaks, pooled over the FRFs of one tension (the "
+                   "same frequency, the same number at every sensor; a missing mode leaves a "
+                   "gap). model: the nearest mode of the config's span with the transducer mass "
+                   "rig.transducer_mass_kg at rig.excitation_position_m, within 10 % (default "
+                   "with --config or --set; a peak farther from every mode is not reported, with "
+                   "a warning); harmonic: the harmonic order of a string-like span (default "
+                   "otherwise; falls back to rank with a warning); rank: frequency order.")
 @click.option("--damping", type=click.Choice(["hysteretic", "viscous"]), default="hysteretic",
               show_default=True,
               help="hysteretic: receptance circle, equation (12); viscous: mobility circle.")
@@ -63,10 +73,11 @@ def damping_table_text(fits, damping: str) -> str:
               help="Tension (N) for FRFs whose file does not give one.")
 @click.option("--kind", type=click.Choice(["receptance", "mobility", "accelerance"]),
               default=None, help="UFF only: FRF kind when the file does not say.")
+@config_options
 @output_options
 @guarded
-def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, fmt, store_path,
-            plot_path):
+def command(frf_path, bands, n_modes, numbering, damping, min_coherence, tension_N, kind,
+            config_path, overrides, fmt, store_path, plot_path):
     """Damping ratio, loss factor, natural frequency and modal constant of each mode of each FRF
     by circle fit (docs/model.md §4.3).
 
@@ -85,7 +96,8 @@ def command(frf_path, bands, n_modes, damping, min_coherence, tension_N, kind, f
     started = utc_now()
     check_plot_path(plot_path)
     result = api.circle_fit(frf_path, bands=list(bands), n_modes=n_modes, damping=damping,
-                            min_coherence=min_coherence, tension_N=tension_N, kind=kind)
+                            min_coherence=min_coherence, tension_N=tension_N, kind=kind,
+                            numbering=numbering, config=config_path, set=overrides)
     fits, frfs, provenance = result.artifacts["fits"], result.artifacts["frfs"], result.input_files
     stdout = None
     if fmt == "csv":

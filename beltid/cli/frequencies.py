@@ -8,7 +8,8 @@ import sys
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded, lazy_plotter, output_options
+from beltid.cli.options import (check_plot_path, config_options, guarded, lazy_plotter,
+                                output_options)
 
 #: Columns of ``--format csv``: a frequencies table (docs/data.md §2) that ``beltid fit-ei -`` reads.
 CSV_COLUMNS = ("tension_N", "sensor", "mode", "frequency_Hz", "uncertainty_Hz")
@@ -48,10 +49,14 @@ def frequencies_text(rows, message) -> str:
 @click.option("--fmin", type=float, default=None, help="Lowest frequency reported, Hz (default 1.5/T).")
 @click.option("--fmax", type=float, default=None,
               help="Highest frequency reported, Hz (default 0.45 x sampling rate).")
-@click.option("--numbering", type=click.Choice(["rank", "harmonic"]), default="rank", show_default=True,
-              help="rank: modes 1, 2, 3 in frequency order (pooled over the sensors of a file); "
-                   "harmonic: nearest multiple of the fundamental (a sensor at a node of mode 2 "
-                   "still reports mode 3 as mode 3).")
+@click.option("--numbering", type=click.Choice(["model", "harmonic", "rank"]), default=None,
+              help="Mode numbers, pooled over the sensors of a file (the same frequency, the same "
+                   "number; a missing mode leaves a gap). model: the nearest mode of the config's "
+                   "span, equation (11), within 10 % (default with --config or --set; a peak "
+                   "farther from every mode is not reported, with a warning); harmonic: the "
+                   "harmonic order of a string-like span, f_k^2 = a k^2 + b k^4, within 0.15 of "
+                   "the order spacing (default otherwise; falls back to rank with a warning); "
+                   "rank: 1, 2, 3 in frequency order (a missing mode shifts the numbers above it).")
 @click.option("--sensor", "sensors", multiple=True, metavar="NAME",
               help="Use only these sensors (disp_<NAME>_m columns; repeatable). Default: all.")
 @click.option("--t-start", "t_start", type=float, default=None, metavar="S",
@@ -59,10 +64,11 @@ def frequencies_text(rows, message) -> str:
                    "has a pre-trigger or a held span before release.")
 @click.option("--false-alarm", "p_false_alarm", type=click.FloatRange(1e-9, 0.5), default=0.01,
               show_default=True, help="Probability that noise alone puts a peak above the threshold.")
+@config_options
 @output_options
 @guarded
 def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors, t_start, p_false_alarm,
-            fmt, store_path, plot_path):
+            config_path, overrides, fmt, store_path, plot_path):
     """Natural frequencies of the span from free-response time series (time_s,disp_<sensor>_m...).
 
     FILES are span free responses; '-' reads standard input. Each file is one tension, from
@@ -82,7 +88,8 @@ def command(files, manifest, tension_N, n_modes, fmin, fmax, numbering, sensors,
     check_plot_path(plot_path)
     result = api.frequencies(list(files), tension_N=tension_N, manifest=manifest, n_modes=n_modes,
                              fmin=fmin, fmax=fmax, numbering=numbering, sensors=sensors,
-                             t_start=t_start, p_false_alarm=p_false_alarm)
+                             t_start=t_start, p_false_alarm=p_false_alarm, config=config_path,
+                             set=overrides)
     records, provenance = result.artifacts["records"], result.input_files
     rows = result.extra["frequencies"]
     stdout = None

@@ -19,8 +19,10 @@ def _fmt_num(x) -> str:
     return repr(float(x))
 
 
-def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence: bool) -> str:
-    """The frf table ``frequency_Hz,re,im[,tension_N][,sensor][,coherence]`` (receptance, m/N)."""
+def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence: bool,
+                  with_band: bool = False) -> str:
+    """The frf table ``frequency_Hz,re,im[,tension_N][,sensor][,coherence][,force_band]``
+    (receptance, m/N; ``force_band`` 1 on the lines inside the force spectrum's band)."""
     cols = ["frequency_Hz", "re", "im"]
     if with_tension:
         cols.append("tension_N")
@@ -28,8 +30,11 @@ def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence
         cols.append("sensor")
     if with_coherence:
         cols.append("coherence")
+    if with_band:
+        cols.append("force_band")
     lines = [",".join(cols)]
     for fr in frfs:
+        band = fr.force_band_Hz
         for i in range(len(fr.frequency_Hz)):
             row = [_fmt_num(fr.frequency_Hz[i]), _fmt_num(fr.H[i].real), _fmt_num(fr.H[i].imag)]
             if with_tension:
@@ -38,6 +43,9 @@ def frf_table_csv(frfs, *, with_tension: bool, with_sensor: bool, with_coherence
                 row.append(str(fr.sensor or ""))
             if with_coherence:
                 row.append("" if fr.coherence is None else _fmt_num(fr.coherence[i]))
+            if with_band:
+                inside = band is None or band[0] <= fr.frequency_Hz[i] <= band[1]
+                row.append("1" if inside else "0")
             lines.append(",".join(row))
     return "\n".join(lines) + "\n"
 
@@ -56,7 +64,7 @@ def _as_receptance(frf):
     H = convert_frf(f[keep], np.asarray(frf.H)[keep], frf.kind, "receptance")
     coh = None if frf.coherence is None else np.asarray(frf.coherence)[keep]
     return FRF(f[keep], H, "receptance", frf.tension_N, frf.sensor, coh, frf.source,
-               dict(frf.provenance))
+               dict(frf.provenance), force_band_Hz=frf.force_band_Hz)
 
 
 def frf_result(frfs, *, source, settings, warnings=(), input_files=()):
@@ -80,7 +88,9 @@ def frf_result(frfs, *, source, settings, warnings=(), input_files=()):
                         "unit": "m/N", "lines": int(f.size),
                         "peak_Hz": float(f[i]) if f.size else None,
                         "coherence_median": (None if fr.coherence is None
-                                             else float(np.median(fr.coherence)))})
+                                             else float(np.median(fr.coherence))),
+                        "force_band_Hz": (None if fr.force_band_Hz is None
+                                          else [float(v) for v in fr.force_band_Hz])})
     model = settings.get("estimator", "uff") if settings else "uff"
     return FitResult(command="frf", model=model, series=series, warnings=list(warnings),
                      message=f"{len(frfs)} FRF(s) from {source}",
@@ -190,9 +200,17 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
     with_t = any(fr.tension_N is not None for fr in frfs)
     with_s = any(fr.sensor for fr in frfs)
     with_c = any(fr.coherence is not None for fr in frfs)
+    with_b = any(fr.force_band_Hz is not None for fr in frfs)
     to_uff = bool(output) and str(output).lower().endswith(_UFF_EXT)
     table = None if to_uff else frf_table_csv(frfs, with_tension=with_t, with_sensor=with_s,
-                                              with_coherence=with_c)
+                                              with_coherence=with_c, with_band=with_b)
+    from beltid.signal.h1 import FORCE_BAND_DB
+
+    for fr in frfs:
+        if fr.force_band_Hz is not None:
+            click.echo(f"beltid: {fr.label}: force spectrum band {fr.force_band_Hz[0]:.4g} to "
+                       f"{fr.force_band_Hz[1]:.4g} Hz (within {FORCE_BAND_DB:g} dB of its "
+                       "plateau; column force_band)", err=True)
     if fmt == "csv":
         stdout = "" if output else table
     elif fmt == "json":
@@ -200,7 +218,8 @@ def command(source, tension_N, sensors, sensor_from_columns, segment_s, overlap,
             {"tension_N": fr.tension_N, "sensor": fr.sensor, "kind": fr.kind, "unit": "m/N",
              "frequency_Hz": np.asarray(fr.frequency_Hz).tolist(),
              "re": np.asarray(fr.H).real.tolist(), "im": np.asarray(fr.H).imag.tolist(),
-             "coherence": None if fr.coherence is None else np.asarray(fr.coherence).tolist()}
+             "coherence": None if fr.coherence is None else np.asarray(fr.coherence).tolist(),
+             "force_band_Hz": None if fr.force_band_Hz is None else list(fr.force_band_Hz)}
             for fr in frfs]}
         stdout = json.dumps(doc, indent=1) + "\n"
     else:

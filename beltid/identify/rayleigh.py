@@ -29,6 +29,7 @@ from scipy import optimize
 from beltid.effects import EFFECTS, effect_parameters, get_effect
 from beltid.errors import InputError
 from beltid.identify import lsq
+from beltid.identify.mode_check import mode_label_warnings
 from beltid.identify.span_ei import ParamSpec
 from beltid.result import FitResult, Parameter, Table
 
@@ -409,6 +410,10 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
     n_free = len(parameter_specs(model, effects, cfg, ctx["excitation_m"], ctx["transducer_kg"])[0])
     warns = list(ctx["warnings"]) + check_table(table, list(ctx["sensors"]), n_free=n_free,
                                                 lines=lines, need_sensor=method == "frf-time")
+    # issue 23: a mode column that contradicts the model's frequencies (rank numbering past a
+    # missing mode, or a record made without the transducer mass the model assumes)
+    warns += mode_label_warnings(table.tension_N, table.mode, table.frequency_Hz, cfg,
+                                 shaker=True, source=table.source, lines=lines)
     mm = modal_model(cfg, model, ctx, elements=None if method == "frf-time" and model == "span"
                      else elements, jobs=jobs)
 

@@ -157,7 +157,8 @@ def read_damping(path, table=None) -> DampingTable:
 
 
 def read_frf(path) -> list[FRF]:
-    """FRF table ``frequency_Hz,re,im[,tension_N][,sensor]`` (one FRF per (tension, sensor)),
+    """FRF table ``frequency_Hz,re,im[,tension_N][,sensor][,coherence][,force_band]`` (one FRF
+    per (tension, sensor); ``force_band`` 1/0 marks the lines inside the force spectrum's band),
     or a UFF dataset-58 file (``.uff``/``.unv``). Frequencies strictly monotonic within each FRF."""
     if isinstance(path, (str, os.PathLike)) and str(path).lower().endswith((".uff", ".unv")):
         from beltid.io.uff import read_uff  # pyuff only when a UFF file is given
@@ -178,6 +179,13 @@ def read_frf(path) -> list[FRF]:
             i = int(np.flatnonzero(bad)[0])
             raise InputError(f"value {coh[i]:g} is not a coherence (0...1)", path=tb.source,
                              column="coherence", row=int(tb.lines[i]))
+    fband = tb.numeric("force_band") if tb.has("force_band") else None
+    if fband is not None:
+        bad = ~np.isin(fband, (0.0, 1.0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"value {fband[i]:g} is not 0 or 1 (1: inside the force spectrum's "
+                             "band)", path=tb.source, column="force_band", row=int(tb.lines[i]))
     kind = "receptance"
     keys = list(zip(F if F is not None else [None] * len(f),
                     sensor if sensor is not None else [None] * len(f)))
@@ -194,8 +202,13 @@ def read_frf(path) -> list[FRF]:
         else:
             check_increasing(fk, tb, "frequency_Hz", rows)
         _nonneg(fk, tb, "frequency_Hz")
+        band = None
+        if fband is not None:
+            inside = fk[fband[rows] > 0.5]
+            band = (float(inside.min()), float(inside.max())) if inside.size else (0.0, 0.0)
         out.append(FRF(fk, re[rows] + 1j * im[rows], kind, None if k[0] is None else float(k[0]),
-                       k[1], None if coh is None else coh[rows], tb.source, tb.provenance))
+                       k[1], None if coh is None else coh[rows], tb.source, tb.provenance,
+                       force_band_Hz=band))
     return out
 
 

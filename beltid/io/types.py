@@ -94,6 +94,9 @@ class FRF:
     coherence: np.ndarray | None = None
     source: str = ""
     provenance: dict = field(default_factory=dict)  # path, sha256, rows
+    #: (lo, hi) in Hz: where the force spectrum of the test excited the structure (``beltid
+    #: frf``, the ``force_band`` column of docs/data.md §3), None if unknown
+    force_band_Hz: tuple | None = None
 
     @property
     def label(self) -> str:

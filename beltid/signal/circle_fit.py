@@ -68,7 +68,7 @@ import scipy.optimize
 import scipy.signal
 
 from beltid.errors import InputError
-from beltid.signal.h1 import damping_resolution_bias
+from beltid.signal.h1 import DAMPING_BIAS_COEFFICIENT, damping_resolution_bias
 from beltid.result import FitResult, Parameter, Table
 from beltid.io.types import FRF
 
@@ -97,6 +97,10 @@ MAX_DIAGONAL_SPREAD = 0.10
 MAX_CIRCLE_RMS = 0.05
 #: Equivalent noise bandwidth (lines) of the Hann window used by :mod:`beltid.signal.h1`.
 HANN_ENBW_BINS = 1.5
+#: Fraction of the leakage correction of the damping kept as its 1-sigma (see :func:`_uncertainty`).
+LEAKAGE_CORRECTION_UNCERTAINTY = 0.3
+#: Median coherence of a peak's lines above which it is a coherent response, never "noise".
+COHERENT = 0.8
 
 MODAL_CONSTANT_UNIT = "1/kg"
 _KINDS = ("receptance", "mobility", "accelerance")
@@ -240,6 +244,7 @@ class CircleFit:
     diagonal: np.ndarray
     resonance_point: complex
     lines_half_power: float
+    leakage_correction: float = 0.0
     warnings: list = field(default_factory=list)
 
     @property
@@ -284,6 +289,7 @@ class CircleFit:
             "n_points": int(self.n_points), "n_pairs": int(self.n_pairs),
             "band_Hz": [float(self.band_Hz[0]), float(self.band_Hz[1])],
             "lines_half_power": self.lines_half_power,
+            "leakage_correction": self.leakage_correction,
             "circle_rms_relative": self.circle_rms / self.radius if self.radius > 0 else float("nan"),
             "damping_model": self.damping_model, "fitted_kind": self.fitted_kind,
             "source": self.source, "warnings": list(self.warnings),
@@ -517,8 +523,8 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     f_peak = _peak_frequency(f, np.abs(z), ip)
     z_r, modal_constant = _modal_constant(centre, radius, sgn, nat.psi_r, nat.fr, surf.eta,
                                           damping)
-    eta_std, lines_hp = _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins,
-                                     min_lines_half_power, where, warns)
+    eta, eta_std, lines_hp, leak = _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins,
+                                                min_lines_half_power, where, warns)
     if rms > MAX_CIRCLE_RMS * radius:
         warns.append(f"{where}: the points lie poorly on a circle (rms distance "
                      f"{100 * rms / radius:.0f} % of the radius): noise or a neighbouring mode")
@@ -526,14 +532,14 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
         mode=int(mode), tension_N=frf.tension_N, sensor=frf.sensor, source=frf.source or "",
         damping_model=damping, fitted_kind="receptance" if damping == "hysteretic" else "mobility",
         frequency_Hz=float(nat.fr), frequency_sweep_discrete_Hz=float(nat.f_disc),
-        frequency_peak_Hz=f_peak, frequency_std_Hz=nat.fr_std, loss_factor=surf.eta,
+        frequency_peak_Hz=f_peak, frequency_std_Hz=nat.fr_std, loss_factor=eta,
         loss_factor_std=eta_std, loss_factor_angle_fit=float(nat.eta_ang),
         modal_constant=modal_constant, n_points=int(len(f)), n_pairs=int(surf.vals.size),
         band_Hz=(lo, hi), centre=complex(centre), radius=float(radius), circle_rms=float(rms),
         f_points=f, H_points=z, theta_deg=np.degrees(psi - nat.psi_r), f_above=surf.fa,
         f_below=surf.fb, theta_above_deg=surf.ta_deg, theta_below_deg=surf.tb_deg,
         eta_surface=surf.surface, diagonal=surf.diagonal, resonance_point=complex(z_r),
-        lines_half_power=float(lines_hp), warnings=warns)
+        lines_half_power=float(lines_hp), leakage_correction=float(leak), warnings=warns)
 
 
 def _band_points(frf, band, mode, damping, min_points, min_coherence):
@@ -794,10 +800,19 @@ def _modal_constant(centre, radius, sgn, psi_r, fr, eta, damping):
 
 def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_power, where,
                  warns):
-    """The damping's 1-sigma: the diagonal's spread, widened on coarse lines (resolution-limited:
-    where f_r falls between the lines, angle law against pairs, window bias) and by the window's
-    resolution bias when that exceeds :data:`MAX_RESOLUTION_BIAS`. Returns (eta_std, lines in
-    the half-power band)."""
+    """The damping and its 1-sigma after the analysis window's resolution (leakage) bias.
+
+    For an FRF estimated from time series (``enbw_bins`` known) a circle fit overestimates the
+    damping by b = 0.8 (B_e/B)^2 (:func:`beltid.signal.h1.damping_resolution_bias`, B the true
+    half-power bandwidth, B_e the window's analysis bandwidth). The measured bandwidth is
+    B_m = B (1 + b) = B + 0.8 B_e^2 / B, so B = (B_m + sqrt(B_m^2 - 3.2 B_e^2)) / 2: the
+    damping is divided by 1 + b (:data:`LEAKAGE_CORRECTION`), and
+    :data:`LEAKAGE_CORRECTION_UNCERTAINTY` of the correction (the formula's calibration: within
+    15 % from 5 lines per half-power band, about 30 % at 2.5) joins the 1-sigma. The correction
+    needs at least ``min_lines_half_power`` lines in the band and B_m >= 1.8 B_e; below that the
+    fit is resolution-limited and the uncorrected damping is reported with an uncertainty that
+    includes where f_r falls between the lines, the angle law against the pairs and the whole
+    bias. Returns (eta, eta_std, lines in the half-power band, the correction b applied)."""
     eta, eta_std, vals, fr = surf.eta, surf.eta_std, surf.vals, nat.fr
     df = float(np.median(np.diff(f)))
     bw = eta * fr  # half-power bandwidth (Hz): eta f_r (hysteretic), 2 xi f_r (viscous)
@@ -806,6 +821,7 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
     if isinstance(enbw, str):
         enbw = HANN_ENBW_BINS if frf.coherence is not None else None
     bias = damping_resolution_bias(bw, df, enbw) if enbw is not None else 0.0
+    leak = 0.0
     if lines_hp < min_lines_half_power:
         # resolution-limited: (12) holds for any pair of points, so the lines around the peak
         # still give the damping, but its error is set by where f_r falls between the lines, by
@@ -823,21 +839,44 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
                      f"the fit is resolution-limited (damping from {max(vals.size, 1)} pair(s) of "
                      f"points around the peak, uncertainty +-{100 * eta_std / eta:.0f} % including "
                      "the natural frequency's place between the lines"
-                     + (" and the window's resolution bias" if bias else "")
+                     + (" and the window's resolution bias, not corrected" if bias else "")
                      + f"); use a line spacing of {df_need:.3g} Hz or finer (segments of at least "
                      f"{1.0 / df_need:.3g} s)")
-    if enbw is not None:
-        if bias > MAX_RESOLUTION_BIAS and lines_hp >= min_lines_half_power:
-            # a bias the circle cannot show: part of the stated uncertainty
-            eta_std = float(np.hypot(eta_std, bias * eta))
         if bias > MAX_RESOLUTION_BIAS:
-            t_need = enbw * math.sqrt(2.0 / (3 * MAX_RESOLUTION_BIAS)) / bw
+            t_need = enbw * math.sqrt(DAMPING_BIAS_COEFFICIENT / MAX_RESOLUTION_BIAS) / bw
             warns.append(f"{where}: window leakage probably biases the damping high by about "
                          f"{100 * bias:.0f} % (analysis bandwidth {enbw * df:.3g} Hz against a "
-                         f"half-power bandwidth of {bw:.3g} Hz; included in the uncertainty): "
-                         "estimate the FRF with longer "
-                         f"segments (at least {t_need:.3g} s, i.e. a finer resolution)")
-    return eta_std, lines_hp
+                         f"half-power bandwidth of {bw:.3g} Hz), too coarse to correct: "
+                         "included in the uncertainty; estimate the FRF with longer segments "
+                         f"(at least {t_need:.3g} s, i.e. a finer resolution)")
+    elif enbw is not None:
+        be = enbw * df
+        disc = bw * bw - 4.0 * DAMPING_BIAS_COEFFICIENT * be * be
+        if disc >= 0:
+            b_true = 0.5 * (bw + math.sqrt(disc))
+            leak = bw / b_true - 1.0
+            eta = eta / (1.0 + leak)
+            eta_std = float(np.hypot(eta_std / (1.0 + leak),
+                                     LEAKAGE_CORRECTION_UNCERTAINTY * leak * eta))
+            if leak > MAX_RESOLUTION_BIAS:
+                t_need = enbw * math.sqrt(DAMPING_BIAS_COEFFICIENT / MAX_RESOLUTION_BIAS) / b_true
+                warns.append(f"{where}: window leakage biased the damping high by about "
+                             f"{100 * leak:.0f} % (analysis bandwidth {be:.3g} Hz against a "
+                             f"half-power bandwidth of {b_true:.3g} Hz): corrected, with "
+                             f"{100 * LEAKAGE_CORRECTION_UNCERTAINTY:.0f} % of the correction "
+                             "in the uncertainty; for a smaller correction estimate the FRF with "
+                             f"longer segments (at least {t_need:.3g} s)")
+        else:
+            # the measured band is too narrow for the bias law: not corrected, all of it in
+            # the uncertainty
+            eta_std = float(np.hypot(eta_std, bias * eta))
+            t_need = enbw * math.sqrt(DAMPING_BIAS_COEFFICIENT / MAX_RESOLUTION_BIAS) / bw
+            warns.append(f"{where}: window leakage probably biases the damping high by about "
+                         f"{100 * bias:.0f} % (analysis bandwidth {be:.3g} Hz against a "
+                         f"half-power bandwidth of {bw:.3g} Hz), too much to correct: included "
+                         "in the uncertainty; estimate the FRF with longer segments (at least "
+                         f"{t_need:.3g} s, i.e. a finer resolution)")
+    return eta, eta_std, lines_hp, leak
 
 
 def angle_law_slope(fr, eta) -> float:
@@ -901,24 +940,29 @@ def parse_band(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[CircleFit]:
+def circle_fit(frfs, bands=None, n_modes: int | None = None, *, numbering: str = "harmonic",
+               predict=None, **kw) -> list[CircleFit]:
     """Circle fits of every mode of every FRF (module docstring).
 
-    ``frfs`` an FRF or a list of them. ``bands``: None (peaks found automatically, ``n_modes`` of
-    them if given, numbered 1, 2, ... by frequency), a list of (lo, hi) in Hz for modes 1, 2, ...,
-    or a dict mode -> (lo, hi). Further keywords go to :func:`circle_fit_mode`. Results are
-    ordered by FRF, then mode, in a :class:`CircleFits` list whose ``warnings`` name the peaks
-    that were skipped.
+    ``frfs`` an FRF or a list of them. ``bands``: None (peaks found automatically), a list of
+    (lo, hi) in Hz for modes 1, 2, ..., or a dict mode -> (lo, hi). Further keywords go to
+    :func:`circle_fit_mode`. Results are ordered by FRF, then mode, in a :class:`CircleFits`
+    list whose ``warnings`` name the peaks that were skipped.
 
-    Bands given by the user are fitted or fail: the first bad one raises InputError. Peaks found
-    automatically (only where the coherence can be trusted, :func:`find_mode_bands`) that cannot
-    be fitted are skipped with a warning naming the FRF and the peak's frequency, and the next
-    peak takes their mode number; fewer peaks than ``n_modes`` is an InputError, fewer *fitted*
-    ones a warning, and no fit at all over every FRF a :class:`~beltid.errors.ConvergenceError`
-    (exit status 3). An automatic peak also counts as unfittable when its points are noise
-    (:data:`NOISE_CIRCLE_RMS`, :data:`NOISE_BACKWARD_STEPS`).
+    Bands given by the user are fitted or fail: the first bad one raises InputError, and they
+    keep the user's mode numbers. Peaks found automatically (only where the coherence can be
+    trusted, :func:`find_mode_bands`) that cannot be fitted are skipped with a warning naming the
+    FRF and the peak's frequency; an automatic peak also counts as unfittable when its points are
+    noise (:func:`_looks_like_noise`). The fitted peaks of all FRFs of one tension (the sensors of
+    one record) are then numbered together by ``numbering`` (:mod:`beltid.signal.mode_numbers`):
+    ``model`` by ``predict(tension_N, f_max_Hz)`` -> the model's f_1, f_2, ... (Hz),
+    ``harmonic`` by the harmonic order of a string-like span, ``rank`` in frequency order; a peak
+    the model cannot place is left out with a warning, a missing mode leaves a gap. ``n_modes``:
+    report modes 1..n_modes only, with a warning per mode not found. No fit at all over every
+    FRF is a :class:`~beltid.errors.ConvergenceError` (exit status 3).
     """
     from beltid.errors import ConvergenceError
+    from beltid.signal.mode_numbers import number_modes
 
     if isinstance(frfs, FRF):
         frfs = [frfs]
@@ -934,26 +978,38 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
     else:
         band_items = None
     out = CircleFits()
-    skipped = 0
-    for frf in frfs:
-        if band_items is not None:
+    if band_items is not None:
+        for frf in frfs:
             for m, b in band_items:
-                out.append(circle_fit_mode(frf, b, mode=m, **kw))
-            continue
-        found = find_mode_bands(frf, n_modes, damping=damping, min_points=min_points,
-                                min_coherence=kw.get("min_coherence"), all_candidates=True)
+                ft = circle_fit_mode(frf, b, mode=m, **kw)
+                fb = frf.force_band_Hz
+                if fb is not None and (b[0] < fb[0] or b[1] > fb[1]):
+                    ft.warnings.append(f"{ft.label}, mode {m}: the band {b[0]:g}:{b[1]:g} Hz "
+                                       f"reaches outside the force spectrum's band {fb[0]:.4g} to "
+                                       f"{fb[1]:.4g} Hz, where the force did not excite the "
+                                       "structure (H1 there is noise)")
+                out.append(ft)
+        return out
+    per_frf, skipped, n_found = [], 0, []
+    for frf in frfs:
         label = _frf_label(frf.tension_N, frf.sensor, frf.source)
-        if n_modes is not None and len(found) < n_modes:
-            # the message of find_mode_bands without all_candidates
-            find_mode_bands(frf, n_modes, damping=damping, min_points=min_points,
-                            min_coherence=kw.get("min_coherence"))
-        m = 0
+        fb = frf.force_band_Hz
+        if fb is not None and fb[1] > fb[0]:
+            f_all = np.asarray(frf.frequency_Hz, float)
+            n_out = int(np.sum((f_all < fb[0]) | (f_all > fb[1])))
+            if n_out:
+                out.warnings.append(f"{label}: peaks searched only inside the force spectrum's "
+                                    f"band {fb[0]:.4g} to {fb[1]:.4g} Hz ({n_out} line(s) "
+                                    "outside it, where H1 is noise, left out)")
+        found = find_mode_bands(frf, None, damping=damping, min_points=min_points,
+                                min_coherence=kw.get("min_coherence"), all_candidates=True,
+                                f_range_Hz=fb if fb is not None and fb[1] > fb[0] else None)
+        n_found.append(len(found))
+        got = []
         for b in found:
-            if n_modes is not None and m >= n_modes:
-                break
             try:
-                ft = circle_fit_mode(frf, b, mode=m + 1, **kw)
-                noise = _looks_like_noise(ft)
+                ft = circle_fit_mode(frf, b, mode=0, **kw)
+                noise = _looks_like_noise(ft, frf)
                 if noise:
                     raise InputError(noise)
             except InputError as exc:
@@ -963,21 +1019,77 @@ def circle_fit(frfs, bands=None, n_modes: int | None = None, **kw) -> list[Circl
                                     f"(band {b[0]:g}:{b[1]:g} Hz), which cannot be fitted: {reason}"
                                     "; give its band with --band LO:HI to fit it or see why")
                 continue
-            m += 1
-            out.append(ft)
-        if n_modes is not None and m < n_modes:
-            out.warnings.append(f"{label}: {m} of the {n_modes} modes asked for could be fitted")
+            got.append(ft)
+        per_frf.append(got)
+    # number the peaks of each tension's FRFs together: one record, one set of mode numbers
+    groups: dict = {}
+    for i, frf in enumerate(frfs):
+        groups.setdefault(frf.tension_N, []).append(i)
+    for F, idx in groups.items():
+        if n_modes is not None and max(n_found[i] for i in idx) < n_modes:
+            # fewer peaks than asked for at every sensor: find_mode_bands' own message
+            i = max(idx, key=lambda j: n_found[j])
+            find_mode_bands(frfs[i], n_modes, damping=damping, min_points=min_points,
+                            min_coherence=kw.get("min_coherence"))
+        lists = [np.array([ft.frequency_Hz for ft in per_frf[i]]) for i in idx]
+        stds = [np.array([ft.frequency_std_Hz for ft in per_frf[i]]) for i in idx]
+        res = max((_resolution(frfs[i]) for i in idx), default=0.0)
+        predicted = None
+        if numbering == "model":
+            if predict is None or F is None:
+                raise InputError("model numbering needs the FRF's tension and a config"
+                                 + ("" if F is not None else ": give --tension-N"),
+                                 column="tension_N")
+            top = max(float(np.max(frfs[i].frequency_Hz)) for i in idx)
+            predicted = predict(float(F), top)
+        modes, used, w = number_modes(lists, stds, resolution_Hz=res, numbering=numbering,
+                                      predicted_Hz=predicted)
+        where = f"tension {F:g} N" if F is not None else "FRF"
+        out.warnings += [f"{where}: {x}" for x in w]
+        for i, ms in zip(idx, modes):
+            for ft, m in zip(per_frf[i], ms):
+                ft.warnings = [x.replace(", mode 0:", f", mode {int(m)}:") for x in ft.warnings]
+                ft.mode = int(m)
+    for i, frf in enumerate(frfs):
+        label = _frf_label(frf.tension_N, frf.sensor, frf.source)
+        kept = sorted((ft for ft in per_frf[i] if ft.mode >= 1
+                       and (n_modes is None or ft.mode <= n_modes)), key=lambda ft: ft.mode)
+        out.extend(kept)
+        if n_modes is not None:
+            missing = sorted(set(range(1, n_modes + 1)) - {ft.mode for ft in kept})
+            if missing:
+                out.warnings.append(f"{label}: mode(s) {', '.join(map(str, missing))} of the "
+                                    f"{n_modes} asked for were not found or could not be fitted")
     if not out:
         raise ConvergenceError(f"no peak of the {len(frfs)} FRF(s) could be fitted ({skipped} "
                                "skipped): " + " | ".join(out.warnings))
     return out
 
 
-def _looks_like_noise(ft) -> str:
+def _resolution(frf) -> float:
+    """Line spacing of an FRF (Hz): peaks of two sensors closer than it are one mode."""
+    f = np.asarray(frf.frequency_Hz, float)
+    return float(np.median(np.abs(np.diff(f)))) if f.size > 1 else 0.0
+
+
+def _looks_like_noise(ft, frf=None) -> str:
     """Why an automatically found peak is noise rather than a mode ('' if it is not): its points
     lie far from any circle or sweep it back and forth. A mode's points, even on coarse lines or
     with leakage, lie within a few % of the radius on a monotonic sweep (the noise "peaks" of H1
-    outside an excitation band: 12-23 % and a quarter of the steps backwards)."""
+    outside an excitation band: 12-23 % and a quarter of the steps backwards).
+
+    A peak of an FRF with a coherence whose band lines have a median coherence of at least
+    :data:`COHERENT` is a coherent response of the structure, never noise: a light mode on a few
+    lines per half-power band, smeared by the window, can lie 13 % off its circle (issue 23: the
+    first mode of a shaker record, 62.45 Hz, 4 lines, was dropped as noise); it is fitted, and
+    the circle's misfit is warned about."""
+    if frf is not None and frf.coherence is not None:
+        f = np.asarray(frf.frequency_Hz, float)
+        c = np.asarray(frf.coherence, float)
+        lo, hi = ft.band_Hz
+        inb = (f >= lo) & (f <= hi)
+        if inb.any() and float(np.median(c[inb])) >= COHERENT:
+            return ""
     rel = ft.circle_rms / ft.radius if ft.radius > 0 else np.inf
     back = float(np.mean(np.diff(ft.theta_deg) < 0)) if ft.theta_deg.size > 1 else 0.0
     if rel > NOISE_CIRCLE_RMS:

@@ -58,6 +58,7 @@ import numpy as np
 from beltid.errors import InputError
 from beltid.signal.damped_sinusoids import fit_damped_sinusoids
 from beltid.signal.esprit import esprit
+from beltid.signal.mode_numbers import NUMBERINGS, number_modes
 from beltid.signal.spectrum import (DYNAMIC_RANGE, MAIN_LOBE_BINS, TWO_PI, SpectralPeaks, _as_signal,
                                     _check_not_constant, _check_time, _one_blas_thread,
                                     amplitude_spectrum, detection_threshold, find_spectral_peaks,
@@ -411,56 +412,20 @@ def _fit_sensor(t, y, fs, fmin, fmax, *, window, pad, p_false_alarm, max_modes, 
     return fit, snr, spec, warns
 
 
-def _number_modes(freqs, stds, T, numbering, warns):
-    """Mode numbers for pooled peak frequencies (lists of arrays, one per sensor, with 1-sigma).
-
-    Peaks of different sensors closer than max(1/T, 4 sigma_combined) (1/T: the record's frequency
-    resolution) are one mode (single-linkage clusters of the pooled, sorted frequencies). ``rank``:
-    clusters numbered 1, 2, 3, ... in frequency order. ``harmonic``: cluster c gets round(f_c / f_1),
-    f_1 the lowest cluster, if every cluster is within 0.2 of an integer multiple and no two share one; a missing
-    multiple (e.g. mode 2 at a mid-span sensor, its node) is warned about; otherwise falls back to
-    rank numbering with a warning.
-    """
-    allf = np.concatenate(freqs) if freqs else np.empty(0)
-    if allf.size == 0:
-        return [np.empty(0, int) for _ in freqs]
-    alls = np.nan_to_num(np.concatenate(stds), nan=0.0, posinf=0.0)
-    order = np.argsort(allf)
-    fs_sorted, ss = allf[order], alls[order]
-    tol = np.maximum(1.0 / T, 4.0 * np.hypot(ss[1:], ss[:-1]))
-    cid_sorted = np.r_[0, np.cumsum(np.diff(fs_sorted) > tol)]
-    cid = np.empty_like(cid_sorted)
-    cid[order] = cid_sorted
-    n_cl = int(cid_sorted[-1]) + 1
-    fc = np.array([fs_sorted[cid_sorted == c].mean() for c in range(n_cl)])
-    mode_of_cluster = np.arange(1, n_cl + 1)
-    if numbering == "harmonic":
-        ratio = fc / fc[0]
-        h = np.rint(ratio).astype(int)
-        if np.all(np.abs(ratio - h) < 0.2) and np.unique(h).size == h.size:
-            mode_of_cluster = h
-            missing = sorted(set(range(1, h.max() + 1)) - set(h.tolist()))
-            if missing:
-                warns.append("harmonic numbering: no peak found for mode(s) "
-                             + ", ".join(map(str, missing)) + f" (f_1 = {fc[0]:.4g} Hz)")
-        else:
-            bad = fc[np.abs(ratio - h) >= 0.2]
-            warns.append("harmonic numbering not possible (peaks at "
-                         + ", ".join(f"{v:.4g}" for v in (bad if bad.size else fc))
-                         + " Hz are not distinct near-integer multiples of the lowest one, "
-                         f"{fc[0]:.4g} Hz); modes numbered by rank in frequency")
-    elif numbering != "rank":
-        raise InputError(f"numbering must be 'rank' or 'harmonic', got {numbering!r}")
-    out, i = [], 0
-    for f in freqs:
-        out.append(mode_of_cluster[cid[i:i + f.size]])
-        i += f.size
-    return out
+def _number_modes(freqs, stds, T, numbering, warns, predicted_Hz=None):
+    """Mode numbers for pooled peak frequencies (lists of arrays, one per sensor, with 1-sigma):
+    :func:`beltid.signal.mode_numbers.number_modes` with the record's resolution 1/T; 0 = a peak
+    the model numbering could not place (not reported)."""
+    modes, used, w = number_modes(freqs, stds, resolution_Hz=1.0 / T, numbering=numbering,
+                                  predicted_Hz=predicted_Hz)
+    warns.extend(w)
+    return modes
 
 
 @_one_blas_thread
-def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numbering="rank", source="",
-                        p_false_alarm=0.01, max_modes=12, window="half-hann", pad=8, t_start=None):
+def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numbering="harmonic",
+                        source="", p_false_alarm=0.01, max_modes=12, window="half-hann", pad=8,
+                        t_start=None, predicted_Hz=None):
     """Natural frequencies (Hz), damping ratios and amplitudes of a span free response, per sensor.
 
     ``t``: uniform time axis (s); ``channels``: sensor name -> displacement (m), e.g. the
@@ -474,11 +439,13 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     noise floor is not reported. ``frequency_Hz`` is the undamped natural frequency, as equation (11)
     predicts, and ``uncertainty_Hz`` its 1-sigma from the fit (white-noise assumption).
 
-    Mode numbers (span modes 1, 2, 3, ...): the peaks of all sensors are pooled; peaks closer than
-    max(1/T, 4 sigma) Hz are the same mode. ``numbering='rank'`` numbers these in frequency order (so a
-    mode seen by one sensor only still gets the same number at every sensor); ``'harmonic'`` numbers
-    them by the nearest integer multiple of the lowest, which is right for a taut span, whose
-    f_i ~ i f_1, and keeps mode 3 at mode 3 when mode 2 has a node at the only sensor (mid-span).
+    Mode numbers (span modes 1, 2, 3, ...; :mod:`beltid.signal.mode_numbers`): the peaks of all
+    sensors are pooled; peaks closer than max(1/T, 4 sigma) Hz are the same mode, with the same
+    number at every sensor. ``numbering='model'`` numbers them by the nearest of the model's
+    ``predicted_Hz`` (f_1, f_2, ... in Hz, within 10 %; a peak farther from every mode is not
+    reported, with a warning); ``'harmonic'`` (default) by the harmonic order of a string-like
+    span, f_k^2 = a k^2 + b k^4, which keeps mode 3 at mode 3 when mode 2 has a node at the only
+    sensor (mid-span), falling back to rank with a warning; ``'rank'`` in frequency order.
     ``n_modes``: report modes 1..n_modes only, with a warning for each one not found.
 
     The whole record must be free response (S1 holds from its first sample): give ``t_start`` (s)
@@ -513,8 +480,11 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
                          f"resolution 2/T = {2 / T:.3g} Hz", path=source or None)
     if n_modes is not None and int(n_modes) < 1:
         raise InputError(f"n_modes must be a positive integer, got {n_modes!r}")
-    if numbering not in ("rank", "harmonic"):
-        raise InputError(f"numbering must be 'rank' or 'harmonic', got {numbering!r}")
+    if numbering not in NUMBERINGS:
+        raise InputError(f"numbering must be one of {', '.join(NUMBERINGS)}, got {numbering!r}")
+    if numbering == "model" and predicted_Hz is None:
+        raise InputError("model numbering needs the model's predicted frequencies (a config)",
+                         column="--numbering")
     ys = {}
     for name, y in channels.items():  # validate everything before the (slower) fitting
         y = _as_signal(y, source=source, name=name)
@@ -550,15 +520,14 @@ def extract_frequencies(t, channels, n_modes=None, fmin=None, fmax=None, *, numb
     names = list(per)
     modes = _number_modes([fits[n].frequencies_Hz[per[n]] if n in fits else np.empty(0) for n in names],
                           [fits[n].frequencies_Hz_std[per[n]] if n in fits else np.empty(0) for n in names],
-                          T, numbering, warnings)
+                          T, numbering, warnings, predicted_Hz)
     rows = {k: [] for k in _ROW_FIELDS}
     for name, idx, mode in zip(names, (per[n] for n in names), modes):
         if idx.size == 0:
             continue
         fit, spec = fits[name], spectra[name]
-        if n_modes is not None:
-            sel = mode <= int(n_modes)
-            idx, mode = idx[sel], mode[sel]
+        sel = mode >= 1 if n_modes is None else (mode >= 1) & (mode <= int(n_modes))
+        idx, mode = idx[sel], mode[sel]
         srt = np.argsort(mode)
         idx, mode = idx[srt], mode[srt]
         dup = np.flatnonzero(np.diff(mode) == 0)

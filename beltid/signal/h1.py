@@ -198,6 +198,24 @@ def damping_resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1
     return DAMPING_BIAS_COEFFICIENT * (be / np.asarray(half_power_bandwidth_Hz, dtype=float)) ** 2
 
 
+#: The force spectrum's band: lines whose S_ff is within this many dB of its plateau.
+FORCE_BAND_DB = 20.0
+
+
+def force_band(frequency_Hz, s_ff, drop_dB: float = FORCE_BAND_DB) -> tuple[float, float]:
+    """(lo, hi) in Hz: the lowest and highest line whose force auto-spectrum S_ff is within
+    ``drop_dB`` of its plateau (the median of the lines above a tenth of its maximum). Outside
+    it a band-limited random force does not excite the structure, so H1 there is noise of low
+    coherence whose "peaks" are not modes (docs/model.md §4.3)."""
+    f = np.asarray(frequency_Hz, dtype=float)
+    s = np.asarray(s_ff, dtype=float)
+    if s.size == 0 or not np.any(s > 0):
+        return (float(f.min(initial=0.0)), float(f.max(initial=0.0)))
+    plateau = float(np.median(s[s >= 0.1 * s.max()]))
+    inside = s >= plateau * 10.0 ** (-drop_dB / 10.0)
+    return float(f[inside].min()), float(f[inside].max())
+
+
 def estimate_frf(force, response, fs_Hz: float, *, segment_s: float | None = None,
                  nperseg: int | None = None, overlap: float = DEFAULT_OVERLAP,
                  window=DEFAULT_WINDOW, n_averages: int = DEFAULT_N_AVERAGES,
@@ -254,7 +272,7 @@ def estimate_frf(force, response, fs_Hz: float, *, segment_s: float | None = Non
     coh = np.abs(s_fx) ** 2 / np.maximum(s_ff * s_xx, tiny)
     coh = np.clip(coh, 0.0, 1.0)
     return FRF(freq, h, kind=kind, tension_N=tension_N, sensor=sensor, coherence=coh,
-               source=source)
+               source=source, force_band_Hz=force_band(freq, s_ff))
 
 
 def response_channels(ts: TimeSeries) -> list[tuple[str, str, str]]:
@@ -316,6 +334,6 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
 
 
 __all__ = ["WelchSettings", "welch_settings", "estimate_frf", "frf_from_timeseries",
-           "response_channels", "random_error", "resolution_bias", "damping_resolution_bias",
+           "response_channels", "random_error", "force_band", "FORCE_BAND_DB", "resolution_bias", "damping_resolution_bias",
            "DEFAULT_N_AVERAGES",
            "DEFAULT_OVERLAP", "DEFAULT_WINDOW"]

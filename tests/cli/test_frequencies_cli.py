@@ -106,8 +106,13 @@ def test_harmonic_numbering_of_a_mid_span_sensor_alone(resp):
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()[1:]
     assert [ln.split(",")[2] for ln in lines] == ["1", "3"]
+    # harmonic is the default without a config (issue 23); rank shifts mode 3 onto "2", and says so
     r = run("frequencies", resp, "--tension-N", 198, "--sensor", "mid", "--format", "csv")
+    assert [ln.split(",")[2] for ln in r.stdout.splitlines()[1:]] == ["1", "3"]
+    r = run("frequencies", resp, "--tension-N", 198, "--sensor", "mid", "--format", "csv",
+            "--numbering", "rank")
     assert [ln.split(",")[2] for ln in r.stdout.splitlines()[1:]] == ["1", "2"]
+    assert "numbered by rank" in r.stderr
 
 
 def test_bad_input_exit_2_naming_the_file(tmp_path, resp):

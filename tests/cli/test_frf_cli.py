@@ -41,7 +41,7 @@ def test_csv_table_two_sensors(ts_csv):
     r = run("frf", ts_csv, "--tension-N", 396, "--segment-s", 10, "--format", "csv")
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()
-    assert lines[0] == "frequency_Hz,re,im,tension_N,sensor,coherence"
+    assert lines[0] == "frequency_Hz,re,im,tension_N,sensor,coherence,force_band"
     df = frame(r.stdout)
     assert set(df.sensor) == {"drive", "tip"} and set(df.tension_N) == {396}
     per = df.groupby("sensor").size()
@@ -60,11 +60,11 @@ def test_one_sensor_output_file_json_table_plot(ts_csv, tmp_path):
     assert r.exit_code == 0, r.output
     assert r.stdout == ""  # csv went to the file
     # one sensor: its name is kept (circle-fit reports it instead of '-')
-    assert out.read_text().splitlines()[0] == "frequency_Hz,re,im,sensor,coherence"
+    assert out.read_text().splitlines()[0] == "frequency_Hz,re,im,sensor,coherence,force_band"
     assert set(frame(out.read_text()).sensor) == {"tip"}
     assert (tmp_path / "frf.png").stat().st_size > 10_000
     r = run("frf", ts_csv, "--sensor", "tip", "--segment-s", 10, "--sensor-from-columns")
-    assert r.stdout.splitlines()[0] == "frequency_Hz,re,im,sensor,coherence"
+    assert r.stdout.splitlines()[0] == "frequency_Hz,re,im,sensor,coherence,force_band"
     cf = run("circle-fit", "-", "--band", "29:33.5", "--format", "csv", input=out.read_text())
     assert cf.exit_code == 0, cf.output
     assert set(frame(cf.stdout).sensor) == {"tip"}

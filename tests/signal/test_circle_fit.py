@@ -348,8 +348,9 @@ def test_agrees_with_sdypy_ema_on_h1_of_simulated_system():
             sig = 2 * random_error(frf.coherence[k], st.n_effective) / np.sqrt(ft.n_points)
             tol = b + 4 * sig + 0.02  # + LSCF's own scatter on noisy data (~1-2 %)
             assert abs(ft.damping_ratio / xi[r] - 1) < tol, (i, r, ft.damping_ratio, xi[r], tol)
-            # and both are close to the truth
-            assert -4 * sig < ft.damping_ratio / s["xi"][r] - 1 < 1.5 * b + 4 * sig
+            # and both are close to the truth (the circle fit's leakage bias b is corrected
+            # since issue 23, so its error is no longer one-sided)
+            assert abs(ft.damping_ratio / s["xi"][r] - 1) < b + 4 * sig + 0.005
             assert abs(xi[r] / s["xi"][r] - 1) < 0.03
 
 

@@ -55,12 +55,16 @@ def test_kernel_reproduces_the_exact_frf_far_from_leakage():
 def test_damping_resolution_bias_against_circle_fit_of_expected_h1(lines):
     xi = lines * DF / (2 * FN)
     f = np.arange(40.0, 160.0, DF)
-    fits = circle_fit(FRF(f, expected_h1(f, xi), coherence=np.ones_like(f)), n_modes=1,
-                      damping="viscous")
-    brute = fits[0].damping_ratio / xi - 1
+    frf = FRF(f, expected_h1(f, xi), coherence=np.ones_like(f))
+    raw = circle_fit(frf, n_modes=1, damping="viscous", enbw_bins=None)   # no correction
+    brute = raw[0].damping_ratio / xi - 1
     lib = float(damping_resolution_bias(2 * xi * FN, DF))
     assert brute > 0
     assert 0.85 * brute < lib < 1.15 * brute, (lines, brute, lib)
+    # the default corrects it (issue 23): left within a fifth of the bias, and inside the 1-sigma
+    fixed = circle_fit(frf, n_modes=1, damping="viscous")[0]
+    assert abs(fixed.damping_ratio / xi - 1) < 0.2 * brute, (lines, fixed.damping_ratio / xi - 1)
+    assert abs(fixed.damping_ratio - xi) < fixed.damping_ratio_std
 
 
 @pytest.mark.parametrize("lines", [5.0, 10.0, 20.0])

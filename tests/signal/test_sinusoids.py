@@ -327,10 +327,12 @@ def test_two_sensors_and_mode_numbering():
     assert list(m.mode) == [1, 3]          # pooled with the quarter sensor: 135.7 Hz is mode 3
     assert np.allclose(m.frequency_Hz, SPAN_F[[0, 2]], atol=0.05)
     assert abs(q.frequency_Hz[0] - m.frequency_Hz[0]) < 4 * np.hypot(q.uncertainty_Hz[0], m.uncertainty_Hz[0])
-    # the mid sensor alone: by rank its 135.7 Hz would be "mode 2"; by harmonics it is mode 3
-    alone = extract_frequencies(t, {"mid": ym})
+    # the mid sensor alone: by rank its 135.7 Hz would be "mode 2" (said in a warning); by
+    # harmonics (the default, issue 23) it is mode 3
+    alone = extract_frequencies(t, {"mid": ym}, numbering="rank")
     assert list(alone.mode) == [1, 2]
-    harm = extract_frequencies(t, {"mid": ym}, numbering="harmonic")
+    assert any("rank" in w for w in alone.warnings)
+    harm = extract_frequencies(t, {"mid": ym})
     assert list(harm.mode) == [1, 3]
     assert any("mode(s) 2" in w for w in harm.warnings)
     tbl = ex.to_frequency_table(198.0, source="span.csv")
