@@ -671,7 +671,7 @@ def _starts_from_store(specs):
 
 
 def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=(),
-            elements=None, jobs=1, start_from=()):
+            elements=None, jobs=1, start_from=(), bands=(), min_coherence=None):
     """EI (N m^2/rib), Rayleigh alpha (1/s) and beta (s) and the enabled effects' parameters by
     least squares on the complex logarithm of measured receptance FRFs, over all tensions and
     sensors at once (:mod:`beltid.identify.frf_fit`). ``frfs``: one or several FRF tables
@@ -684,7 +684,9 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     prepared and evaluated in parallel processes (the span fit runs in one); ``start_from``:
     result stores ``STORE[:RUN]`` whose fit-ei run gives the start of EI and whose fit-rayleigh
     run those of alpha and beta, instead of the circle-fit estimates
-    (``result.extra["start"]["sources"]``)."""
+    (``result.extra["start"]["sources"]``); ``bands``: fit only the lines inside these
+    ``(lo, hi)`` Hz bands (or ``"LO:HI"`` strings); ``min_coherence``: leave out lines of lower
+    coherence (default 0.5, :data:`beltid.identify.frf_fit.MIN_COHERENCE`; 0 keeps all)."""
     from beltid.effects import resolve_effects
     from beltid.identify.frf_fit import FRFSet, drive_model, frf_lines, start_values
     from beltid.identify.frf_fit import fit_frf as _fit
@@ -699,7 +701,12 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
         ln = frf_lines(item) if isinstance(item, (str, os.PathLike)) else None
         records += got
         lines += ln if ln is not None and len(ln) == len(got) else [None] * len(got)
-    data = FRFSet(records, cfg, lines, model)
+    from beltid.signal.circle_fit import parse_band
+
+    band_list = [parse_band(b) if isinstance(b, str) else (float(b[0]), float(b[1]))
+                 for b in (bands or ())]
+    data = FRFSet(records, cfg, lines, model, bands=band_list, min_coherence=min_coherence)
+    records = data.frfs
     stored, stored_src, prov = _starts_from_store(tuple(start_from or ()))
     starts = start_values(data, cfg)
     starts["sources"] = {p: starts["source"] for p in ("EI", "alpha", "beta")}

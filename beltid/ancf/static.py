@@ -54,7 +54,7 @@ def static_variant(system):
 
 
 def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what="static equilibrium",
-           polish=0, chord=None):
+           polish=0, chord=None, floor=0.0):
     """Damped Newton on ``residual(x) = 0`` with ``jacobian(x) = -d residual/dx`` (the K convention).
 
     ``polish``: after reaching ``atol``, up to this many further full Newton steps, each kept only
@@ -66,7 +66,9 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
     residual at least fourfold; the first step that does not falls back to Newton. A start
     already within ~1e-6 of the solution (a continuation predictor, a small change of the belt
     length) then costs no tangent at all. Returns (x, residual norm, iterations, the last
-    factorisation). Raises ConvergenceError with the residual norm."""
+    factorisation). ``floor``: a residual (N) at the round-off level of the residual itself
+    (:func:`roundoff_floor`); Newton that stalls (3 steps without halving the residual) at or
+    below max(100 atol, floor) has converged. Raises ConvergenceError with the residual norm."""
     x = np.array(x0, dtype=float)
     r = residual(x)
     rn = np.linalg.norm(r, np.inf)
@@ -108,11 +110,13 @@ def newton(residual, jacobian, x0, *, atol, max_iter=50, line_search=True, what=
         # stagnation at round-off level (penalty contact points toggling at g = 0)
         stall = stall + 1 if rn >= 0.5 * best else 0
         best = min(best, rn)
-        if (stall >= 3 and rn <= 100 * atol) or \
+        if (stall >= 3 and rn <= max(100 * atol, floor)) or \
                 (np.linalg.norm(step * dx, np.inf) <= 1e-15 * max(1.0, np.linalg.norm(x, np.inf)) and rn <= 1e3 * atol):
             return x, rn, it + its, lu
     raise ConvergenceError(f"{what} did not converge: residual norm {rn:.3e} N after {max_iter} Newton "
-                           f"iterations (tolerance {atol:.3e} N)")
+                           f"iterations (tolerance {atol:.3e} N"
+                           + (f", round-off floor x {ROUNDOFF_FACTOR:g}: {floor:.3e} N" if floor else "")
+                           + ")")
 
 
 def _polish(residual, jacobian, x, r, rn, its, n, lu=None):
@@ -192,13 +196,31 @@ def _line_search(residual, x, r, rn, dx, enabled=True, max_evals=10):
         step *= 0.5
 
 
+#: The static tolerance is at least this many times the residual's round-off floor.
+ROUNDOFF_FACTOR = 8.0
+
+
+def roundoff_floor(K, x) -> float:
+    """Round-off floor (N) of the static residual at coordinates ``x``: eps max_i sum_j |K_ij x_j|,
+    the change of the residual when every coordinate moves by one unit in the last place. The
+    coordinates are absolute (positions ~0.5 m, slopes ~1), and the bending stiffness of short
+    elements is large (EI/L^3), so the floor grows with the mesh: measured on the 5PK1200 drive at
+    198 N (free pulleys) 1.2e-8, 5.2e-8, 1.1e-6, 1.9e-5, 2.4e-4 N at 48, 96, 192, 384, 768
+    elements, within a factor 0.7-1.2 of this estimate, against a fixed tolerance of
+    1e-10 x the force scale (4e-8 to 4e-7 N): Newton stalled at the floor and 384 or 768 elements
+    never converged (issue 23)."""
+    return float(np.finfo(float).eps * np.max(abs(K) @ np.abs(x), initial=0.0))
+
+
 def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_steps=1,
                  adopt=True, polish=0, chord=None) -> StaticState:
     """Static equilibrium of ``system`` (rates zero) under its static regularisation.
 
     ``q_full0``: initial guess (full coordinates; default the system's reference configuration).
     ``rtol``: residual tolerance relative to the force scale (largest of the applied loads and the
-    initial internal forces, at least 1 N). ``load_steps``: initial number of homotopy steps.
+    initial internal forces, at least 1 N); on fine meshes, where the residual's round-off floor
+    (:func:`roundoff_floor`) lies above it, Newton that stalls within :data:`ROUNDOFF_FACTOR`
+    times the floor has converged (``info``: ``tolerance_N``, ``roundoff_floor_N``). ``load_steps``: initial number of homotopy steps.
     ``polish``: extra Newton steps down to the round-off floor once converged (see :func:`newton`).
     ``chord``: a factorised static tangent near the start to iterate with first (:func:`newton`);
     the last factorisation is returned in ``info["tangent_lu"]`` for the next solve nearby.
@@ -218,6 +240,7 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
 
     r0 = f(x0)
     scale = max(1.0, np.linalg.norm(s.Q0, np.inf), np.linalg.norm(r0, np.inf))
+    floor = roundoff_floor(K(x0), x0)
     atol = rtol * scale
     x, rn, iters = x0, np.linalg.norm(r0, np.inf), 0
     lam, dlam = 0.0, 1.0 / max(1, int(load_steps))
@@ -227,6 +250,7 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         shift = (1.0 - target) * r0
         try:
             x_new, rn, it, lu = newton(lambda z: f(z) - shift, K, x, atol=atol, max_iter=max_iter,
+                                       floor=ROUNDOFF_FACTOR * floor,
                                        polish=polish if target >= 1.0 else 0,
                                        chord=chord if lam == 0.0 and target >= 1.0 else None)
         except ConvergenceError as err:
@@ -239,7 +263,8 @@ def solve_static(system, q_full0=None, *, t=0.0, rtol=1e-10, max_iter=40, load_s
         x, lam, iters = x_new, target, iters + it
         dlam = min(2 * dlam, 1.0)
     q_full = s.expand(x, base)
-    info = {"force_scale_N": scale, "tangent_lu": lu}
+    info = {"force_scale_N": scale, "tangent_lu": lu, "roundoff_floor_N": floor,
+            "tolerance_N": max(atol, ROUNDOFF_FACTOR * floor)}
     # load carried by the regularisation (fixed-only-in-statics DOFs and static springs), ~0 N
     reg = system.info.get("static") or {}
     extra = [i for i in reg.get("fix", ()) if not system.fixed_mask[i]]

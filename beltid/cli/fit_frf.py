@@ -26,12 +26,20 @@ from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, 
               help="Start EI from a stored fit-ei run and alpha, beta from a stored fit-rayleigh "
                    "run (RUN, or the latest successful ones of STORE) instead of the circle-fit "
                    "estimates; repeatable (e.g. one fit-ei and one fit-rayleigh run).")
+@click.option("--band", "bands", multiple=True, metavar="LO:HI",
+              help="Fit only the lines inside this band in Hz (repeatable: the union). Lines "
+                   "used outside the force spectrum's band (the force_band column of beltid "
+                   "frf) are warned about. Default: every line.")
+@click.option("--min-coherence", type=click.FloatRange(0, 1), default=None,
+              help="Leave out lines of lower coherence (FRFs with a coherence column; default "
+                   "0.5; 0 keeps every line). The lines kept are weighted by "
+                   "sqrt(gamma^2/(1 - gamma^2)).")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them on the FRF misfit.")
 @common_options
 @guarded
-def command(frfs, model, elements, jobs, start_from, diagnose, config_path, overrides, effects,
-            fmt, store_path, plot_path):
+def command(frfs, model, elements, jobs, start_from, bands, min_coherence, diagnose, config_path,
+            overrides, effects, fmt, store_path, plot_path):
     """Fit EI (N m^2/rib), alpha (1/s), beta (s) to receptance FRFs over all tensions and sensors.
 
     FRFS are FRF tables (frequency_Hz,re,im,tension_N,sensor[,coherence]) or UFF 58 files; '-'
@@ -49,7 +57,7 @@ def command(frfs, model, elements, jobs, start_from, diagnose, config_path, over
         raise InputError("standard input '-' can be read only once", column="FRFS")
     result = api.fit_frf(list(frfs), model=model, diagnose=diagnose, config=config_path,
                          set=overrides, effects=effects, elements=elements, jobs=jobs,
-                         start_from=start_from)
+                         start_from=start_from, bands=bands, min_coherence=min_coherence)
     for p, src in (result.extra["start"].get("sources", {}) if start_from else {}).items():
         click.echo(f"beltid: start of {p} from {src}", err=True)
     if diagnose:

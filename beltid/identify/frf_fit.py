@@ -44,12 +44,22 @@ DB = 20.0 / np.log(10.0)          # dB per neper
 MAX_COHERENCE = 0.999             # coherence clipped below 1 for the weight
 BOUNDS = {"alpha": 1e3, "beta": 1e-2}   # upper bounds (1/s, s)
 TOL = 1e-8                        # xtol = ftol = gtol: parameters to ~1e-8, far below their 1-sigma
+#: Lines of lower coherence are not fitted (default of ``--min-coherence``): the circle fit's
+#: trusted coherence, below which H1 is more noise than response (random error of |H1| over
+#: 10 Welch averages: 0.22 at gamma^2 = 0.5, 0.7 at 0.1).
+MIN_COHERENCE = 0.5
 
 
 class FRFSet:
-    """Validated FRFs of one fit: receptances, sensor positions, line weights and file lines."""
+    """Validated FRFs of one fit: receptances, sensor positions, line weights and file lines.
 
-    def __init__(self, frfs, cfg, lines=None, model="span"):
+    Lines used (issue 23): those inside one of ``bands`` [(lo, hi) Hz] when given, and, where an
+    FRF carries its coherence, those of coherence >= ``min_coherence`` (default
+    :data:`MIN_COHERENCE`; outside the force's band H1 is noise of low coherence, which a
+    coherence weight alone does not keep out of a log-residual fit). Lines used outside the
+    force spectrum's band (``FRF.force_band_Hz``, written by ``beltid frf``) are warned about."""
+
+    def __init__(self, frfs, cfg, lines=None, model="span", bands=None, min_coherence=None):
         from beltid.io.config import positions
         from beltid.signal.circle_fit import convert_frf
 
@@ -58,6 +68,9 @@ class FRFSet:
             raise InputError("no FRF to fit")
         lines = list(lines) if lines is not None else [None] * len(frfs)
         self.ctx_warnings = []
+        self.excluded = []
+        frfs, lines = self._select(frfs, lines, bands, MIN_COHERENCE if min_coherence is None
+                                   else float(min_coherence))
         self.ctx = effect_context(cfg, model, self.ctx_warnings)
         L = self.ctx["span_m"]
         xf = self.ctx["excitation_m"]
@@ -121,6 +134,56 @@ class FRFSet:
     @property
     def n_lines(self) -> int:
         return int(sum(len(fr.H) for fr in self.frfs))
+
+    def _select(self, frfs, lines, bands, min_coherence):
+        """The lines of each FRF that the fit uses (class docstring); what was left out goes
+        to ``self.excluded`` and a warning."""
+        from dataclasses import replace
+
+        out, out_lines = [], []
+        for fr, ln in zip(frfs, lines):
+            f = np.asarray(fr.frequency_Hz, dtype=float)
+            keep = np.ones(f.size, bool)
+            if bands:
+                keep = np.zeros(f.size, bool)
+                for lo, hi in bands:
+                    keep |= (f >= lo) & (f <= hi)
+            n_band = int(keep.sum())
+            low = np.zeros(f.size, bool)
+            if fr.coherence is not None and min_coherence > 0:
+                low = np.asarray(fr.coherence, dtype=float) < min_coherence
+                keep &= ~low
+            row0 = int(ln[0]) if ln is not None and len(ln) else None
+            if keep.sum() < 5:
+                why = (f"{n_band} line(s) in the band(s) " if bands else "") + (
+                    f"{int((~low).sum())} of coherence >= {min_coherence:g}"
+                    if fr.coherence is not None else "")
+                raise InputError(f"FRF '{fr.label}': only {int(keep.sum())} line(s) left to fit "
+                                 f"({why.strip()}); a fit needs at least 5: widen --band or "
+                                 "lower --min-coherence", path=fr.source, column="frequency_Hz",
+                                 row=row0)
+            self.excluded.append({"tension_N": fr.tension_N, "sensor": fr.sensor,
+                                  "lines": int(f.size), "used": int(keep.sum()),
+                                  "outside_bands": int(f.size - n_band),
+                                  "low_coherence": int((low & (n_band > 0)).sum())})
+            if int((~keep).sum()):
+                self.ctx_warnings.append(
+                    f"FRF '{fr.label}': {int(keep.sum())} of {f.size} lines fitted"
+                    + (f" ({f.size - n_band} outside --band" if bands else " (")
+                    + (f"{', ' if bands else ''}{int((low & keep | low).sum())} of coherence "
+                       f"below {min_coherence:g}" if low.any() else "") + ")")
+            fb = fr.force_band_Hz
+            if fb is not None:
+                outside = keep & ((f < fb[0]) | (f > fb[1]))
+                if outside.any():
+                    self.ctx_warnings.append(
+                        f"FRF '{fr.label}': {int(outside.sum())} fitted line(s) lie outside the "
+                        f"force spectrum's band {fb[0]:.4g} to {fb[1]:.4g} Hz, where the force "
+                        "did not excite the structure; restrict the fit with --band")
+            coh = None if fr.coherence is None else np.asarray(fr.coherence)[keep]
+            out.append(replace(fr, frequency_Hz=f[keep], H=np.asarray(fr.H)[keep], coherence=coh))
+            out_lines.append(None if ln is None else np.asarray(ln)[keep])
+        return out, out_lines
 
 
 def _with_H(fr, H):
@@ -492,6 +555,7 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
                "start": {k: v for k, v in starts.items() if k != "circle_fit"},
                "circle_fit_starts": starts.get("circle_fit", []),
                "excitation_m": data.excitation_m, "fixed": dict(fixed),
+               "lines_used": data.excluded,
                "effects_given": effects,
                "noise": {"sigma": {"magnitude": noise_estimate(data)},
                          "source": "second differences of ln|H| along frequency"}},

@@ -23,7 +23,7 @@ COMMON = ["--model", "span", "--elements", "16", "--tension-N", "396"]
 RUNS = [
     ["simulate", "free", *COMMON, "--t-end", "1.0", "--dt", "1e-5",
      "--records", str(HERE / "resp_396N.csv")],
-    ["simulate", "frf", *COMMON, "--method", "time", "--fmax", "200", "--lines", "801",
+    ["simulate", "frf", *COMMON, "--method", "time", "--fmax", "200", "--lines", "801", "--dt", "1e-5",
      "--set", "rig.sensor_positions_m={quarter=0.12875}", "--records", str(HERE / "shaker_396N.csv")],
 ]
 
