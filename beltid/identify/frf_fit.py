@@ -125,11 +125,13 @@ class FRFSet:
         self.excitation_m = float(xf)
         # one model evaluation per tension, on the union of its FRFs' lines
         self.groups = []
+        self.kernels = []
         for F in sorted({float(fr.tension_N) for fr in self.frfs}):
             ks = [k for k, fr in enumerate(self.frfs) if float(fr.tension_N) == F]
             f_all = np.unique(np.concatenate([self.frfs[k].frequency_Hz for k in ks]))
             idx = [np.searchsorted(f_all, self.frfs[k].frequency_Hz) for k in ks]
             self.groups.append((F, f_all, ks, idx))
+            self.kernels.append(_welch_kernel([frfs[k] for k in ks]))
 
     @property
     def n_lines(self) -> int:
@@ -184,6 +186,47 @@ class FRFSet:
             out.append(replace(fr, frequency_Hz=f[keep], H=np.asarray(fr.H)[keep], coherence=coh))
             out_lines.append(None if ln is None else np.asarray(ln)[keep])
         return out, out_lines
+
+
+#: Window kernel of the expected H1: offsets of +-KERNEL_BINS lines in KERNEL_STEPS per line.
+KERNEL_BINS, KERNEL_STEPS = 3, 4
+
+
+#: Variance factor of a parameter fitted over Hann-windowed Welch lines (see :func:`_fit_frf`).
+HANN_LINE_INFLATION = 1.0 + 2.0 * (2.0 / 3.0 + 1.0 / 6.0)
+
+
+def _welch_kernel(frfs):
+    """(offsets in Hz, weights) of the expected Welch H1 at a line, E[H1](f) = sum_j w_j
+    H(f + nu_j), for FRFs estimated from time series (they carry a coherence; Hann window, as
+    ``beltid frf`` uses by default), or None. For a white force in its band, E[S_fx]/E[S_ff] is
+    the true H smoothed by the window's power kernel |W(nu)|^2 (tests/signal/
+    test_leakage_reference.py sums it by brute force); for the Hann window W(x) =
+    sinc(x) / (1 - x^2), x = nu/df in lines, summed over +-3 lines at a quarter line (power
+    beyond: 6e-5; second moment 0.332 df^2 against the exact 1/3). Fitting
+    the exact receptance to H1 instead puts the smoothing into the damping: on the example
+    shaker record (0.3 Hz lines, mode 1 with 1.5 lines per half-power band) alpha came out
+    3.04 +- 0.08 1/s and beta 1.73e-4 +- 0.02e-4 s against 2.8 and 1.8e-4 (issue 23)."""
+    if any(fr.coherence is None for fr in frfs):
+        return None
+    dfs = [np.diff(np.asarray(fr.frequency_Hz, float)) for fr in frfs if len(fr.frequency_Hz) > 2]
+    if not dfs:
+        return None
+    df = float(np.median(np.concatenate(dfs)))
+    if not df > 0:
+        return None
+    x = np.arange(-KERNEL_BINS * KERNEL_STEPS, KERNEL_BINS * KERNEL_STEPS + 1) / KERNEL_STEPS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        W = np.sinc(x) / (1.0 - x**2)
+    W[np.isclose(np.abs(x), 1.0)] = 0.5          # the limit of sinc(x)/(1 - x^2) at x = +-1
+    w = W**2
+    return x * df, w / w.sum()
+
+
+def _smooth(H, kernel, n):
+    """The kernel's weighted sum over the offsets: H (..., n * n_offsets) -> (..., n)."""
+    nu, w = kernel
+    return (H.reshape(H.shape[:-1] + (n, nu.size)) * w).sum(axis=-1)
 
 
 def _with_H(fr, H):
@@ -256,7 +299,8 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
         return _drive_frfs(data, values, es, drive, EI, dEI, derivatives)
     k, masses, eta = es.end_springs(), es.point_masses(), es.extra_damping()
     out, der = _empty(data)
-    for F, f_all, ks, idx in data.groups:
+    kernels = getattr(data, "kernels", None) or [None] * len(data.groups)
+    for (F, f_all, ks, idx), kern in zip(data.groups, kernels):
         Feff = float(np.asarray(es.effective_tension(np.array([F])))[0])
         if not Feff > 0:
             _undefined(out, der, data, ks)
@@ -265,10 +309,16 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
                   alpha_1_s=values["alpha"], beta_s=values["beta"], force_at_m=data.excitation_m,
                   response_at_m=[data.x_s[kk] for kk in ks], k_theta=k, masses=masses, eta=eta,
                   n_elements=n_elements)
+        f_eval = f_all if kern is None else np.abs((f_all[:, None] + kern[0][None, :]).ravel())
         if derivatives:
-            H, dH = span_receptance_derivatives(f_all, **kw)
+            H, dH = span_receptance_derivatives(f_eval, **kw)
         else:
-            H, dH = span_receptance(f_all, **kw), None
+            H, dH = span_receptance(f_eval, **kw), None
+        if kern is not None:
+            # H1 from Welch averages is the receptance smoothed by the window (_welch_kernel)
+            H = _smooth(H, kern, f_all.size)
+            if dH is not None:
+                dH = {nm: _smooth(v, kern, f_all.size) for nm, v in dH.items()}
         _scatter(out, der, ks, idx, H, dH, dEI)
     return (out, der) if derivatives else out
 
@@ -493,13 +543,18 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
     if not all(np.all(np.isfinite(h)) for h in model_H):
         ok, msg = False, "model FRF became undefined (non-positive effective tension)"
     params = {}
-    for s, v, sd in zip(specs, res.x, res.std):
+    # Welch lines of a Hann window are correlated (complex noise of neighbouring lines: 2/3,
+    # next but one: 1/6; zero beyond), which least squares on independent residuals ignores: the
+    # variance of a parameter fitted over many lines is 1 + 2 (2/3 + 1/6) = 8/3 times larger
+    inflation = HANN_LINE_INFLATION if any(k is not None for k in data.kernels) else 1.0
+    std = res.std * np.sqrt(inflation)
+    for s, v, sd in zip(specs, res.x, std):
         params[s.name] = (Parameter.make(s.name, v, sd, ribs=ribs) if s.per_rib
                           else Parameter.make(s.name, v, sd, unit=s.unit))
     for k, v in fixed.items():
         params.setdefault(k, Parameter.make(k, v, 0.0, unit=units.unit_of(k)))
     sd = np.where(res.std > 0, res.std, np.nan)
-    corr = res.cov / np.outer(sd, sd)
+    corr = res.cov / np.outer(sd, sd)          # unchanged by the common inflation
 
     keys = {"tension_N": [], "sensor": [], "frequency_Hz": []}
     mag_m, mag_f, ph_m, ph_f, groups, series = [], [], [], [], [], {}
@@ -548,7 +603,9 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
         warnings=warnings,
         extra={"fit": {"chi2": res.chi2, "dof": res.dof, "aicc": res.aic(), "bic": res.bic(),
                        "nfev": res.nfev, "n_free": len(specs), "at_bound": at_bound,
-                       "residual": "complex log of H, coherence-weighted", **extra_model},
+                       "residual": "complex log of H, coherence-weighted",
+                       "welch_window_smoothing": bool(inflation > 1.0),
+                       "line_correlation_variance_factor": inflation, **extra_model},
                "correlation": {"names": names, "matrix": np.round(corr, 6).tolist()},
                "frf_rms_dB": [{"tension_N": g["tension_N"], "sensor": g["sensor"],
                                "rms_dB": g["rms_dB"]} for g in groups],

@@ -263,9 +263,18 @@ def records_csv(result) -> str:
             + (f", span force {e['tension_N']:g} N" if e.get("tension_N") is not None else ""),
             "# displacements in m about the static equilibrium (transverse on the span, "
             "positive upwards), force in N"]
+    arrs = [np.asarray(ser[c], float) for c in cols]
+    if result.model == "belt-weight":
+        # the decay time series of docs/data.md §1, which fit-longitudinal reads as it is (issue
+        # 23): the weight's motion is its displacement_m column, length and mass in a comment
+        rig = e.get("settings", {}) or {}
+        head[1] = ("# displacement of the weight in m about its static equilibrium (vertical); "
+                   + ", ".join(f"{k} = {rig[k]:g}" for k in ("length_m", "mass_kg") if k in rig)
+                   + " (fit-longitudinal --length-m, --mass-kg)")
+        cols = ["time_s", "displacement_m"]
+        arrs = [arrs[0], arrs[1]]
     buf = io.StringIO()
     buf.write("\n".join(head) + "\n" + ",".join(cols) + "\n")
-    arrs = [np.asarray(ser[c], float) for c in cols]
     fmts = ["%.10g"] + ["%.8g"] * (len(cols) - 1)
     np.savetxt(buf, np.column_stack(arrs), fmt=fmts, delimiter=",")
     return buf.getvalue()

@@ -6,7 +6,9 @@
   share of f^2 that a fit sees), 1 s at 2 kHz.
 * ``shaker_396N.csv``: the shaker test of the same span, a band-limited (250 Hz) random force of
   0.1 N rms at rig.excitation_position_m, ``time_s,force_N,disp_quarter_m`` (input of
-  ``beltid frf``): 18.4 s at ~2.1 kHz, the default step (period error 6e-4 on mode 3 at 190 Hz).
+  ``beltid frf``): 18.5 s, generalised-alpha at dt = 1e-5 s (the default step's period error,
+  6e-4 on mode 3 at 190 Hz, biased EI from fit-frf by 2.8 %; at 1e-5 s fit-frf returns EI, alpha
+  and beta within 2 sigma, issue 23), about 5 min.
 
 The shipped config (published damping, configs/5pk1200.toml) throughout. Both files stay below
 2 MB. Takes a few minutes.
