@@ -30,7 +30,7 @@ def test_fit_ei_warns_about_rank_numbers_and_names_the_rows():
     err = r.stderr
     assert "the mode column contradicts the model" in err
     assert "at 3 of 7 point(s)" in err          # 190.8 Hz as 2, 485.8 as 3, 408.2 as 4
-    assert "mode 4 at 408.24 Hz" in err and "mode 6 at 403.4 Hz is nearest" in err
+    assert "mode 4 at 408.24 Hz" in err and "mode 6 at 403.37 Hz is nearest" in err
 
 
 def test_no_false_alarm_on_tables_numbered_right():
