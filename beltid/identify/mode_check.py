@@ -69,7 +69,7 @@ def mode_label_warnings(tension_N, mode, frequency_Hz, cfg, *, shaker: bool, sou
             out.append(f"{source or 'the table'}: its frequencies match the span WITHOUT the "
                        f"{1e3 * modes.masses[0][0]:g} g transducer (rig.transducer_mass_kg) that "
                        "the damping model puts at the excitation point: if the record was made "
-                       "without it (e.g. beltid simulate frf without --effect added-mass), fit "
+                       "without it (e.g. a virtual shaker test without the transducer point mass), fit "
                        "with --set rig.transducer_mass_kg=0, else alpha and beta are biased")
     return out
 

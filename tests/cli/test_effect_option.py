@@ -55,10 +55,13 @@ def test_an_effect_of_other_models_is_rejected_exit_2(words, models, tmp_path):
 
 
 def test_frequencies_and_circle_fit_take_no_effect_or_config():
-    """They fit no model: no --effect; nothing in them depends on the config: no --config."""
+    """They fit no model: no --effect. frequencies and circle-fit take --config/--set only to
+    number the modes by the config's span model (issue 23); frf depends on no config value."""
     for cmd in ("frequencies", "circle-fit", "frf"):
         h = run(cmd, "--help").stdout
-        assert "--effect" not in h and "--config" not in h and "--set" not in h
+        assert "--effect" not in h
+        assert ("--config" in h and "--set" in h) == (cmd != "frf"), cmd
+        assert ("--config" not in h and "--set" not in h) == (cmd == "frf"), cmd
 
 
 def test_fit_ei_rejects_an_effect_that_changes_no_frequency():
