@@ -94,6 +94,12 @@ class FRF:
     coherence: np.ndarray | None = None
     source: str = ""
     provenance: dict = field(default_factory=dict)  # path, sha256, rows
+    #: (lo, hi) in Hz: where the force spectrum of the test excited the structure (``beltid
+    #: frf``, the ``force_band`` column of docs/data.md §3), None if unknown
+    force_band_Hz: tuple | None = None
+    #: the analysis window of a Welch estimate (``beltid frf``: the ``window`` column of
+    #: docs/data.md §3), None if unknown; fit-frf models the window's smoothing only when known
+    window: str | None = None
 
     @property
     def label(self) -> str:
