@@ -236,6 +236,22 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool, 
               ", ".join(eff) or "none")
     try:
         result = run_fit(eff)
+        if model == "drive" and method == "linear" and result.success:
+            # the mesh must not pose as physics: the optimum solved on twice the elements
+            from beltid.identify import discretisation
+            from beltid.identify.span_ei import drive_discretisation
+
+            fine = DriveFrequencySolver(cfg, elements=2 * solver.options["n_elements"],
+                                        jobs=jobs, executor=pool, lattice=0)
+            try:
+                disc = drive_discretisation(result, cfg, fine)
+            finally:
+                fine.close()
+            if disc:
+                result.extra["discretisation"] = disc
+                w_disc = discretisation.warning(disc)
+                if w_disc:
+                    result.warnings.append(w_disc)
         if diagnose:
             cands = candidates_for(model, exclude=("hysteretic-damping",))
             refit = run_fit

@@ -55,6 +55,8 @@ class LsqResult:
     grad: np.ndarray           # gradient of 0.5*chi2 at the optimum (should be ~0 inside bounds)
     at_bound: np.ndarray       # parameters that ended on a bound
     distance_sigma: float = 0.0  # Gauss-Newton distance to the local optimum (stationarity)
+    jac: np.ndarray | None = None      # d r_w/dx at the optimum, r_w the weighted residuals
+    weights: np.ndarray | None = None  # residual weights 1/sigma (ones when unknown)
 
     @property
     def rss(self) -> float:
@@ -207,7 +209,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
                f"{STATIONARY_SIGMA:g} sigma); gradient of chi^2/2 "
                + "[" + ", ".join(f"{nm} {g:.3g}" for nm, g in zip(names, st["gradient"])) + "]")
     return LsqResult(list(names), x, std, cov, model, data - model, chi2, dof, ok, msg,
-                     nfev, J.T @ r_w, at_bound, float(st["distance_sigma"]))
+                     nfev, J.T @ r_w, at_bound, float(st["distance_sigma"]), J, w)
 
 
 def _scale(chi2: float, dof: int, known: bool) -> float:

@@ -21,7 +21,7 @@ import numpy as np
 from beltid import units
 from beltid.effects import EffectSet, effect_parameters
 from beltid.errors import ConvergenceError, InputError
-from beltid.identify import lsq, multistart
+from beltid.identify import discretisation, lsq, multistart
 from beltid.result import FitResult, Parameter, Table
 from beltid.models import span as span_model
 from beltid.models import string as string_model
@@ -87,12 +87,14 @@ def parameter_specs(model: str, effects: dict, cfg, ctx=None) -> tuple[list[Para
     return specs, fixed
 
 
-def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), ctx=None):
+def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), ctx=None,
+                   n_elements=None):
     """A function (values: dict, tension_N, mode) -> frequencies in Hz for ``model``.
 
     ``values`` holds per-rib EI and effect parameters by their JSON names (fixed ones merged in);
     the enabled ``effects`` act through their hooks (effective tension, point masses, end
-    springs, effective length; beltid/effects/registry.py).
+    springs, effective length; beltid/effects/registry.py). ``n_elements``: the FE span's
+    elements where the span model needs it (default 24; :func:`beltid.models.span.frequencies`).
     """
     g = rig_geometry(cfg) if ctx is None else {"span_m": ctx["span_m"], "rho": ctx["rho_kg_m"],
                                                "ribs": ctx["ribs"]}
@@ -116,7 +118,7 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
             return string_model.frequencies(Feff, mode, Lsp, g["rho"])
         if model in ("string", "span"):
             return span_model.frequencies(Feff, mode, Lsp, g["rho"], EI or 0.0, k_theta=k,
-                                          masses=masses, extra=extra)
+                                          masses=masses, extra=extra, n_elements=n_elements)
         if drive_solver is None:
             raise InputError("the drive model needs the ANCF simulator", column="--model")
         if es.changes_length() or k:
@@ -220,6 +222,48 @@ def drive_starts(table, cfg, effects: dict) -> dict:
     if not out.get("EI", 1.0) > 0:
         out.pop("EI", None)
     return out
+
+
+#: Elements of the FE span in the frequency fits (:func:`beltid.models.span.frequencies`), and
+#: of the finer mesh of their discretisation check.
+SPAN_ELEMENTS = 24
+FINER_SPAN_ELEMENTS = 48
+
+
+def _span_discretisation(predict, cfg, fixed, effects, ctx, model, specs, res, F, mode, f_model):
+    """The ``discretisation`` object (:mod:`beltid.identify.discretisation`) of a span fit whose
+    model uses the FE span (end springs, point masses, matrix effects): one solve per tension
+    on twice the elements at the optimum. None where the model is equation (11) alone."""
+    values = {s.name: v for s, v in zip(specs, res.x)}
+    es = EffectSet(list(effects), {**fixed, **values}, ctx)
+    if not (es.end_springs() or es.point_masses() or es.has_matrices()):
+        return None
+    fine = make_predictor(model, cfg, fixed, None, effects, ctx, n_elements=FINER_SPAN_ELEMENTS)
+    delta = fine(values, F, mode) - f_model
+    return discretisation.parameter_shift(res.jac, res.weights, delta, [s.name for s in specs],
+                                          res.std, elements=SPAN_ELEMENTS,
+                                          finer=FINER_SPAN_ELEMENTS)
+
+
+def drive_discretisation(result, cfg, fine_solver) -> dict | None:
+    """The ``discretisation`` object of a drive fit: the fit's optimum solved exactly on the
+    finer mesh of ``fine_solver`` (one solve per tension), the parameter shift to first order
+    (:mod:`beltid.identify.discretisation`). None without the fit's Jacobian."""
+    got = result.artifacts.get("lsq")
+    t = result.main_table
+    if got is None or t is None or not result.success:
+        return None
+    J, w, names, std = got
+    effects = dict(result.extra.get("effects_given") or {})
+    ctx = effect_context(cfg, "drive")
+    values = {n: result.parameters[n].value for n in names}
+    pred = make_predictor("drive", cfg, dict(result.extra.get("fixed") or {}), fine_solver,
+                          effects, ctx)
+    with fine_solver.exact_solves():
+        fine = pred(values, t.keys["tension_N"], t.keys["mode"])
+    return discretisation.parameter_shift(J, w, fine - t.model, names, std,
+                                          elements=fine_solver.options["n_elements"] // 2,
+                                          finer=fine_solver.options["n_elements"])
 
 
 def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=None,
@@ -364,6 +408,13 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         warnings.append("parameter(s) ended on a bound: " + ", ".join(extra_fit["at_bound"]))
     warnings += effect_warnings(effects, {**fixed, **{k: p.value for k, p in params.items()}},
                                 ctx, ctx_warnings)
+    disc = None
+    if specs and model in ("string", "span") and res.jac is not None:
+        disc = _span_discretisation(predict, cfg, fixed, effects, ctx, model, specs, res, F,
+                                    mode, model_f)
+        w_disc = discretisation.warning(disc)
+        if w_disc:
+            warnings.append(w_disc)
     extra_fit["n_free"] = len(specs)
     if started_at_baseline:
         extra_fit["start"] = ("the baseline's optimum, added parameters neutral (the span "
@@ -374,7 +425,10 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                      warnings=warnings,
                      extra={"fit": extra_fit, "fixed": dict(fixed), "effects_given": effects,
                             "noise": noise_info(table),
-                            "residual_structure": residual_structure(t)},
+                            "residual_structure": residual_structure(t),
+                            **({"discretisation": disc} if disc else {})},
+                     artifacts=({"lsq": (res.jac, res.weights, list(names), res.std)}
+                                if specs and res.jac is not None else {}),
                      input_files=[table.provenance] if table.provenance else [])
 
 

@@ -31,7 +31,12 @@ def _eq11_fit():
     def model(EI):
         return np.sqrt(EI * ribs / rho * (np.pi * i**2 / (2 * L**2)) ** 2 + F / rho * (i / (2 * L)) ** 2)
 
-    sol = least_squares(lambda x: f - model(x[0]), [1e-2], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    def jac(x):   # d(f - model)/d EI in closed form: a difference Jacobian's 1e-8 error moves
+        # the optimum of this badly fitting table (RMS 1.2 Hz) by ~1e-8 Hz in the residuals
+        return -(ribs / rho * (np.pi * i**2 / (2 * L**2)) ** 2 / (2 * model(x[0])))[:, None]
+
+    sol = least_squares(lambda x: f - model(x[0]), [1e-2], jac=jac, xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15)
     EI = float(sol.x[0])
     J = sol.jac[:, 0]
     r = f - model(EI)
