@@ -36,19 +36,25 @@ TWO_PI = 6.283185307179586
 def load_config(config=None, set=()):
     """The rig/belt config: defaults (:mod:`beltid.defaults`), a TOML file ``config`` (path) and
     ``set`` overrides ``"section.key=value"`` (docs/data.md 'Rig and belt description'). A config
-    object already loaded is returned as it is (with ``set`` applied to a copy)."""
+    object already loaded is returned as it is (with ``set`` applied to a copy). Every value is
+    validated here, at the edge (:mod:`beltid.io.settings`; the effects' values against the
+    effect registry, :mod:`beltid.effects.values`): a wrong type or a value outside its
+    documented range is an InputError naming the key, its range and where the value came from.
+    ``cfg.settings`` is the typed config (frozen ``belt``, ``rig``, ``simulator``)."""
+    from beltid.effects.values import check_given
     from beltid.io.config import Config, apply_overrides
     from beltid.io.config import load_config as _load
 
     if isinstance(config, Config):
-        if not set:
-            return config
         import copy
 
-        c = Config(copy.deepcopy(dict(config)), config.text, config.source)
+        c = Config(copy.deepcopy(dict(config)), config.text, config.source, config.origins)
         apply_overrides(c, list(set))
-        return c
-    return _load(config, list(set))
+    else:
+        c = _load(config, list(set))
+    s = c.settings
+    check_given(s.effects, s.rig.center_distance_m, c.origins)
+    return c
 
 
 def _seq(x):

@@ -8,23 +8,49 @@ import math
 import tomllib
 from pathlib import Path
 
-from beltid import units
 from beltid.defaults import DEFAULT_CONFIG
 from beltid.errors import InputError
 from beltid.io.types import Specimen
 
 
 class Config(dict):
-    """A nested dict of config sections plus the TOML text it came from (kept for provenance)."""
+    """A nested dict of config sections plus the TOML text it came from (kept for provenance).
 
-    def __init__(self, data, text="", source="<defaults>"):
+    :attr:`settings` is the typed, validated view (:class:`beltid.io.settings.Settings`: frozen
+    ``belt``, ``rig``, ``simulator`` objects whose fields declare unit and range); models take
+    that. The mapping itself stays readable (and writable, e.g. a value taken from a result
+    store) while fits that still read it are migrated; ``settings`` validates what it holds
+    now. ``origins``: ``"section.key"`` -> what gave the value (a ``--set`` item, or
+    (None, file)), named by the errors."""
+
+    def __init__(self, data, text="", source="<defaults>", origins=None):
         super().__init__(data)
         self.text = text
         self.source = source
+        self.origins = dict(origins or {})
 
     def get_value(self, dotted: str):
         sec, _, key = dotted.partition(".")
         return self[sec][key]
+
+    @property
+    def settings(self):
+        """The validated typed config (InputError naming key, range and origin otherwise)."""
+        from beltid.io.settings import parse
+
+        return parse(self, self.origins)
+
+
+def settings_of(cfg):
+    """The typed :class:`~beltid.io.settings.Settings` of a :class:`Config`, a plain config
+    mapping, or a Settings itself."""
+    from beltid.io.settings import Settings, parse
+
+    if isinstance(cfg, Settings):
+        return cfg
+    if isinstance(cfg, Config):
+        return cfg.settings
+    return parse(cfg)
 
 
 def _merge(base: dict, extra: dict, source: str, prefix=""):
@@ -63,8 +89,12 @@ def load_config(path=None, overrides=()) -> Config:
                         raise InputError(f"unknown key '{sec}.{key}' (known: "
                                          f"{', '.join(data[sec])})", path=source)
         _merge(data, user, source)
-    cfg = Config(data, text, source)
+        origins = {f"{sec}.{key}": (None, source) for sec, val in user.items() for key in val}
+    else:
+        origins = {}
+    cfg = Config(data, text, source, origins)
     apply_overrides(cfg, overrides)
+    cfg.settings        # validated once, here at the edge: exit 2 before any work
     return cfg
 
 
@@ -83,36 +113,27 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _want(old) -> str:
-    """What a ``--set`` value must be, from the key's current value ``old``."""
-    if isinstance(old, bool):
-        return "true or false"
-    if isinstance(old, int):
-        return "a number (an integer)"
-    if isinstance(old, float):
-        return "a number"
-    if isinstance(old, str):
-        return "a string"
-    if isinstance(old, dict):
-        return "an inline table of numbers, e.g. {mid=0.2575}"
-    return "a TOML value"
+def _checked_value(item: str, sec: str, key: str, text: str):
+    """The parsed value of one ``--set`` item, of the type its key takes (InputError otherwise;
+    the range is checked with the whole config, :mod:`beltid.io.settings`).
 
+    Types come from the key's declaration (:data:`beltid.io.settings.KEYS`): numbers,
+    integers, true/false, strings (a bare word is taken as a string), tables of numbers (sensor
+    positions). ``[effects]`` entries are inline tables of numbers or ``"free"``, ``{}`` for an
+    effect with its default parameters (the effect registry checks the names of effects and
+    parameters and their ranges)."""
+    from beltid.io.settings import KEYS, bad_value
 
-def _checked_value(item: str, sec: str, key: str, text: str, old):
-    """The parsed value of one ``--set`` item, of the type its key takes (InputError otherwise).
-
-    Types come from the key's current value: numbers, integers, true/false, strings (a bare word
-    is taken as a string), tables of numbers (sensor positions). ``[effects]`` entries are inline
-    tables of numbers or ``"free"``, ``{}`` for an effect with its default parameters (the effect
-    registry checks the names of effects and parameters)."""
     opt = f"--set '{item}'"
+    spec = KEYS.get(f"{sec}.{key}")
     try:
         val = parse_value(text)
     except ValueError as exc:
-        if isinstance(old, str) and text and all(c.isalnum() or c in "-_." for c in text):
+        if spec is not None and spec.kind in ("text", "choice") and text and all(
+                c.isalnum() or c in "-_." for c in text):
             return text                     # a bare word for a string-valued key
         want = ("an inline table such as {dF_N=0.0} (or {} to fit every parameter)"
-                if sec == "effects" else _want(old))
+                if sec == "effects" else spec.want())
         raise InputError(f"{opt}: {sec}.{key} must be {want}; {text!r} is not a TOML value "
                          f"({exc})") from None
     if sec == "effects":
@@ -124,20 +145,8 @@ def _checked_value(item: str, sec: str, key: str, text: str, old):
                 raise InputError(f"{opt}: effects.{key}.{p} must be a finite number (held fixed) "
                                  f"or \"free\" (fitted), got {v!r}")
         return val
-    if isinstance(old, bool):
-        ok = isinstance(val, bool)
-    elif isinstance(old, int):
-        ok = isinstance(val, int) and not isinstance(val, bool)
-    elif isinstance(old, float):
-        ok = _is_number(val)
-    elif isinstance(old, str):
-        ok = isinstance(val, str)
-    elif isinstance(old, dict):
-        ok = isinstance(val, dict) and all(_is_number(v) for v in val.values())
-    else:
-        ok = True
-    if not ok:
-        raise InputError(f"{opt}: {sec}.{key} must be {_want(old)}, got {text!r}")
+    if not spec.type_ok(val):
+        raise bad_value(f"{sec}.{key}", val, spec, opt)
     return val
 
 
@@ -156,83 +165,44 @@ def apply_overrides(cfg: Config, overrides):
         if sec != "effects" and key not in cfg[sec]:
             raise InputError(f"--set '{item}': unknown key '{key}' in [{sec}] (known: "
                              f"{', '.join(cfg[sec])})")
-        cfg[sec][key] = _checked_value(item, sec, key, value.strip(), cfg[sec].get(key))
+        cfg[sec][key] = _checked_value(item, sec, key, value.strip())
+        cfg.origins[f"{sec}.{key}"] = f"--set '{item}'"
     if overrides:
         cfg.text += "\n# --set overrides\n" + "\n".join(f"# {o}" for o in overrides) + "\n"
 
 
-# ---- typed accessors: the one place that reads and checks config values -------------------------
+# ---- accessors over the typed config (for code not yet migrated to ``cfg.settings``) ----------
 
 def number(cfg, dotted, *, positive=False, nonneg=False) -> float:
-    """The config value ``section.key`` as a finite float (optionally > 0 or >= 0); a missing key
-    or a value of the wrong type is an InputError naming the key."""
+    """The validated config value ``section.key`` (a float; its range is the key's declared one,
+    :data:`beltid.io.settings.KEYS`, so ``positive``/``nonneg`` are kept for old callers only)."""
     sec, _, key = dotted.partition(".")
-    try:
-        v = cfg[sec][key]
-    except KeyError:
-        raise InputError(f"config key {dotted} is missing") from None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise InputError(f"config {dotted} must be a finite number, got {v!r}")
-    if positive and not v > 0:
-        raise InputError(f"config {dotted} must be positive, got {v!r}")
-    if nonneg and not v >= 0:
-        raise InputError(f"config {dotted} must be non-negative, got {v!r}")
-    return float(v)
+    return float(getattr(getattr(settings_of(cfg), sec), key))
 
 
 def positions(cfg, dotted) -> dict:
-    """The config table ``section.key`` of sensor name = position (m) as {name: float}."""
+    """The validated config table ``section.key`` of sensor name = position (m) as {name: float}."""
     sec, _, key = dotted.partition(".")
-    val = cfg[sec].get(key)
-    if not isinstance(val, dict) or not val:
-        raise InputError(f"config {dotted} must be a table of sensor name = position in m, got {val!r}")
-    out = {}
-    for name, pos in val.items():
-        if isinstance(pos, bool) or not isinstance(pos, (int, float)) or not math.isfinite(pos):
-            raise InputError(f"config {dotted}.{name} must be a number (m), got {pos!r}")
-        out[str(name)] = float(pos)
-    return out
+    return dict(getattr(getattr(settings_of(cfg), sec), key))
 
 
 def material(cfg) -> dict:
-    """Whole-belt SI material values of the config's ``[belt]`` section (per rib -> whole belt by
-    :func:`beltid.units.to_whole_belt`): EA (N), cA (N s), EI (N m^2), rho (kg/m), alpha (1/s),
-    beta (s)."""
-    ribs = cfg["belt"].get("ribs")
-    if isinstance(ribs, bool) or not isinstance(ribs, int) or ribs < 1:
-        raise InputError(f"config belt.ribs must be a positive integer, got {ribs!r}")
-    return {
-        "EA": units.to_whole_belt(number(cfg, "belt.EA_N_per_rib", positive=True), ribs),
-        "cA": units.to_whole_belt(number(cfg, "belt.cA_Ns_per_rib", nonneg=True), ribs),
-        "EI": units.to_whole_belt(number(cfg, "belt.EI_Nm2_per_rib", nonneg=True), ribs),
-        "rho": number(cfg, "belt.mass_per_length_kg_m", positive=True),
-        "alpha": number(cfg, "belt.alpha_1_s", nonneg=True),
-        "beta": number(cfg, "belt.beta_s", nonneg=True),
-    }
+    """Whole-belt SI material values of the config's ``[belt]`` section
+    (:meth:`beltid.io.settings.Belt.whole_belt`): EA (N), cA (N s), EI (N m^2), rho (kg/m),
+    alpha (1/s), beta (s)."""
+    return settings_of(cfg).belt.whole_belt()
 
 
 def drive_rig_options(cfg) -> dict:
-    """Keyword arguments of :func:`beltid.ancf.build_drive` for the rig and simulator settings of a
-    config (validated; lengths m, inertia kg m^2, slider mass kg): the one place that maps the
-    config's ``[rig]``/``[simulator]`` keys onto the drive builder."""
-    sim = cfg["simulator"]
-    return dict(graded=flag(cfg, "simulator.graded"),
-                pulleys=str(sim.get("pulleys")), friction=str(sim.get("friction")),
-                pulley_inertia=number(cfg, "simulator.pulley_inertia_kg_m2", positive=True),
-                slider_mass=number(cfg, "simulator.slider_mass_kg", positive=True),
-                penetration_ratio=number(cfg, "simulator.penetration_ratio", positive=True),
-                pulley_radius=number(cfg, "rig.pulley_radius_m", positive=True),
-                center_distance=number(cfg, "rig.center_distance_m", positive=True),
-                mu=number(cfg, "rig.friction", nonneg=True))
+    """Keyword arguments of :func:`beltid.ancf.build_drive` for the rig and simulator settings
+    (:meth:`beltid.io.settings.Settings.drive_options`)."""
+    return settings_of(cfg).drive_options()
 
 
 def flag(cfg, dotted) -> bool:
-    """The config value ``section.key`` as a bool (TOML true/false only)."""
+    """The validated config value ``section.key`` as a bool."""
     sec, _, key = dotted.partition(".")
-    v = cfg[sec].get(key)
-    if not isinstance(v, bool):
-        raise InputError(f"config {dotted} must be true or false, got {v!r}")
-    return v
+    return bool(getattr(getattr(settings_of(cfg), sec), key))
 
 
 def read_manifest(path) -> tuple[dict, list[Specimen]]:
