@@ -25,6 +25,14 @@ import os
 
 from beltid.errors import ConvergenceError, InputError
 
+
+def check_arguments(**values):
+    """:func:`beltid.io.settings.check_arguments` (imported on first use: ``import beltid``
+    stays fast)."""
+    from beltid.io.settings import check_arguments as _check
+
+    _check(**values)
+
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
@@ -97,6 +105,7 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
     from beltid.io import detect_kind, read_csv, read_decay, read_manifest, read_modal
     from beltid.signal.decay import fit_decay
 
+    check_arguments(length_m=_seq(length_m), mass_kg=_seq(mass_kg), ribs=ribs)
     files = _seq(files)
     cfg = load_config(config, set)
     eff = resolve_effects("belt-weight", tuple(effects), cfg.get("effects"))
@@ -283,6 +292,8 @@ def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None
     from beltid.io.types import TimeSeries
     from beltid.signal import extract_frequencies, frequencies_result
 
+    check_arguments(tension_N=_seq(tension_N), n_modes=n_modes, fmin=fmin, fmax=fmax,
+                    t_start=t_start, p_false_alarm=p_false_alarm)
     records = _seq(records)
     if fmin is not None and fmin < 0:
         raise InputError(f"--fmin must not be negative, got {fmin:g}", column="--fmin")
@@ -342,6 +353,9 @@ def simulate(solution, *, model="drive", config=None, set=(), **options):
     in :func:`fit_longitudinal`."""
     from beltid.models.simulate import simulate as _simulate
 
+    from beltid.io.settings import ARGUMENTS
+
+    check_arguments(**{k: v for k, v in options.items() if k in ARGUMENTS})
     cfg = load_config(config, set)
     _log.info("simulate %s: model %s, options %s", solution, model, options)
     result = _simulate(solution, cfg, model, **options)
@@ -396,6 +410,7 @@ def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coher
     from beltid.signal.circle_fit import circle_fit as _fit
     from beltid.signal.circle_fit import circle_fit_result, parse_band
 
+    check_arguments(tension_N=tension_N, n_modes=n_modes, min_coherence=min_coherence)
     band_list = None
     if bands:
         band_list = [parse_band(b) if isinstance(b, str) else (float(b[0]), float(b[1]))
@@ -431,6 +446,7 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
     from beltid.result import FitResult
     from beltid.signal.h1 import frf_from_timeseries, welch_settings
 
+    check_arguments(tension_N=tension_N, segment_s=segment_s, overlap=overlap, f_max_Hz=f_max_Hz)
     ts = record if isinstance(record, TimeSeries) else read_timeseries(
         record, required=("time_s", "force_N"), tension_N=tension_N, need_sensors=False)
     if tension_N is not None and ts.tension_N is None:
@@ -538,6 +554,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     from beltid.identify.rayleigh import run_fit_rayleigh
     from beltid.io import read_damping, read_csv
 
+    check_arguments(elements=elements, jobs=jobs, segment_s=segment_s, averages=averages)
     cfg = load_config(config, set)
     set = list(set)
     sources = {p: (f"--set belt.{k}" if any(o.split("=", 1)[0].strip() == f"belt.{k}" for o in set)
@@ -655,6 +672,7 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     from beltid.io.types import FRF
 
     cfg = load_config(config, set)
+    check_arguments(elements=elements, jobs=jobs)
     eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
     items = frfs if isinstance(frfs, list) and not all(isinstance(x, FRF) for x in frfs) else [frfs]
     records, lines = [], []
@@ -698,3 +716,46 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
     return result
+
+
+# ---- errors that speak of parameters: the API's words, not the command line's -------------------
+
+def _speaks_parameters(fn):
+    """``fn`` whose InputErrors name its parameters (``model``, ``tension_N``) where the code
+    below speaks of command-line options (``option '--model'``, ``--tension-N``), unless the
+    command line is running it (:data:`beltid.errors.CLI`)."""
+    import functools
+    import inspect
+    import re
+
+    from beltid.errors import CLI, option_name
+
+    names = {option_name(p): p for p in inspect.signature(fn).parameters}
+    pattern = re.compile(r"(option ')?(?<![\w-])(--[a-zA-Z][a-zA-Z0-9]*(?:-[a-zA-Z0-9]+)*)(')?")
+
+    def word(m):
+        p = names.get(m.group(2))
+        if p is None:
+            return m.group(0)
+        return f"parameter '{p}'" if m.group(1) and m.group(3) else \
+            f"{m.group(1) or ''}{p}{m.group(3) or ''}"
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        token = CLI.set(False) if not CLI.get() else None
+        try:
+            return fn(*args, **kwargs)
+        except InputError as exc:
+            if token is not None and exc.args and isinstance(exc.args[0], str):
+                exc.args = (pattern.sub(word, exc.args[0]),) + exc.args[1:]
+            raise
+        finally:
+            if token is not None:
+                CLI.reset(token)
+
+    return wrapper
+
+
+for _name in __all__:
+    globals()[_name] = _speaks_parameters(globals()[_name])
+del _name

@@ -11,11 +11,18 @@ Exit statuses (documented in the README):
 ====  ==========================================================
 """
 
+import contextvars
+
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
 EXIT_NOT_CONVERGED = 3
 EXIT_INTERRUPTED = 130
+
+
+#: True while the command line runs a command: errors then name command-line options
+#: (``--tension-N``); from the Python API they name the function's parameters (``tension_N``).
+CLI: contextvars.ContextVar = contextvars.ContextVar("beltid_cli", default=False)
 
 
 class BeltidError(Exception):
@@ -28,18 +35,24 @@ class InputError(BeltidError, ValueError):
     """Bad input: a missing column, NaN, non-increasing time axis, empty file, unknown name, ...
 
     The message names the file, column, row or parameter (``column="--name"``: a command-line
-    option, printed as such). The CLI turns it into exit status 2.
+    option, printed as such; ``param="name"``: an argument of an API function, printed as the
+    command-line option while the CLI runs, :data:`CLI`). The CLI turns it into exit status 2.
     """
 
     exit_status = EXIT_INPUT
 
-    def __init__(self, message, *, path=None, column=None, row=None):
+    def __init__(self, message, *, path=None, column=None, row=None, param=None, option=None):
         self.path = None if path is None else str(path)
         self.column = column
         self.row = row
+        self.param = param
+        self.detail = message
         where = []
         if self.path is not None:
             where.append(f"file '{self.path}'")
+        if param is not None:
+            where.append(f"option '{option or option_name(param)}'" if CLI.get()
+                         else f"parameter '{param}'")
         if column is not None:   # a command-line option named as the "column" is called one
             kind = "option" if str(column).startswith("--") else "column"
             where.append(f"{kind} '{column}'")
@@ -64,3 +77,15 @@ class StoreError(BeltidError, OSError):
     another user's, locked too long, ...); the message is one line and nothing was changed."""
 
     exit_status = EXIT_INPUT
+
+
+#: API parameter -> command-line option where the two are not spelled alike.
+OPTION_NAMES = {"n_modes": "--modes", "set": "--set", "effects": "--effect",
+                "config": "--config", "f_max_Hz": "--fmax", "records": "FILES",
+                "damping": "DAMPING", "freqs": "FREQS", "frfs": "FRF", "frf": "FRF",
+                "files": "FILES"}
+
+
+def option_name(param: str) -> str:
+    """The command-line option of API parameter ``param`` (``tension_N`` -> ``--tension-N``)."""
+    return OPTION_NAMES.get(param) or "--" + param.replace("_", "-")

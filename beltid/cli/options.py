@@ -16,7 +16,7 @@ from pathlib import Path
 
 import click
 
-from beltid.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_NOT_CONVERGED, BeltidError, ConvergenceError, InputError
+from beltid.errors import CLI, EXIT_INPUT, EXIT_INTERNAL, EXIT_NOT_CONVERGED, BeltidError, ConvergenceError, InputError
 from beltid.report.writers import render
 
 log = logging.getLogger("beltid")
@@ -198,6 +198,7 @@ def guarded(f):
         if store:
             state.store_paths.append(str(store))
         state.in_command = True
+        speaks = CLI.set(True)     # errors name options (--tension-N), not API parameters
         try:
             try:
                 if store:
@@ -227,6 +228,7 @@ def guarded(f):
         except KeyboardInterrupt:  # a second Ctrl-C while the first was being handled
             interrupts.exit_interrupted()
         finally:
+            CLI.reset(speaks)
             if outer:
                 state.in_command = False
 

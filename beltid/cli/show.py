@@ -7,7 +7,7 @@ import click
 from beltid.cli.options import guarded
 
 
-@click.command("show")
+@click.command("show", context_settings={"ignore_unknown_options": True})
 @click.argument("store", type=click.Path(dir_okay=False))
 @click.argument("run", default="last")
 @click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table", show_default=True,
@@ -15,7 +15,7 @@ from beltid.cli.options import guarded
                    "object of the run (parameters, residual rows, groups) with run_id and provenance.")
 @guarded
 def command(store, run, fmt):
-    """Print one run of STORE (RUN: a run id, a unique prefix of one, or 'last')."""
+    """Print one run of STORE (RUN: a run id, a unique prefix of one, 'last' or -1)."""
     from beltid.report.stored_run import show_json, show_table
     from beltid.report.writers import _strict
     from beltid.result import json_default

@@ -28,6 +28,10 @@ PHYSICAL_MAX = {"frequency_Hz": 1e6, "uncertainty_Hz": 1e6, "tension_N": 1e7, "l
                 "mass_kg": 1e6, "time_s": 1e8, "re": 1e6, "im": 1e6}
 #: The same for time-series channels, by the unit suffix of the column name (longest first).
 CHANNEL_MAX = (("_m_s2", 1e9, "m/s^2"), ("_m_s", 1e5, "m/s"), ("_N", 1e8, "N"), ("_m", 1e3, "m"))
+#: Smallest non-zero magnitude that is physically meaningful (a 1e-300 Hz mode or N force is a
+#: unit or export error; the fits would overflow on it). Zero and negative values are checked by
+#: each reader's own rule (> 0 or >= 0).
+PHYSICAL_MIN = {"frequency_Hz": 1e-6, "tension_N": 1e-6, "length_m": 1e-6, "mass_kg": 1e-9}
 _UNITS = {"frequency_Hz": "Hz", "uncertainty_Hz": "Hz", "tension_N": "N", "length_m": "m",
           "mass_kg": "kg", "time_s": "s", "re": "m/N", "im": "m/N"}
 
@@ -38,6 +42,14 @@ SPIKE_SHARE = 0.5
 
 def _in_range(v, tb, col):
     check_magnitude(v, tb, col, PHYSICAL_MAX[col], _UNITS[col])
+    low = PHYSICAL_MIN.get(col)
+    if low is not None:
+        tiny = (np.abs(v) < low) & (v != 0)
+        if tiny.any():
+            i = int(np.flatnonzero(tiny)[0])
+            raise InputError(f"value {v[i]:g} is below the physically meaningful range "
+                             f"(|value| >= {low:g} {_UNITS[col]}, or 0 where 0 is allowed)",
+                             path=tb.source, column=col, row=int(tb.lines[i]))
     return v
 
 

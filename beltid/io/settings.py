@@ -18,6 +18,7 @@ inside a solver. An effect's own parameters are checked against the effect regis
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Mapping
@@ -97,7 +98,7 @@ def _g(x) -> str:
 
 
 def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _key(kind, unit, meaning, lo=None, hi=None, *, lo_open=False, hi_open=False, choices=()):
@@ -291,3 +292,57 @@ def parse(data: Mapping, origins: Mapping | None = None) -> Settings:
                                  f"or \"free\" (fitted), got {v!r}", path=path)
         effects[str(name)] = MappingProxyType(dict(given))
     return Settings(built["belt"], built["rig"], built["simulator"], MappingProxyType(effects))
+
+
+# ---- arguments of the API functions and their command-line options --------------------------
+
+def _arg(kind, unit, meaning, lo, hi, *, lo_open=False, hi_open=False):
+    return Key(kind, unit, meaning, lo, hi, lo_open, hi_open)
+
+
+#: Numeric arguments of the operations (API parameter = command-line option, e.g. ``tension_N``
+#: = ``--tension-N``): unit and valid range, checked by :func:`check_arguments` before any work.
+ARGUMENTS = {
+    "tension_N": _arg("number", "N", "span force", 1e-3, 1e6),
+    "fmin": _arg("number", "Hz", "lowest frequency", 0.0, 1e5),
+    "fmax": _arg("number", "Hz", "highest frequency", 0.0, 1e5, lo_open=True),
+    "f_max_Hz": _arg("number", "Hz", "highest frequency line kept", 0.0, 1e5, lo_open=True),
+    "lines": _arg("integer", "1", "frequency lines", 2, 10_000_000),
+    "n_modes": _arg("integer", "1", "number of modes", 1, 1000),
+    "elements": _arg("integer", "1", "belt elements", 1, 2000),
+    "jobs": _arg("integer", "1", "parallel processes", 1, 256),
+    "averages": _arg("integer", "1", "Welch averages of the virtual shaker record", 1, 10_000),
+    "segment_s": _arg("number", "s", "Welch segment length", 0.0, 1e5, lo_open=True),
+    "overlap": _arg("number", "1", "Welch segment overlap", 0.0, 1.0, hi_open=True),
+    "min_coherence": _arg("number", "1", "lowest coherence kept", 0.0, 1.0),
+    "t_start": _arg("number", "s", "start of the analysed record", 0.0, 1e6),
+    "p_false_alarm": _arg("number", "1", "false-alarm probability", 0.0, 0.5, lo_open=True),
+    "length_m": _arg("number", "m", "specimen length", 0.0, 100.0, lo_open=True),
+    "mass_kg": _arg("number", "kg", "specimen weight", 0.0, 1e5, lo_open=True),
+    "ribs": _arg("integer", "1", "number of ribs", 1, 100),
+    "dt": _arg("number", "s", "time step", 0.0, 1.0, lo_open=True),
+    "t_end": _arg("number", "s", "simulated time", 0.0, 1e5, lo_open=True),
+    "amplitude_m": _arg("number", "m", "pluck amplitude", 0.0, 1.0, lo_open=True),
+    "force_rms_N": _arg("number", "N", "RMS of the random force", 0.0, 1e5, lo_open=True),
+}
+
+
+def check_arguments(**values):
+    """InputError for the first of ``values`` (name -> value, or a list of values given once per
+    file; None: not given) that is not a finite number of its declared kind within its range
+    (:data:`ARGUMENTS`). The error names the parameter (the option, under the CLI)."""
+    for name, v in values.items():
+        key = ARGUMENTS[name]
+        for x in (v if isinstance(v, (list, tuple)) else [v]):
+            if x is None:
+                continue
+            unit = "" if key.unit == "1" else f" {key.unit}"
+            rng = key.range_text().removeprefix("integer in ")
+            ok = (isinstance(x, numbers.Integral) and not isinstance(x, bool)
+                  if key.kind == "integer" else _is_number(x))
+            if not ok:
+                raise InputError(f"{x!r} is not {key.want()} ({key.meaning}, {rng}{unit})",
+                                 param=name)
+            if not key.in_range(x):
+                raise InputError(f"{x!r} is outside its range {rng}{unit} ({key.meaning})",
+                                 param=name)

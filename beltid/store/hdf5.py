@@ -21,6 +21,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import stat
@@ -60,16 +61,27 @@ def utc_now() -> str:
     return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
+#: Valid values of ``BELTID_STORE_LOCK_TIMEOUT_S`` (s): a wait of 0 s (fail at once) up to 11 days.
+LOCK_TIMEOUT_RANGE_S = (0.0, 1e6)
+
+
 def lock_timeout_s() -> float:
+    """Seconds to wait for the lock: ``BELTID_STORE_LOCK_TIMEOUT_S`` if set (a finite number in
+    :data:`LOCK_TIMEOUT_RANGE_S`; anything else is a StoreError, exit 2, naming the variable),
+    else :data:`LOCK_TIMEOUT_S`."""
     env = os.environ.get("BELTID_STORE_LOCK_TIMEOUT_S")
-    if env:
-        try:
-            v = float(env)
-        except ValueError:
-            raise StoreError(f"BELTID_STORE_LOCK_TIMEOUT_S='{env}' is not a number of seconds") from None
-        if v >= 0:
-            return v
-    return LOCK_TIMEOUT_S
+    if env is None or env.strip() == "":
+        return LOCK_TIMEOUT_S
+    lo, hi = LOCK_TIMEOUT_RANGE_S
+    try:
+        v = float(env)
+    except ValueError:
+        v = None
+    if v is None or not lo <= v <= hi:    # nan, inf (1e400) and negatives fail here
+        raise StoreError(f"BELTID_STORE_LOCK_TIMEOUT_S='{env}' is not a number of seconds in "
+                         f"[{lo:g}, {hi:g}] (the time a writer waits for the store's lock; "
+                         f"unset: {LOCK_TIMEOUT_S:g} s); nothing was changed")
+    return v
 
 
 def _lock(path: Path) -> FileLock:
@@ -109,14 +121,64 @@ def _check_intact(f: h5py.File, path):
     contiguous data), and such a store reads as before."""
     try:
         f.visit(lambda name: None)
-        runs = f.get("runs")
+        runs = _runs_group(f, path)
         if runs is not None:
             for rid in runs:   # each run's object header and one attribute from the heap
-                a = runs[rid].attrs
+                g = runs[rid]
+                _check_run_layout(g, path, rid)
+                a = g.attrs
                 list(a.keys())
                 a.get("command")
     except _H5_ERRORS as exc:
         raise _damaged(path, exc) from exc
+
+
+#: The groups every stored run has (docs/data.md 'HDF5 result store').
+_RUN_GROUPS = ("parameters", "measured", "model", "residuals", "series")
+
+
+def _runs_group(f: h5py.File, path):
+    """The store's ``/runs`` group (None if absent); anything else there is a damaged store."""
+    runs = f.get("runs")
+    if runs is not None and not isinstance(runs, h5py.Group):
+        raise StoreError(f"store '{path}' is damaged: /runs is a {type(runs).__name__.lower()}, "
+                         "not a group of runs; nothing was changed")
+    return runs
+
+
+def _check_run_layout(g, path, rid):
+    """A run that ``beltid show`` could not read (not a group, a part missing, a residual table
+    whose columns are missing or differ in length) is a damaged store: refused for reading and
+    for appending alike. Names and shapes only: no data is read."""
+    if not isinstance(g, h5py.Group):
+        raise StoreError(f"store '{path}' is damaged: run {rid} is not a group")
+    for part in _RUN_GROUPS:
+        if not isinstance(g.get(part), h5py.Group):
+            raise StoreError(f"store '{path}' is damaged: run {rid} has no {part}/ group")
+    for name, rt in g["residuals"].items():
+        if not isinstance(rt, h5py.Group):
+            raise StoreError(f"store '{path}' is damaged: run {rid}'s residuals/{name} is not a "
+                             "group")
+        quantity = rt.attrs.get("quantity", "")
+        try:
+            keys = json.loads(rt.attrs.get("keys", "null")) or []
+        except (TypeError, ValueError):
+            raise StoreError(f"store '{path}' is damaged: run {rid}'s residuals/{name} has "
+                             "unreadable key names") from None
+        need = ([str(quantity)] if quantity else []) + [str(k) for k in keys]
+        lengths = set()
+        for part in ("residuals", "measured", "model"):
+            grp = g[part].get(name)
+            if not isinstance(grp, h5py.Group):
+                raise StoreError(f"store '{path}' is damaged: run {rid} has no {part}/{name}")
+            for col in need:
+                if not isinstance(grp.get(col), h5py.Dataset):
+                    raise StoreError(f"store '{path}' is damaged: run {rid} lacks column "
+                                     f"{part}/{name}/{col}")
+            lengths |= {ds.size for ds in grp.values() if isinstance(ds, h5py.Dataset)}
+        if len(lengths) > 1:
+            raise StoreError(f"store '{path}' is damaged: the columns of run {rid}'s table "
+                             f"'{name}' differ in length")
 
 
 # --- permissions: the kernel lets root write anything, so the mode bits are checked as well -------
@@ -133,13 +195,27 @@ def _write_bit(st) -> bool:
     return bool(st.st_mode & stat.S_IWOTH)
 
 
+def _real(path) -> Path:
+    """The file a store path names: a symbolic link is followed (to its final target), so that an
+    append replaces the real store, not the link by a file beside it."""
+    path = Path(path)
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+def _lock_file(path: Path) -> Path:
+    return Path(str(path) + ".lock")
+
+
 def check_writable(path) -> None:
     """Raise StoreError (nothing touched) unless a run can be appended to the store at ``path``:
     not a directory; its folder exists or can be made and is writable (the lock file and the
     copy-on-write temporary live beside the store); an existing store is writable by this user
     (access and mode bits) and owned by this user (a copy-on-write append replaces the file,
-    which would change a colleague's file into one owned by the writer; root keeps the owner)."""
-    path = Path(path)
+    which would change a colleague's file into one owned by the writer; root keeps the owner);
+    a lock file left beside it that this user cannot open (another user's) is named now, not
+    after the fit; so is a bad ``BELTID_STORE_LOCK_TIMEOUT_S``. A symbolic link is followed."""
+    lock_timeout_s()
+    path = _real(path)
     if path.is_dir():
         raise StoreError(f"store '{path}' is a directory")
     folder = path.parent if str(path.parent) else Path(".")
@@ -167,13 +243,24 @@ def check_writable(path) -> None:
             raise StoreError(f"store '{path}' belongs to another user (uid {st.st_uid}); appending "
                              "would replace it by a file of yours: ask its owner, or copy it and "
                              "store into the copy")
+    lock = _lock_file(path)
+    try:
+        lst = os.stat(lock)
+    except OSError:
+        return
+    if not (os.access(lock, os.R_OK | os.W_OK) and _write_bit(lst)):
+        whose = ("" if lst.st_uid == os.geteuid() else f", it belongs to uid {lst.st_uid}")
+        raise StoreError(f"store '{path}': its lock file '{lock}' cannot be opened by you (mode "
+                         f"{stat.S_IMODE(lst.st_mode):04o}{whose}); a writer of another user "
+                         "left it: ask its owner to remove it (or remove it yourself if no one "
+                         "is writing); nothing was changed")
 
 
 def check_store(path) -> None:
     """Before a run: the store at ``path`` can be written and, if it exists, is an intact beltid
     store. Raises StoreError naming the cause; touches nothing."""
     check_writable(path)
-    path = Path(path)
+    path = _real(path)
     if path.exists():
         try:
             f = h5py.File(path, "r")
@@ -272,6 +359,22 @@ def _unit_from_name(name: str) -> str:
     return ""
 
 
+#: The random part of a name made by :func:`tempfile.mkstemp` (8 of these characters).
+_TMP_RANDOM = "[a-z0-9_]{8}"
+
+
+def _stale_copies(path: Path) -> list:
+    """The temporary copies a killed writer of *this* store left: names exactly
+    ``.<store name>.<8 mkstemp characters>.tmp`` -- matched literally, never as a glob, so that
+    a store named ``a[1].h5`` does not take ``.a1.h5.*.tmp`` (another store's writer's copy)."""
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.{_TMP_RANDOM}\.tmp")
+    try:
+        names = os.listdir(path.parent if str(path.parent) else ".")
+    except OSError:
+        return []
+    return [path.parent / n for n in names if pattern.fullmatch(n)]
+
+
 def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text="",
               input_files=(), measured_extra=None, on_commit=None) -> str:
     """Append ``result`` as a new run to the store at ``path`` (created if absent); return run_id.
@@ -283,7 +386,7 @@ def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text
     was stored. Every failure is a StoreError (nothing changed): write-protected store or folder,
     another user's store, damaged store, lock held longer than the timeout, disk full.
     """
-    path = Path(path)
+    path = _real(path)
     check_writable(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -293,7 +396,7 @@ def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text
     try:
         with _lock(path):
             # temporary copies left by a writer that was killed: garbage, never a store
-            for stale in path.parent.glob(f".{path.name}.*.tmp"):
+            for stale in _stale_copies(path):
                 stale.unlink(missing_ok=True)
             st = os.stat(path) if path.exists() else None
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -347,8 +450,10 @@ def write_run(path, result: FitResult, *, argv=(), started_utc=None, config_text
     except StoreError:
         raise
     except OSError as exc:  # lock file, temporary copy, disk full: before the swap, so unchanged
-        raise StoreError(f"store '{path}' cannot be written ({exc.strerror or _cause(exc)}); "
-                         "nothing was changed") from exc
+        what = (f" (lock file {_lock_file(path)})"
+                if getattr(exc, "filename", None) == str(_lock_file(path)) else "")
+        raise StoreError(f"store '{path}' cannot be written ({exc.strerror or _cause(exc)}"
+                         f"{what}); nothing was changed") from exc
     return run_id
 
 
@@ -470,12 +575,13 @@ def list_runs(path) -> list[dict]:
     """Summaries of every run, oldest first: run_id, command, model, effects, rms, parameters,
     argv, the sha256 of every input file and of the config (to recognise a rerun)."""
     with _open_read(path) as f:
-        runs = f.get("runs")
+        runs = _runs_group(f, path)
         if runs is None:
             return []
         out = []
         for rid in sorted(runs.keys()):
             g = runs[rid]
+            _check_run_layout(g, path, rid)
             params = {k: {"value": float(ds[()]), "std": float(ds.attrs.get("std", np.nan)),
                           "unit": str(ds.attrs.get("unit", ""))}
                       for k, ds in g["parameters"].items()}
@@ -503,7 +609,7 @@ def read_run(path, run_id: str) -> dict:
     ``run_id`` may be a full id, a unique prefix, or ``-1``/``last`` for the latest run.
     """
     with _open_read(path) as f:
-        runs = f.get("runs")
+        runs = _runs_group(f, path)
         ids = sorted(runs.keys()) if runs is not None else []
         if not ids:
             raise StoreError(f"store '{path}' holds no runs")
@@ -516,6 +622,7 @@ def read_run(path, run_id: str) -> dict:
                                  f"in '{path}' (runs: {', '.join(ids[-5:])}{' ...' if len(ids) > 5 else ''})")
             rid = matches[0]
         g = runs[rid]
+        _check_run_layout(g, path, rid)
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
         for k in ("argv", "effects", "input_files", "warnings", "result_json", "tables"):
             if k in attrs:

@@ -345,13 +345,13 @@ def test_modes_plot_and_effect(tmp_path):
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["static", "--tension-N", "-5"], "--tension-N must be a positive"),
-    (["modes", "--elements", "0"], "--elements must be a positive integer"),
+    (["static", "--tension-N", "-5"], "option '--tension-N': -5.0 is outside its range"),
+    (["modes", "--elements", "0"], "option '--elements': 0 is outside its range [1, 2000]"),
     (["modes", "--model", "string"], "Invalid value for '--model'"),
-    (["static", "--set", "simulator.pulleys=wobbly"], "unknown pulleys option"),
+    (["static", "--set", "simulator.pulleys=wobbly"], "simulator.pulleys = 'wobbly' is not one of \"free\" or \"fixed\""),
     (["frf", "--model", "span", "--force-at", "0.0"], "pin of the pinned span"),
     (["frf", "--force-at", "0.9"], "outside the upper span"),
-    (["frf", "--set", "rig.sensor_positions_m={far=0.6}"], "not inside the upper span"),
+    (["frf", "--set", "rig.sensor_positions_m={far=0.6}"], "outside its range (0, 0.515) m"),
     (["free", "--integrator", "euler"], "Invalid value for '--integrator'"),
     (["modes", "--effect", "end-restraint"], "does not apply to model 'drive'"),
     (["modes", "--plot", "x.txt"], "figure must end in"),
@@ -368,7 +368,7 @@ def test_bad_input_exits_2_and_stores_nothing(tmp_path, monkeypatch, args, needl
 def test_failed_static_solve_exits_3_nothing_stored(tmp_path):
     store = tmp_path / "s.h5"
     ok(run("static", "--model", "span", "--elements", "4", "--store", str(store)))
-    r = run("modes", "--elements", "16", "--set", "simulator.penetration_ratio=0.9", "--store", str(store))
+    r = run("modes", "--elements", "16", "--set", "simulator.penetration_ratio=1e-8", "--store", str(store))
     assert r.exit_code == 3 and "not converged" in r.stderr and "Nothing was stored" in r.stderr
     assert len(list_runs(store)) == 1
 

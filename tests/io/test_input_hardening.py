@@ -106,7 +106,7 @@ def test_frf_and_damping_tables_out_of_range(tmp_path):
 def test_simulate_static_with_absurd_tension_is_exit_2():
     r = run("simulate", "static", "--model", "span", "--tension-N", "1e300")
     assert r.exit_code == 2, r.output
-    assert "span force 1e+300 N is outside the physically meaningful range" in r.stderr
+    assert "option '--tension-N': 1e+300 is outside its range [0.001, 1e6] N" in r.stderr
     with pytest.raises(InputError, match="outside the physically meaningful range"):
         stretch_from_tension(1e300, 152000.0)
     # a real tension is unaffected: F = EA (lambda^3 - lambda) / 2 holds at the solution
