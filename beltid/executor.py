@@ -22,7 +22,42 @@ import weakref
 from concurrent.futures import ProcessPoolExecutor
 
 
-def _init_worker(warm_up=None):
+#: How often (s) a worker checks that the process that started it is still alive.
+PARENT_POLL_S = 0.5
+
+
+def end_with_parent(parent_pid: int | None = None):
+    """Make this (worker) process end when its parent does, even when the parent is SIGKILLed and
+    cannot stop its pool: on Linux the kernel sends SIGKILL at once (``PR_SET_PDEATHSIG``);
+    everywhere a daemon thread checks every :data:`PARENT_POLL_S` s that the parent is still
+    the one that started it (an orphan is re-parented, to init or a subreaper) and ends the
+    process if not. ``parent_pid``: the parent's pid as the parent saw it (default: now)."""
+    import signal
+    import threading
+
+    parent = os.getppid() if parent_pid is None else int(parent_pid)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)     # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):                  # no libc: the thread below does it
+            pass
+    if os.getppid() != parent:        # the parent died before the kernel could be told
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="beltid-parent-watch", daemon=True).start()
+
+
+def _init_worker(warm_up=None, parent_pid=None):
+    end_with_parent(parent_pid)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     try:
@@ -137,7 +172,7 @@ class Executor:
     def _ensure_pool(self):
         if self._pool is None:
             self._pool = ProcessPoolExecutor(self.jobs, initializer=_init_worker,
-                                             initargs=(self.warm_up,))
+                                             initargs=(self.warm_up, os.getpid()))
         return self._pool
 
     def start(self) -> Executor:

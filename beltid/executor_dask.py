@@ -25,7 +25,10 @@ from concurrent.futures import as_completed as _cf_as_completed
 from beltid.errors import InputError
 
 
-def _single_thread_blas():
+def _single_thread_blas(parent_pid=None):
+    from beltid.executor import end_with_parent
+
+    end_with_parent(parent_pid)   # a SIGKILLed `beltid batch` takes its workers with it
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     try:
@@ -81,7 +84,8 @@ class LocalExecutor:
         if self.jobs == 1:
             return _LazyFuture(fn, args, kwargs)
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.jobs, initializer=_single_thread_blas)
+            self._pool = ProcessPoolExecutor(self.jobs, initializer=_single_thread_blas,
+                                             initargs=(os.getpid(),))
         return self._pool.submit(fn, *args, **kwargs)
 
     def as_completed(self, futures):
@@ -114,6 +118,58 @@ class LocalExecutor:
         self.close()
 
 
+#: Seconds to wait for a Dask scheduler to answer (``beltid batch --scheduler-timeout``).
+SCHEDULER_TIMEOUT_S = 30.0
+
+
+def read_scheduler_file(path) -> str:
+    """The scheduler address of a Dask scheduler file (JSON with an ``address`` such as
+    ``tcp://host:8786``, as ``dask scheduler --scheduler-file`` writes it); anything else is an
+    InputError naming the file, at once."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            info = json.load(fh)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"is not a Dask scheduler file (JSON with an 'address', as written by "
+                         f"`dask scheduler --scheduler-file`): {exc}", path=path,
+                         column="--scheduler-file") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or "://" not in address:
+        raise InputError(f"is not a Dask scheduler file: no 'address' such as tcp://host:8786 "
+                         f"(got {address!r})", path=path, column="--scheduler-file")
+    return address
+
+
+def _connect(distributed, address, timeout_s, where, option):
+    """A ``distributed.Client`` on ``address`` within ``timeout_s`` seconds -- a deadline of our
+    own: a port that accepts the connection and never answers keeps Dask's handshake waiting
+    past its own timeout (measured: > 300 s with timeout=30), so the client is made in a daemon
+    thread and given up on when the deadline passes. Errors are InputErrors naming ``where``."""
+    import threading
+
+    got = {}
+
+    def make():
+        try:
+            got["client"] = distributed.Client(address, timeout=timeout_s, set_as_default=False)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            got["error"] = exc
+
+    t = threading.Thread(target=make, name="beltid-dask-connect", daemon=True)
+    t.start()
+    t.join(timeout_s + 1.0)
+    if t.is_alive():
+        raise InputError(f"cannot connect to the Dask scheduler ({where}): no answer within "
+                         f"{timeout_s:g} s (--scheduler-timeout)", column=option)
+    exc = got.get("error")
+    if exc is not None:
+        raise InputError(f"cannot connect to the Dask scheduler ({where}): "
+                         f"{type(exc).__name__}: {exc}", column=option) from None
+    return got["client"]
+
+
 class DaskExecutor:
     """Jobs on a Dask distributed cluster, through a ``distributed.Client``.
 
@@ -122,7 +178,8 @@ class DaskExecutor:
 
     kind = "dask"
 
-    def __init__(self, address=None, scheduler_file=None, client=None, timeout_s: float = 30.0):
+    def __init__(self, address=None, scheduler_file=None, client=None,
+                 timeout_s: float = SCHEDULER_TIMEOUT_S):
         try:
             import distributed
         except ImportError as exc:
@@ -134,17 +191,12 @@ class DaskExecutor:
             if (address is None) == (scheduler_file is None):
                 raise InputError("give exactly one of --scheduler and --scheduler-file",
                                  column="--scheduler")
-            try:
-                if scheduler_file is not None:
-                    client = distributed.Client(scheduler_file=str(scheduler_file),
-                                                timeout=timeout_s, set_as_default=False)
-                else:
-                    client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
-            except (OSError, TimeoutError, ValueError) as exc:
-                where = (f"--scheduler-file {scheduler_file}" if scheduler_file is not None
-                         else f"--scheduler {address}")
-                raise InputError(f"cannot connect to the Dask scheduler ({where}): {exc}",
-                                 column="--scheduler-file" if scheduler_file else "--scheduler") from exc
+            if scheduler_file is not None:
+                address = read_scheduler_file(scheduler_file)
+            client = _connect(distributed, address, timeout_s,
+                              f"--scheduler-file {scheduler_file}" if scheduler_file is not None
+                              else f"--scheduler {address}",
+                              "--scheduler-file" if scheduler_file is not None else "--scheduler")
         self.client = client
 
     @property
@@ -184,16 +236,18 @@ class DaskExecutor:
         self.close()
 
 
-def make_executor(jobs: int = 1, scheduler: str | None = None, scheduler_file=None):
+def make_executor(jobs: int = 1, scheduler: str | None = None, scheduler_file=None,
+                  timeout_s: float = SCHEDULER_TIMEOUT_S):
     """The executor the options ask for: a Dask cluster if ``scheduler``/``scheduler_file`` is
-    given (then ``jobs`` is ignored: the cluster has its own workers), else local processes."""
+    given (then ``jobs`` is ignored: the cluster has its own workers; ``timeout_s``: how long
+    to wait for its scheduler), else local processes."""
     if scheduler is not None or scheduler_file is not None:
         if scheduler is not None and scheduler_file is not None:
             raise InputError("give --scheduler or --scheduler-file, not both", column="--scheduler")
         if scheduler_file is not None and not os.path.isfile(scheduler_file):
             raise InputError("scheduler file does not exist", path=scheduler_file,
                              column="--scheduler-file")
-        return DaskExecutor(address=scheduler, scheduler_file=scheduler_file)
+        return DaskExecutor(address=scheduler, scheduler_file=scheduler_file, timeout_s=timeout_s)
     return LocalExecutor(jobs)
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import click
 
-from beltid.cli.options import check_plot_path, guarded
+from beltid.cli.options import check_plot_path, guarded, undetermined
 from beltid.errors import EXIT_INPUT, BeltidError, InputError
 
 #: Exit status of a batch in which at least one job failed (each job's own status is in the
@@ -124,7 +124,10 @@ def run_job(payload: dict) -> dict:
 
     started, t0 = utc_now(), time.perf_counter()
     out = {"started_utc": started}
+    from beltid.errors import CLI
+
     token = RESULT_SINK.set(sink)
+    speaks = CLI.set(True)             # a job's errors name its options, as on the command line
     try:
         cmd = fitting_commands()[payload["command"]]
         body = inspect.unwrap(cmd.callback)  # past @guarded: errors come back as exceptions
@@ -139,6 +142,7 @@ def run_job(payload: dict) -> dict:
         out.update(status=1, error=f"internal error: {type(exc).__name__}: {exc}",
                    traceback=traceback.format_exc())
     finally:
+        CLI.reset(speaks)
         RESULT_SINK.reset(token)
     out["elapsed_s"] = time.perf_counter() - t0
     if "status" in out:
@@ -148,6 +152,9 @@ def run_job(payload: dict) -> dict:
         return {**out, "status": 1, "error": "internal error: the command produced no result"}
     if not result.success:
         return {**out, "status": 3, "error": f"not converged: {result.message or 'the fit did not converge'}"}
+    bad = undetermined(result)      # the rule the command alone applies (cli/options.finish)
+    if bad is not None:
+        return {**out, "status": bad.exit_status, "error": str(bad)}
     return {**out, "status": 0, "result": result, "plotter": got.get("plotter")}
 
 
@@ -191,7 +198,7 @@ def render_summary(outcomes, fmt: str) -> str:
     lines = ["  ".join(h.ljust(w) for h, w in zip(head[:-1], widths)) + "  " + head[-1]]
     for t in text:
         lines.append("  ".join(c.ljust(w) for c, w in zip(t[:-1], widths)) + "  " + t[-1])
-    n_ok = sum(1 for r in rows if r["status"] == 0)
+    n_ok = sum(1 for r in rows if r["status"] == 0 and r["run_id"])
     lines.append(f"{n_ok} of {len(rows)} jobs stored")
     return "\n".join(lines) + "\n"
 
@@ -205,12 +212,15 @@ def render_summary(outcomes, fmt: str) -> str:
                    "(pip install 'beltid[distributed]').")
 @click.option("--scheduler-file", "scheduler_file", type=click.Path(dir_okay=False), default=None,
               help="Dask scheduler file (as written by `dask scheduler --scheduler-file`).")
+@click.option("--scheduler-timeout", "scheduler_timeout", type=float, default=30.0,
+              show_default=True, metavar="S",
+              help="Seconds to wait for the Dask scheduler to answer before giving up (exit 2).")
 @click.option("--store", "store_path", type=click.Path(dir_okay=False), default=None,
               help="HDF5 result store for every job (a job's own --store overrides it).")
 @click.option("--format", "fmt", type=click.Choice(["table", "json", "csv"]), default="table",
               show_default=True, help="Format of the summary on standard output.")
 @guarded
-def command(campaign, jobs, scheduler, scheduler_file, store_path, fmt):
+def command(campaign, jobs, scheduler, scheduler_file, scheduler_timeout, store_path, fmt):
     """Run the fits of CAMPAIGN (TOML: [[job]] tables with command, args, optional name).
 
     Every job is checked before any runs (unknown command, missing input file, bad option: exit
@@ -226,6 +236,9 @@ def command(campaign, jobs, scheduler, scheduler_file, store_path, fmt):
 
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}", column="--jobs")
+    if not 0 < scheduler_timeout <= 3600:
+        raise InputError(f"{scheduler_timeout:g} is outside its range (0, 3600] s",
+                         column="--scheduler-timeout")
     if jobs != 1 and (scheduler or scheduler_file):
         raise InputError("--jobs applies to local processes; with --scheduler the cluster's "
                          "workers run the jobs", column="--jobs")
@@ -250,12 +263,20 @@ def command(campaign, jobs, scheduler, scheduler_file, store_path, fmt):
                     out.plotter(r, job.payload["plot"])
                 r.extra["batch"] = {"campaign": str(Path(campaign).resolve()), "job": job.name,
                                     "index": job.index}
-                out.run_id = write_run(job.payload["store"], r,
-                                       argv=["beltid", job.command, *job.args],
-                                       started_utc=out.started_utc, config_text=r.config_text,
-                                       input_files=r.input_files)
-                r.run_id = out.run_id
-                stored.append(out.run_id)
+
+                def committed(path, run_id):
+                    # called by the store with SIGINT held back across the swap and this call:
+                    # "stored" is recorded exactly when the run is in the store
+                    out.run_id = r.run_id = run_id
+                    stored.append(run_id)
+
+                write_run(job.payload["store"], r, argv=["beltid", job.command, *job.args],
+                          started_utc=out.started_utc, config_text=r.config_text,
+                          input_files=r.input_files, on_commit=committed)
+            except KeyboardInterrupt:
+                if out.run_id is None:     # interrupted before its run was in the store
+                    out.status, out.error = 130, "interrupted while its run was being stored; not stored"
+                raise
             except (BeltidError, ValueError, OSError) as exc:
                 out.status = exc.exit_status if isinstance(exc, BeltidError) else EXIT_INPUT
                 out.error = f"not stored: {exc}"
@@ -270,7 +291,7 @@ def command(campaign, jobs, scheduler, scheduler_file, store_path, fmt):
             os.kill(os.getpid(), signal.SIGKILL if kill_after == "KILL" else signal.SIGINT)
             time.sleep(5)  # the signal arrives; KeyboardInterrupt is raised from here on INT
 
-    executor = make_executor(jobs, scheduler, scheduler_file)
+    executor = make_executor(jobs, scheduler, scheduler_file, timeout_s=scheduler_timeout)
     try:
         outcomes = run_campaign(executor, run_job, job_list, on_done)
     except CampaignInterrupted as exc:

@@ -235,24 +235,52 @@ def guarded(f):
     return wrapper
 
 
-def _check_determined(result):
-    """A result that exits 0 has finite parameters and uncertainties: fewer data points than
-    parameters is bad input (exit 2), an undetermined parameter otherwise is a fit that did not
-    converge (exit 3)."""
+def undetermined(result):
+    """The error of a result that must not exit 0 (None if it may): fewer data points than
+    parameters is bad input (InputError, exit 2), a parameter whose value or uncertainty is not
+    finite otherwise a fit that did not converge (ConvergenceError, exit 3). One rule for a
+    command and for the same command as a ``beltid batch`` job."""
     import math
 
     bad = [k for k, p in result.parameters.items()
            if not (math.isfinite(p.value) and math.isfinite(p.std))]
     if not bad:
-        return
+        return None
     n, k = result.n_points, len(result.parameters)
     src = next((x.get("path") for x in result.input_files if isinstance(x, dict)), None)
     if n <= k:
-        fail(InputError(f"{n} data point(s) for {k} fitted parameter(s) ({', '.join(result.parameters)}): "
-                        "a least-squares fit needs more points than parameters to determine them "
-                        "and their uncertainty", path=src))
-    fail(ConvergenceError(f"parameter(s) {', '.join(bad)} not determined by the data (value or "
-                          "uncertainty not finite)"))
+        return InputError(f"{n} data point(s) for {k} fitted parameter(s) "
+                          f"({', '.join(result.parameters)}): a least-squares fit needs more "
+                          "points than parameters to determine them and their uncertainty",
+                          path=src)
+    return ConvergenceError(f"parameter(s) {', '.join(bad)} not determined by the data (value or "
+                            "uncertainty not finite)")
+
+
+def poorly_determined(result) -> list:
+    """Warnings for the fitted parameters whose 1-sigma exceeds their magnitude: the data do not
+    determine them (a value of 6e-6 +- 340 % says nothing of the parameter). Parameters held
+    fixed (std 0) are not fits."""
+    import math
+
+    out = []
+    fixed = result.extra.get("fixed", {}) if isinstance(result.extra, dict) else {}
+    for k, p in result.parameters.items():
+        if k in fixed or not (math.isfinite(p.value) and math.isfinite(p.std)) or p.std == 0:
+            continue
+        if p.std > abs(p.value):
+            rel = (f"{100 * p.std / abs(p.value):.0f} %" if p.value else "an infinite fraction")
+            unit = f" {p.unit}" if p.unit and p.unit != "1" else ""
+            out.append(f"{k} = {p.value:.3g} +- {p.std:.2g}{unit}: its uncertainty is "
+                       f"{rel} of its value, so the data do not determine it (undetermined); "
+                       "use more or other data, or hold it fixed")
+    return out
+
+
+def _check_determined(result):
+    err = undetermined(result)
+    if err is not None:
+        fail(err)
 
 
 def echo_diagnosis(result, *, notes=True):
@@ -288,6 +316,8 @@ def finish(result, *, fmt="table", store_path=None, plot_path=None, plotter=None
     """
     from beltid.store import write_run
 
+    if result.success:
+        result.warnings.extend(w for w in poorly_determined(result) if w not in result.warnings)
     sink = RESULT_SINK.get()
     if sink is not None:
         return sink(result, plotter)

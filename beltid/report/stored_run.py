@@ -158,7 +158,16 @@ def residual_points(a: dict, b: dict) -> dict:
     for the table (:func:`result_from_run`), not guessed from the column types."""
     from beltid.errors import InputError
 
+    ca, cb = (str(r["attrs"].get("command", "")) for r in (a, b))
+    if ca != cb:
+        raise InputError(f"runs {a['run_id']} ({ca}) and {b['run_id']} ({cb}) are runs of "
+                         "different commands, whose residuals are not at the same points; "
+                         "compare two runs of one command (`beltid history` lists them)")
     ta, tb = result_from_run(a).main_table, result_from_run(b).main_table
+    if ta is not None and tb is not None and ta.name == tb.name and list(ta.keys) != list(tb.keys):
+        raise InputError(f"runs {a['run_id']} and {b['run_id']} have residual tables "
+                         f"'{ta.name}' keyed by different columns ({', '.join(ta.keys)} against "
+                         f"{', '.join(tb.keys)}): their points cannot be matched")
     if ta is None or tb is None or ta.name != tb.name:
         raise InputError(f"runs {a['run_id']} and {b['run_id']} have different residual tables "
                          f"('{getattr(ta, 'name', None)}', '{getattr(tb, 'name', None)}')")
