@@ -1,9 +1,12 @@
 """beltid: identification of flexible-belt material parameters with an ANCF belt-drive model inside.
 
 The Python API (:mod:`beltid.api`): ``beltid.fit_longitudinal``, ``beltid.fit_ei``,
-``beltid.frequencies``, ``beltid.frf``, ``beltid.circle_fit``, ``beltid.simulate`` (and
-``beltid.fit_rayleigh`` where present) take paths, DataFrames or arrays and return a
-:class:`beltid.result.FitResult`; bad input raises :class:`beltid.errors.InputError`.
+``beltid.fit_rayleigh``, ``beltid.fit_frf``, ``beltid.diagnose``, ``beltid.frequencies``,
+``beltid.frf``, ``beltid.circle_fit``, ``beltid.simulate`` take paths, DataFrames or arrays and
+return a :class:`beltid.result.FitResult` (``.to_frame()``, ``.to_dict()``);
+``beltid.load_config`` the typed, validated config. Bad input raises
+:class:`beltid.errors.InputError` (a ValueError) naming the parameter, a fit that does not
+converge :class:`beltid.errors.ConvergenceError`.
 """
 
 import sys as _sys
@@ -15,8 +18,10 @@ if _sys.argv and _sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] in ("beltid"
     _install_sigint()
 
 from beltid._version import __version__  # noqa: E402
-from beltid.api import circle_fit, fit_ei, fit_longitudinal, frequencies, frf, load_config, simulate
-from beltid.errors import BeltidError, ConvergenceError, InputError
+from beltid.api import (circle_fit, diagnose, fit_ei, fit_frf, fit_longitudinal,  # noqa: E402
+                        fit_rayleigh, frequencies, frf, load_config, simulate)
+from beltid.errors import BeltidError, ConvergenceError, InputError  # noqa: E402
 
-__all__ = ["__version__", "fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit",
-           "simulate", "load_config", "InputError", "ConvergenceError", "BeltidError"]
+__all__ = ["__version__", "fit_longitudinal", "fit_ei", "fit_rayleigh", "fit_frf", "diagnose",
+           "frequencies", "frf", "circle_fit", "simulate", "load_config", "InputError",
+           "ConvergenceError", "BeltidError"]

@@ -36,7 +36,7 @@ def check_arguments(**values):
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
-           "load_config", "fit_rayleigh", "fit_frf"]
+           "load_config", "fit_rayleigh", "fit_frf", "diagnose"]
 
 TWO_PI = 6.283185307179586
 
@@ -371,7 +371,11 @@ def _frfs(frf, *, kind=None, tension_N=None):
     from beltid.io import read_frf
     from beltid.io.types import FRF
 
-    if isinstance(frf, FRF):
+    from beltid.result import FitResult
+
+    if isinstance(frf, FitResult):
+        frfs = _frfs_of_result(frf)
+    elif isinstance(frf, FRF):
         frfs = [frf]
     elif isinstance(frf, list) and frf and all(isinstance(x, FRF) for x in frf):
         frfs = list(frf)
@@ -395,12 +399,35 @@ def _frfs(frf, *, kind=None, tension_N=None):
     return frfs
 
 
+def _frfs_of_result(result):
+    """The FRFs of a result of :func:`frf` or ``simulate("frf")`` (receptance, m/N)."""
+    from beltid.io.types import FRF
+
+    got = [fr for fr in result.artifacts.get("frfs", []) or [] if isinstance(fr, FRF)]
+    if got:
+        return got
+    rows = result.to_frame("frf") if any(k.startswith("frf_") for k in result.series) else None
+    if rows is None or rows.empty:
+        raise InputError(f"the {result.command} result holds no FRF (give the result of "
+                         "beltid.frf(...) or beltid.simulate('frf', ...))", param="frf")
+    out = []
+    for sensor, grp in rows.groupby("sensor", sort=False):
+        F = grp["tension_N"].iloc[0]
+        out.append(FRF(grp["frequency_Hz"].to_numpy(float),
+                       grp["re"].to_numpy(float) + 1j * grp["im"].to_numpy(float), "receptance",
+                       None if F is None or F != F else float(F), str(sensor),
+                       grp["coherence"].to_numpy(float) if "coherence" in grp else None,
+                       f"<{result.command} result>"))
+    return out
+
+
 def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coherence=None,
                tension_N=None, kind=None):
     """Natural frequency, loss factor, damping ratio and modal constant of each mode of each FRF
     by circle fit (docs/model.md §4.3, equation (12)). ``bands``: [(f_lo, f_hi)] in Hz or
     ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). ``frf``: a path (frf
-    table, UFF 58), DataFrame, FRF object(s) or ``(frequency_Hz, H)`` arrays; ``damping``:
+    table, UFF 58), DataFrame, FRF object(s), ``(frequency_Hz, H)`` arrays, or the result of
+    :func:`frf` or ``simulate("frf")``; ``damping``:
     ``hysteretic`` (receptance circle) or ``viscous`` (mobility circle); ``min_coherence``: leave
     out lines of lower coherence; ``tension_N``: for FRFs that carry none; ``kind``: UFF FRF kind
     when the file does not say. The fits are in
@@ -474,6 +501,25 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
         r.series[f"frf_{fr.sensor or 'response'}"] = ser
     r.artifacts.update(frfs=frfs, welch=st)
     return r
+
+
+#: The fitting operations :func:`diagnose` runs, by command name.
+_FITS = {"fit-ei": "fit_ei", "fit-longitudinal": "fit_longitudinal", "fit-rayleigh": "fit_rayleigh",
+         "fit-frf": "fit_frf"}
+
+
+def diagnose(data, *, fit="fit-ei", **options):
+    """Fit ``data`` with the operation ``fit`` (``"fit-ei"``, ``"fit-longitudinal"``,
+    ``"fit-rayleigh"``, ``"fit-frf"``; its keyword ``options``, e.g. ``model="span"``,
+    ``set=[...]``, ``effects=[...]``) and refit with each candidate effect of docs/model.md §5
+    added: the result of the fit, with the verdict (``adequate`` | ``missing-effect`` |
+    ``unexplained``), the ranking and the advice in ``result.extra["diagnosis"]`` (what
+    ``beltid diagnose`` and ``--diagnose`` print)."""
+    if fit not in _FITS:
+        raise InputError(f"unknown fit {fit!r}; choose one of {', '.join(_FITS)}", param="fit")
+    if "diagnose" in options:
+        raise InputError("diagnose() always diagnoses; leave out diagnose=", param="diagnose")
+    return globals()[_FITS[fit]](data, diagnose=True, **options)
 
 
 #: Belt material values a Rayleigh fit can take from a result store: parameter -> config key.

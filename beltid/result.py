@@ -106,6 +106,10 @@ def _num(x):
     return float(x) if x is not None and np.isfinite(x) else None
 
 
+#: Units a column name ends in (docs/data.md, 'General rules').
+_SUFFIX_UNITS = ("Hz", "N", "m", "s", "kg")
+
+
 def _py(x):
     """numpy scalar -> plain Python scalar (for JSON)."""
     if isinstance(x, np.generic):
@@ -156,19 +160,97 @@ class FitResult:
         t = self.main_table
         return len(t.measured) if t is not None else 0
 
-    def to_frame(self, what: str = "parameters"):
-        """A :class:`pandas.DataFrame` of the parameters (``what="parameters"``: name, value, std,
-        unit, per_rib, whole_belt, whole_belt_std), of the main table's residuals
-        (``"residuals"``: its keys, measured, model, residual) or of the table named ``what``."""
+    def to_frame(self, what: str | None = None):
+        """A :class:`pandas.DataFrame` of one part of the result. ``what``:
+
+        - ``"parameters"``: name, value, std, unit, per_rib, whole_belt, whole_belt_std;
+        - ``"residuals"``: the main table's keys, measured, model, residual; or a table's name;
+        - ``"modes"`` (``simulate("modes")``): index, frequency_Hz, damping_ratio, kind;
+        - ``"frf"`` (``frf``, ``simulate("frf")``): the FRF table of docs/data.md §3,
+          frequency_Hz, re, im (m/N), tension_N, sensor[, coherence];
+        - ``"frequencies"`` (``frequencies``): one row per (tension, sensor, mode);
+        - ``"groups"`` (per specimen, tension, mode: ``circle_fit``): the group's keys and each
+          parameter's value, ``<name>_std`` (and ``<name>_unit``);
+        - ``"static"`` (``simulate("static")``): quantity, value.
+
+        Default (None): the parameters of a fit, else the data product of the command
+        (frequencies, modes, FRF, circle-fit groups, static quantities), else the residuals."""
         import pandas as pd
 
+        frames = self._frames()
+        if what is None:
+            what = "parameters" if self.parameters else next(
+                (w for w in ("frequencies", "modes", "frf", "groups", "static") if w in frames),
+                "residuals")
         if what == "parameters":
             rows = [{"name": k, **p.to_dict()} for k, p in self.parameters.items()]
             return pd.DataFrame(rows, columns=None if rows else ["name", "value", "std", "unit"])
+        if what in frames and what not in self.tables:
+            return pd.DataFrame(frames[what]())
         t = self.main_table if what == "residuals" else self.tables.get(what)
         if t is None:
-            raise KeyError(f"no table {what!r}; tables: {', '.join(self.tables) or 'none'}")
+            known = ["parameters", *(["residuals"] if self.tables else []), *self.tables, *frames]
+            raise KeyError(f"no table {what!r}; this result has: {', '.join(known)}")
         return pd.DataFrame(t.records())
+
+    def _frames(self) -> dict:
+        """name -> a function giving the rows of each data product this result holds."""
+        out = {}
+        ex = self.extra if isinstance(self.extra, dict) else {}
+        if isinstance(ex.get("frequencies"), list):
+            out["frequencies"] = lambda: [dict(r) for r in ex["frequencies"]]
+        if isinstance(ex.get("modes"), list):
+            out["modes"] = lambda: [{k: m.get(k) for k in ("index", "frequency_Hz",
+                                                          "damping_ratio", "kind")}
+                                    for m in ex["modes"]]
+        if any(k.startswith("frf_") for k in self.series):
+            out["frf"] = self._frf_rows
+        if self.groups:
+            out["groups"] = self._group_rows
+        if isinstance(ex.get("static"), dict):
+            out["static"] = lambda: [{"quantity": k, "value": v} for k, v in ex["static"].items()]
+        return out
+
+    def _frf_rows(self) -> list:
+        tension = {}
+        for fr in (self.extra.get("frfs", []) if isinstance(self.extra, dict) else []):
+            if isinstance(fr, dict):
+                tension[str(fr.get("sensor"))] = fr.get("tension_N")
+        for fr in self.artifacts.get("frfs", []) or []:
+            tension.setdefault(str(getattr(fr, "sensor", None) or "response"),
+                               getattr(fr, "tension_N", None))
+        rows = []
+        for key, ser in self.series.items():
+            if not key.startswith("frf_"):
+                continue
+            sensor = key[len("frf_"):]
+            f = np.asarray(ser["frequency_Hz"], float)
+            H = np.asarray(ser["H"], complex)
+            coh = ser.get("coherence")
+            for i in range(len(f)):
+                row = {"frequency_Hz": float(f[i]), "re": float(H[i].real),
+                       "im": float(H[i].imag), "tension_N": tension.get(sensor), "sensor": sensor}
+                if coh is not None:
+                    row["coherence"] = float(np.asarray(coh)[i])
+                rows.append(row)
+        return rows
+
+    def _group_rows(self) -> list:
+        rows = []
+        for g in self.groups:
+            row = {k: _py(v) for k, v in g.items() if k != "parameters"}
+            for n, p in (g.get("parameters") or {}).items():
+                if isinstance(p, Parameter):
+                    # a column name carries its unit (docs/data.md): frequency -> frequency_Hz
+                    col = f"{n}_{p.unit}" if p.unit in _SUFFIX_UNITS and not n.endswith(
+                        "_" + p.unit) else n
+                    row[col], row[f"{col}_std"] = p.value, p.std
+                    if p.unit and p.unit != "1" and col == n:
+                        row[f"{n}_unit"] = p.unit
+                else:
+                    row[n] = p
+            rows.append(row)
+        return rows
 
     def to_dict(self) -> dict:
         """The JSON object of docs/data.md ('Results on standard output')."""

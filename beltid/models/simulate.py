@@ -13,7 +13,7 @@ from beltid.errors import InputError
 from beltid.io.config import material
 from beltid.models.build import SimModel, build_model, default_force_point
 from beltid.models.free import run_free
-from beltid.models.solutions import frf_records, modes_json, run_frf, run_modes, run_static
+from beltid.models.solutions import run_frf, run_modes, run_static
 from beltid.result import FitResult
 
 
@@ -26,5 +26,4 @@ def simulate(solution, cfg, model="drive", **options) -> FitResult:
 
 
 __all__ = ["MODELS", "SOLUTIONS", "INTEGRATORS", "FRF_METHODS", "SimModel", "build_model", "material",
-           "default_force_point", "run_static", "run_modes", "run_free", "run_frf", "simulate",
-           "modes_json", "frf_records"]
+           "default_force_point", "run_static", "run_modes", "run_free", "run_frf", "simulate"]

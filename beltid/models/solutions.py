@@ -117,17 +117,6 @@ def _kinds():
     return KINDS
 
 
-def modes_json(result: FitResult) -> dict:
-    """The ``modes --format json`` object: span tension and the mode list (nothing else)."""
-    def num(x):  # strict JSON: a non-finite value (e.g. the damping of a zero-frequency mode) is null
-        return None if x is None or not math.isfinite(x) else float(x)
-
-    return {"span_tension_N": num(result.extra["span_tension_N"]),
-            "modes": [{"index": int(m["index"]), "frequency_Hz": num(m["frequency_Hz"]),
-                       "damping_ratio": num(m["damping_ratio"]), "kind": str(m["kind"])}
-                      for m in result.extra["modes"]]}
-
-
 def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, lines=None,
             method="linear", force_at_m=None, integrator="generalized-alpha", dt=None, t_end=None,
             force_rms_N=DEFAULT_FORCE_RMS_N, seed=0, **build) -> FitResult:
@@ -257,12 +246,3 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
                      "im": H[:, k].imag.tolist()})
     r.extra["frfs"] = frfs
     return r
-
-
-def frf_records(result: FitResult):
-    """(frequency_Hz, H, tension_N, sensor) per FRF of an frf result, in sensor order."""
-    out = []
-    for fr in result.extra["frfs"]:
-        ser = result.series[f"frf_{fr['sensor']}"]
-        out.append((np.asarray(ser["frequency_Hz"]), np.asarray(ser["H"]), fr["tension_N"], fr["sensor"]))
-    return out

@@ -110,7 +110,6 @@ def render_static(result, fmt) -> str:
 
 
 def render_modes(result, fmt) -> str:
-    from beltid.models.solutions import modes_json
 
     if fmt == "json":
         return json.dumps(modes_json(result), indent=2) + "\n"
@@ -207,7 +206,6 @@ def render_free(result, fmt) -> str:
 
 
 def render_frf(result, fmt) -> str:
-    from beltid.models.solutions import frf_records
     recs = frf_records(result)
     if fmt == "json":
         return to_json(result) + "\n"
@@ -274,3 +272,26 @@ def records_csv(result) -> str:
 def render_simulate(result, fmt: str) -> str:
     """The text of a simulate result in ``fmt`` (table, json or csv)."""
     return _RENDER[result.extra["solution"]](result, fmt)
+
+
+# ---- serialisation of simulate results (moved here from models/solutions.py: the writers'
+# business, not the models') ----
+
+def modes_json(result) -> dict:
+    """The ``modes --format json`` object: span tension and the mode list (nothing else)."""
+    def num(x):  # strict JSON: a non-finite value (e.g. the damping of a zero-frequency mode) is null
+        return None if x is None or not math.isfinite(x) else float(x)
+
+    return {"span_tension_N": num(result.extra["span_tension_N"]),
+            "modes": [{"index": int(m["index"]), "frequency_Hz": num(m["frequency_Hz"]),
+                       "damping_ratio": num(m["damping_ratio"]), "kind": str(m["kind"])}
+                      for m in result.extra["modes"]]}
+
+
+def frf_records(result):
+    """(frequency_Hz, H, tension_N, sensor) per FRF of an frf result, in sensor order."""
+    out = []
+    for fr in result.extra["frfs"]:
+        ser = result.series[f"frf_{fr['sensor']}"]
+        out.append((np.asarray(ser["frequency_Hz"]), np.asarray(ser["H"]), fr["tension_N"], fr["sensor"]))
+    return out
