@@ -6,21 +6,62 @@ import json
 
 import click
 
-from beltid.cli.options import guarded
+from beltid.cli.options import config_options, guarded
+
+
+def _context(cfg) -> dict:
+    """The rig as the effects' start and default hooks see it, from a loaded config."""
+    s = cfg.settings
+    return {"span_m": s.rig.center_distance_m, "rho_kg_m": s.belt.mass_per_length_kg_m,
+            "ribs": s.belt.ribs, "excitation_m": s.rig.excitation_position_m,
+            "transducer_mass_kg": s.rig.transducer_mass_kg,
+            "EI_per_rib": s.belt.EI_Nm2_per_rib, "model": "span"}
+
+
+def _starts(eff, ctx) -> dict:
+    """short name -> (value, how) of each parameter's start in a fit with this config: held at a
+    default (``held``), a start from the config (``config``) or the registry's own start."""
+    held = (eff.defaults(ctx) or {}) if eff.defaults is not None else {}
+    starts = (eff.starts(ctx) or {}) if eff.starts is not None else {}
+    out = {}
+    for p in eff.params:
+        if p.name in held:
+            out[p.name] = (float(held[p.name]), "held")
+        elif p.name in starts:
+            out[p.name] = (float(starts[p.name]), "config")
+        else:
+            out[p.name] = (float(p.start), "")
+    return out
 
 
 @click.command("effects")
 @click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table",
-              show_default=True)
+              show_default=True, help="table: one block per effect; json: the registry's "
+                                      "descriptions.")
+@config_options
 @guarded
-def command(fmt):
+def command(fmt, config_path, overrides):
     """List the model effects: name, source (built-in or plugin), models, parameters.
 
-    Third-party effects register through the entry-point group 'beltid.effects' of their own
-    package (see beltid/effects/registry.py and examples/effect-plugin/)."""
+    A parameter's start is the one a fit with the config (--config, --set; default the built-in
+    5PK1200 rig) begins from: "(config)" when it comes from the config (e.g. EI from
+    belt.EI_Nm2_per_rib, the added mass from rig.transducer_mass_kg), "held" when the fit keeps
+    it at that value unless it is given or set "free" (the added mass's position, at
+    rig.excitation_position_m). Third-party effects register through the entry-point group
+    'beltid.effects' of their own package (see beltid/effects/registry.py and
+    examples/effect-plugin/)."""
+    from beltid import api
     from beltid.effects.registry import EFFECTS
 
-    rows = [e.describe() for e in EFFECTS.values()]
+    ctx = _context(api.load_config(config_path, overrides))
+    rows = []
+    for e in EFFECTS.values():
+        d = e.describe()
+        st = _starts(e, ctx)
+        for p, q in zip(d["parameters"], e.params):
+            p["start"], how = st[q.name]
+            p["start_from"] = {"held": "held (config)", "config": "config"}.get(how, "registry")
+        rows.append(d)
     errors = list(EFFECTS.plugin_errors)
     for e in errors:
         click.echo(f"beltid: warning: {e}", err=True)
@@ -33,6 +74,9 @@ def command(fmt):
         click.echo(f"    {r['what']}")
         for p in r["parameters"]:
             lo, hi = p["plausible"]
-            click.echo(f"    {p['name']:<38} {p['unit']:<9} start {p['start']:<8g} bounds "
+            how = {"held (config)": "held at", "config": "start"}.get(p["start_from"], "start")
+            tag = " (config)" if p["start_from"] != "registry" else ""
+            start = f"{how} {p['start']:g}{tag}"
+            click.echo(f"    {p['name']:<38} {p['unit']:<9} {start:<24} bounds "
                        f"[{p['bounds'][0]:g}, {p['bounds'][1]:g}]  plausible [{lo:g}, {hi:g}]")
         click.echo(f"    missing, it looks like: {r['signature']}")

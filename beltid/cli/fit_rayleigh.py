@@ -28,7 +28,7 @@ from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis,
 @click.option("--segment-s", type=float, default=None,
               help="frf-time: Welch segment length (s); default: 6 lines per half-power band.")
 @click.option("--averages", type=int, default=None,
-              help="frf-time: Hann segments (50 %% overlap) per record (default 6).")
+              help="frf-time: Hann segments (50 % overlap) per record (default 6).")
 @click.option("--diagnose", is_flag=True,
               help="Refit with each candidate effect added and rank them (docs/model.md §5).")
 @common_options

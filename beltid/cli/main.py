@@ -33,14 +33,33 @@ _COMMANDS = [
 ]
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+#: The spellings of ``-v`` that count wherever they stand on the command line.
+_VERBOSE = {"-v": 1, "-vv": 2, "-vvv": 3, "--verbose": 1}
+
+
+class _Group(click.Group):
+    """The beltid group: ``-v``/``--verbose`` counts before the subcommand and after it alike
+    (``beltid fit-ei F -v``); everything after ``--`` is left as it is."""
+
+    def parse_args(self, ctx, args):
+        args = list(args)
+        end = args.index("--") if "--" in args else len(args)
+        moved = [a for a in args[:end] if a in _VERBOSE]
+        if moved:
+            args = moved + [a for a in args[:end] if a not in _VERBOSE] + args[end:]
+        return super().parse_args(ctx, args)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="beltid")
-@click.option("-v", "--verbose", count=True, help="More log output on standard error.")
+@click.option("-v", "--verbose", count=True,
+              help="More log output on standard error (-vv: debug); also after the subcommand.")
 def cli(verbose):
     """Identify belt material parameters (EA, cA, EI, damping) from laboratory measurements.
 
     Exit status: 0 success, 2 bad input, 3 fit/solver not converged, 1 internal error,
-    130 interrupted (Ctrl-C).
+    130 interrupted (Ctrl-C); `beltid batch` also 4: at least one job failed (the others are
+    stored).
     """
     # -v: INFO, -vv: DEBUG of beltid's modules (named), on standard error; data stays on stdout
     logging.basicConfig(level=max(logging.DEBUG, logging.WARNING - 10 * verbose), stream=sys.stderr,
