@@ -131,7 +131,8 @@ def plot_damping_surface(fit, ax=None):
     """Heat map of the damping surface, equation (12): loss factor eta(a, b) over the frequencies
     of the points above (y) and below (x) the natural frequency, in Hz; the pairs averaged (the
     diagonal, angles alike and not small) are marked. The colour range is centred on the estimate
-    (the surface grows without bound where the angles are small)."""
+    (the surface grows without bound where the angles are small) and starts at 0 at the lowest:
+    a loss factor is not negative, so no colour stands for a negative one."""
     if ax is None:
         fig = _new_figure(5.5, 4.5)
         ax = fig.subplots()
@@ -141,14 +142,15 @@ def plot_damping_surface(fit, ax=None):
     diag = np.asarray(fit.diagonal, bool)
     eta = float(fit.loss_factor)
     spread = max(float(fit.loss_factor_std), 0.05 * abs(eta), 1e-12)
-    vmin, vmax = eta - 4 * spread, eta + 4 * spread
+    vmin, vmax = max(0.0, eta - 4 * spread), eta + 4 * spread
     if S.size and fa.size > 0 and fb.size > 0:
         mesh = ax.pcolormesh(fb, fa, np.ma.masked_invalid(S), shading="nearest", cmap="viridis",
                              vmin=vmin, vmax=vmax)
         cb = fig.colorbar(mesh, ax=ax)
         cb.set_label("loss factor $\\eta$ (1), eq. (12)")
         ia, ib = np.nonzero(diag)
-        ax.plot(fb[ib], fa[ia], ".", color="w", ms=3, mec="k", mew=0.3,
+        # white discs with a black edge: visible on every colour of the map
+        ax.plot(fb[ib], fa[ia], "o", color="w", ms=5, mec="k", mew=0.9,
                 label=f"pairs averaged ({diag.sum()})")
         ax.legend(fontsize="x-small", loc="upper right")
     ax.set_xlabel("frequency of the point below $f_r$ (Hz)")

@@ -6,8 +6,21 @@ uncertainties does not, and the panel says so) and the joint value with its 1-si
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from beltid.report.figures import new_figure, save
+
+
+def _trim_ends(t, env, fit):
+    """The Hilbert envelope without its end effects: the transform of a finite record is wrong
+    over about one oscillation period at each end (the spikes of an analytic signal that starts
+    and stops abruptly), so one period -- from the fit's zero crossings -- is left out there."""
+    crossings = np.count_nonzero(np.diff(np.signbit(fit)))
+    n = len(t)
+    per = int(np.ceil(2 * n / crossings)) if crossings >= 2 else max(1, n // 20)
+    keep = np.zeros(n, bool)
+    keep[per:n - per] = True
+    return np.where(keep, env, np.nan)
 
 
 def _per_specimen_panel(ax, result, name, color):
@@ -31,6 +44,11 @@ def _per_specimen_panel(ax, result, name, color):
         ax.fill_between(xs, p.value - p.std, p.value + p.std, color="0.25", alpha=0.15, lw=0,
                         label=f"joint ± 1σ ({p.std:.2g} {p.unit})")
     ax.set_xlim(*xs)
+    # plain numbers on both axes: one specimen (or nearly equal values) would otherwise get an
+    # offset text such as +2.26e4 that a reader must add to every tick
+    ax.ticklabel_format(axis="both", style="plain", useOffset=False)
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.yaxis.set_major_locator(MaxNLocator(6))
     ax.set_xlabel("specimen length (m)")
     ax.set_ylabel(f"{name} ({p.unit})")
     ax.grid(True, alpha=0.3)
@@ -56,7 +74,9 @@ def plot_longitudinal(result, path=None):
         y, fit = (np.asarray(d["signal"]) - offset) / a0, (np.asarray(d["fit"]) - offset) / a0
         ax.plot(t, y, ".", ms=1.5, color="0.5", label="measured")
         ax.plot(t, fit, "-", lw=0.8, color="C0", label="damped-sinusoid fit")
-        ax.plot(t, env / a0, "-", lw=0.8, color="C1", label="Hilbert envelope")
+        env = _trim_ends(t, env, fit)
+        ax.plot(t, env / a0, "-", lw=0.8, color="C1",
+                label="Hilbert envelope (one period left out at each end)")
         ax.plot(t, -env / a0, "-", lw=0.8, color="C1")
         ax.set_ylabel("signal / amplitude (1)")
         ax.set_title(f"{d.get('_name', f'decay {i}')}: signal less its offset, divided by the "

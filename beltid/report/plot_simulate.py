@@ -79,9 +79,13 @@ def plot_modes(result, path=None) -> Figure:
     n = min(len(md["frequency_Hz"]), _MAX_SHAPES)
     s = np.asarray(ms["s_m"])
     bounds = np.asarray(ms.get("region_bounds_m", []), float)
-    fig = _figure(8.0, 1.55 * n + 0.9)
+    fig = _figure(8.0, 1.55 * n + 1.2)
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    regions = _regions(bounds, float(s[-1]) if s.size else 0.0)
     for k, ax in enumerate(axes):
+        for name, a, b in regions:
+            if "pulley" in name:      # the wrap on a pulley, shaded in every panel
+                ax.axvspan(a, b, color="0.9", lw=0, zorder=0)
         ax.plot(s, ms[f"transverse_{k + 1}"], lw=1.1, color="C0", label="transverse")
         ax.plot(s, ms[f"longitudinal_{k + 1}"], lw=1.0, ls="--", color="C1", label="longitudinal")
         for b in bounds:
@@ -93,14 +97,35 @@ def plot_modes(result, path=None) -> Figure:
                      f"$\\xi$ = {md['damping_ratio'][k]:.3g}, {md['kind'][k]}",
                      fontsize="small", loc="left")
     axes[0].legend(fontsize="x-small", loc="upper right", ncol=2)
-    label = ("path coordinate along the belt from the left tangent point (m)"
-             if bounds.size > 2 else "position along the belt (m)")
+    if regions:       # the spans and pulleys named along the top of the first panel
+        top = axes[0].secondary_xaxis("top")
+        top.set_xticks([(a + b) / 2 for _, a, b in regions], [r[0] for r in regions],
+                       fontsize="small")
+        top.tick_params(length=0)
+    label = ("path coordinate along the belt from the left tangent point (m); shaded: wrap "
+             "on a pulley" if bounds.size > 2 else
+             "position along the span from its left end (m); pinned at both ends")
     axes[-1].set_xlabel(label)
     more = len(md["frequency_Hz"]) - n
     fig.suptitle(_title(result) + (f" (first {n} of {n + more} modes)" if more > 0 else ""))
     if path is not None:
         fig.savefig(str(path), dpi=120)
     return fig
+
+
+def _regions(bounds, end) -> list:
+    """(name, start, end) of the belt's regions along the path coordinate of a drive (bounds:
+    upper span start/end, lower span start/end, m); [] for a span."""
+    b = list(bounds)
+    if len(b) != 4:
+        return []
+    out = []
+    if b[0] > 1e-9:
+        out.append(("left pulley", 0.0, b[0]))
+    out += [("upper span", b[0], b[1]), ("right pulley", b[1], b[2]), ("lower span", b[2], b[3])]
+    if end - b[3] > 1e-9:
+        out.append(("left pulley", b[3], end))
+    return out
 
 
 def plot_free(result, path=None) -> Figure:
