@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 
 import click
-import numpy as np
 
 from beltid.cli.options import check_plot_path, guarded
 from beltid.errors import InputError
@@ -16,13 +15,6 @@ from beltid.errors import InputError
 
 def _inputs(run):
     return tuple(sorted(str(f.get("sha256")) for f in run["attrs"].get("input_files", [])))
-
-
-def _summary(run):
-    a = run["attrs"]
-    return {"run_id": run["run_id"], "command": a.get("command"), "model": a.get("model"),
-            "effects": list(a.get("effects", [])), "rms_residual": float(a.get("rms_residual", np.nan)),
-            "rms_unit": a.get("rms_unit", "")}
 
 
 def default_pair(store):
@@ -51,17 +43,15 @@ def default_pair(store):
 def command(store, run_a, run_b, fmt, plot_path):
     """Compare RUN_A and RUN_B of STORE (default: the last two runs of the same command on the
     same data): parameters, RMS, residuals per point."""
-    from beltid.report.stored_run import residual_points
+    from beltid.report.stored_run import comparison
     from beltid.store import read_run
 
     check_plot_path(plot_path)
     if (run_a is None) != (run_b is None):
         raise InputError("give both RUN_A and RUN_B, or neither", column="RUN_B")
     a, b = (read_run(store, run_a), read_run(store, run_b)) if run_a else default_pair(store)
-    pts = residual_points(a, b)
-    names = list(dict.fromkeys(list(a["parameters"]) + list(b["parameters"])))
-    params = {n: {"a": a["parameters"].get(n), "b": b["parameters"].get(n)} for n in names}
-    cmp = {"runs": [_summary(a), _summary(b)], "parameters": params, **pts}
+    cmp = comparison(a, b)
+    params = cmp["parameters"]
     if plot_path:
         from beltid.report.plot_compare import plot_compare
 

@@ -59,7 +59,7 @@ def plot_history(runs, path, diagnoses=None):
     units = list(dict.fromkeys(str(runs[i].get("rms_unit", "")) for i in shown)) or ["1"]
     n = len(units)
     longest = max((len(labels[i]) for i in shown), default=10)
-    fig = new_figure(WIDTH_IN, 1.4 + 2.2 * n + 0.045 * min(longest, 60))
+    fig = new_figure(WIDTH_IN, 1.4 + 2.2 * n + 0.075 * min(longest, 60))
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     number = np.arange(1, len(runs) + 1)
     notes = []
@@ -104,8 +104,9 @@ def plot_history(runs, path, diagnoses=None):
     axes[-1].set_xlim(0.4, len(runs) + 0.8)
     # each run's step (what it added against the previous run of its command) is its tick label
     ticks = shown if len(shown) <= 40 else shown[:: math.ceil(len(shown) / 40)]
+    # upright (90 degrees): rotated labels of neighbouring runs never run into each other
     axes[-1].set_xticks(number[ticks], [f"{number[i]}: {labels[i]}" for i in ticks],
-                        rotation=30, ha="right", rotation_mode="anchor", fontsize=7)
+                        rotation=90, fontsize=7)
     axes[0].set_title("model error run by run (x: candidate effects of a --diagnose run, "
                       "*: one that explains the data)", fontsize=9)
     skipped = len(runs) - len(shown)

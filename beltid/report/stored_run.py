@@ -184,3 +184,21 @@ def residual_points(a: dict, b: dict) -> dict:
                residual_a=[float(ta.residual[i]) for i, _ in common],
                residual_b=[float(rb[j]) for _, j in common])
     return {"table": ta.name, "quantity": ta.quantity, "unit": ta.unit, "points": out}
+
+
+def _summary(run):
+    a = run["attrs"]
+    return {"run_id": run["run_id"], "command": a.get("command"), "model": a.get("model"),
+            "effects": list(a.get("effects", [])),
+            "rms_residual": float(a.get("rms_residual", np.nan)),
+            "rms_unit": a.get("rms_unit", "")}
+
+
+def comparison(a: dict, b: dict) -> dict:
+    """What ``beltid compare`` shows of two stored runs: ``{"runs": [summary a, summary b],
+    "parameters": {name: {"a", "b"}}, "table", "quantity", "unit", "points"}`` (the points of
+    :func:`residual_points`)."""
+    pts = residual_points(a, b)
+    names = list(dict.fromkeys(list(a["parameters"]) + list(b["parameters"])))
+    params = {n: {"a": a["parameters"].get(n), "b": b["parameters"].get(n)} for n in names}
+    return {"runs": [_summary(a), _summary(b)], "parameters": params, **pts}
