@@ -93,11 +93,25 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     def fun(x):
         return (data - predict(x)) * w
 
-    res = optimize.least_squares(fun, x0, bounds=(lower, upper),
-                                 x_scale=x_scale if x_scale is not None else "jac",
-                                 **_tolerances(tol), max_nfev=max_nfev,
-                                 diff_step=diff_step, method=method,
-                                 jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
+    try:
+        res = optimize.least_squares(fun, x0, bounds=(lower, upper),
+                                     x_scale=x_scale if x_scale is not None else "jac",
+                                     **_tolerances(tol), max_nfev=max_nfev,
+                                     diff_step=diff_step, method=method,
+                                     jac="2-point" if jac is None else
+                                     (lambda x: -jac(x) * w[:, None]))
+    except ValueError as exc:
+        if "not finite in the initial point" not in str(exc):
+            raise
+        # the model has no value at the start (e.g. a held tension offset that makes a span
+        # force negative): bad input, not a failed fit
+        from beltid.errors import InputError
+
+        start = ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, x0))
+        raise InputError(f"the model gives no finite prediction at the start values ({start}) "
+                         "for some data points: a value held fixed (an effect's --set value, a "
+                         "config value) makes the model meaningless there, e.g. a span force "
+                         "F + dF <= 0 at the lowest tension") from None
     J = res.jac
     r_w = res.fun
     n, p = len(data), len(x0)
