@@ -139,7 +139,7 @@ def test_bad_input_exit_2_naming_the_file(tmp_path, resp):
     for args, needle in [
         ((resp,), "needs the span force"),
         ((resp, "--tension-N", 198, "--tension-N", 297), "--tension-N given 2 times"),
-        ((resp, "--tension-N", -5), "must be positive"),
+        ((resp, "--tension-N", -5), "-5.0 is outside its range [0.001, 1e6] N"),
         ((resp, "--tension-N", 198, "--sensor", "sixth"), "disp_sixth_m"),
         ((resp, "--tension-N", 198, "--fmin", 100, "--fmax", 50), "--fmax"),
         ((resp, "--tension-N", 198, "--fmax", 1e5), "Nyquist"),
