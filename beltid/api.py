@@ -108,7 +108,7 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
     check_arguments(length_m=_seq(length_m), mass_kg=_seq(mass_kg), ribs=ribs)
     files = _seq(files)
     cfg = load_config(config, set)
-    eff = resolve_effects("belt-weight", tuple(effects), cfg.get("effects"))
+    eff = resolve_effects("belt-weight", tuple(effects), cfg.settings.effects_table())
     entries = []  # (path, length, mass)
     if manifest:
         top, specs = read_manifest(manifest)
@@ -162,7 +162,7 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
         if len(table_ribs) > 1:
             raise InputError(f"modal tables disagree on the number of ribs ({sorted(table_ribs)}); "
                              "give --ribs", column="ribs")
-        ribs = table_ribs.pop() if table_ribs else cfg["belt"]["ribs"]
+        ribs = table_ribs.pop() if table_ribs else cfg.settings.belt.ribs
     elif table_ribs and table_ribs != {ribs}:
         raise InputError(f"--ribs {ribs} disagrees with the modal table's ribs {sorted(table_ribs)}",
                          column="ribs")
@@ -614,7 +614,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
         cfg = Config(copy.deepcopy(dict(cfg)), cfg.text, cfg.source)   # never the caller's
         got, prov = _material_from_store(cfg, from_store, set)
         sources.update(got)
-    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    eff = resolve_effects(model, tuple(effects), cfg.settings.effects_table())
     tb = read_csv(damping)
     table = read_damping(damping, table=tb)
     _log.info("fit-rayleigh: %d point(s) from %s, model %s, method %s, effects %s", len(table),
@@ -622,7 +622,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     result = run_fit_rayleigh(table, cfg, model=model, method=method, effects=eff,
                               elements=elements, jobs=jobs, diagnose=diagnose, lines=tb.lines,
                               segment_s=segment_s, averages=averages)
-    result.extra["material_source"] = {p: {"value_per_rib": float(cfg["belt"][k]),
+    result.extra["material_source"] = {p: {"value_per_rib": float(getattr(cfg.settings.belt, k)),
                                            "source": sources[p]} for p, k in _STORE_MATERIAL.items()}
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
@@ -719,7 +719,7 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
 
     cfg = load_config(config, set)
     check_arguments(elements=elements, jobs=jobs)
-    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    eff = resolve_effects(model, tuple(effects), cfg.settings.effects_table())
     items = frfs if isinstance(frfs, list) and not all(isinstance(x, FRF) for x in frfs) else [frfs]
     records, lines = [], []
     for item in items:

@@ -193,6 +193,10 @@ class Settings:
     simulator: Simulator
     effects: Mapping = field(default_factory=lambda: MappingProxyType({}))
 
+    def effects_table(self) -> dict:
+        """The effects as plain nested dicts {name: {parameter: value}} (a copy)."""
+        return {name: dict(given) for name, given in self.effects.items()}
+
     def drive_options(self) -> dict:
         """Keyword arguments of :func:`beltid.ancf.build_drive` for the rig and simulator
         settings (lengths m, inertia kg m^2, slider mass kg)."""

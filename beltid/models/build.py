@@ -33,7 +33,7 @@ import numpy as np
 from beltid.defaults import (DEFAULT_FORCE_FRACTION, DEFAULT_SPECIMEN_LENGTH_M,  # noqa: F401
                              DEFAULT_SPECIMEN_MASS_KG, DEFAULT_TENSION_N, END_ZONE_FRACTION, MODELS)
 from beltid.errors import InputError
-from beltid.io.config import drive_rig_options, flag, material, number
+from beltid.io.config import drive_rig_options, flag, material, number, settings_of
 from beltid.effects import EffectSet, get_effect
 from beltid.result import FitResult
 
@@ -138,7 +138,7 @@ def _check_model(model):
 
 def _check_elements(elements, cfg):
     if elements is None:
-        elements = cfg["simulator"].get("elements")
+        elements = settings_of(cfg).simulator.elements
         where = "config simulator.elements"
     else:
         where = "--elements"
@@ -163,7 +163,7 @@ def _resolve_effects(cfg, model, cli_effects, warnings):
     """name -> values (dict) of the effects in the simulation (config [effects] + --effect)."""
     from beltid.effects import resolve_effects
 
-    eff = resolve_effects(model, tuple(cli_effects or ()), cfg.get("effects"))
+    eff = resolve_effects(model, tuple(cli_effects or ()), settings_of(cfg).effects_table())
     for name, vals in eff.items():
         for k, v in (vals or {}).items():
             if isinstance(v, str):
@@ -324,10 +324,7 @@ def build_model(cfg, model="drive", *, tension_N=None, elements=None, effects=()
                                  f"[0, {span_L:.6g}] m or negative")
             masses.append((float(x_p), float(m_p)))
         warnings += es.warnings()
-        pairs = cfg["simulator"].get("mode_pairs", "weighted")
-        if pairs not in ("weighted", "dominant"):
-            raise InputError(f"config simulator.mode_pairs must be 'weighted' or 'dominant', got {pairs!r}")
-        settings["mode_pairs"] = pairs
+        settings["mode_pairs"] = settings_of(cfg).simulator.mode_pairs   # validated there
     if model != "belt-weight" and (length_m is not None or mass_kg is not None):
         warnings.append("--length-m/--mass-kg apply to --model belt-weight only; ignored")
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from beltid.errors import InputError
 from beltid.executor import Executor
+from beltid.io.config import settings_of
 
 
 def drive_options(cfg, elements=None) -> dict:
@@ -32,7 +33,7 @@ def drive_options(cfg, elements=None) -> dict:
     (:func:`beltid.io.config.drive_rig_options`); EI is the fit's parameter."""
     from beltid.io.config import drive_rig_options, material
 
-    n = int(elements if elements is not None else cfg["simulator"]["elements"])
+    n = int(elements if elements is not None else settings_of(cfg).simulator.elements)
     if n < 8:
         raise InputError(f"the drive needs at least 8 belt elements, got {n}", column="--elements")
     mat = material(cfg)
@@ -131,7 +132,7 @@ def start_pool(cfg, jobs, elements=None, desc="drive model"):
     import scipy.sparse.linalg  # noqa: F401
 
     warm = partial(warm_up_worker, drive_options(cfg, elements),
-                   str(cfg["simulator"].get("mode_pairs", "weighted")))
+                   settings_of(cfg).simulator.mode_pairs)
     return Executor(jobs, desc=desc, warm_up=warm).start()
 
 
@@ -196,7 +197,7 @@ class DriveFrequencySolver:
         if lattice is not None and not (lattice == 0 or 1e-4 <= lattice <= 0.5):
             raise InputError(f"drive lattice ratio must be 0 (off) or in [1e-4, 0.5], got {lattice!r}")
         self.options = drive_options(cfg, elements)
-        self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
+        self.pairs = settings_of(cfg).simulator.mode_pairs
         self.executor = executor if executor is not None else Executor(jobs, desc="drive model")
         self._own_executor = executor is None
         self.lattice = float(lattice) if lattice else 0.0

@@ -150,7 +150,9 @@ class DriveDampingModel(TransducerEffects):
 
     def __init__(self, cfg, *, EI, transducer=(0.0, 0.0), elements=None, jobs=1):
         self.options = drive_options(cfg, elements)
-        self.pairs = str(cfg["simulator"].get("mode_pairs", "weighted"))
+        from beltid.io.config import settings_of
+
+        self.pairs = settings_of(cfg).simulator.mode_pairs
         self.EI = float(EI)
         self.transducer = (float(transducer[0]), float(transducer[1]))
         self.executor = Executor(jobs, desc="drive damping")
