@@ -25,10 +25,19 @@ import os
 
 from beltid.errors import ConvergenceError, InputError
 
+
+def check_arguments(**values):
+    """:func:`beltid.io.settings.check_arguments` (imported on first use: ``import beltid``
+    stays fast)."""
+    from beltid.io.settings import check_arguments as _check
+
+    _check(**values)
+
 _log = logging.getLogger(__name__)
 
 __all__ = ["fit_longitudinal", "fit_ei", "frequencies", "frf", "circle_fit", "simulate",
-           "load_config", "fit_rayleigh", "fit_frf", "discover", "new_effect_package"]
+           "load_config", "fit_rayleigh", "fit_frf", "discover", "new_effect_package",
+           "diagnose"]
 
 TWO_PI = 6.283185307179586
 
@@ -36,19 +45,25 @@ TWO_PI = 6.283185307179586
 def load_config(config=None, set=()):
     """The rig/belt config: defaults (:mod:`beltid.defaults`), a TOML file ``config`` (path) and
     ``set`` overrides ``"section.key=value"`` (docs/data.md 'Rig and belt description'). A config
-    object already loaded is returned as it is (with ``set`` applied to a copy)."""
+    object already loaded is returned as it is (with ``set`` applied to a copy). Every value is
+    validated here, at the edge (:mod:`beltid.io.settings`; the effects' values against the
+    effect registry, :mod:`beltid.effects.values`): a wrong type or a value outside its
+    documented range is an InputError naming the key, its range and where the value came from.
+    ``cfg.settings`` is the typed config (frozen ``belt``, ``rig``, ``simulator``)."""
+    from beltid.effects.values import check_given
     from beltid.io.config import Config, apply_overrides
     from beltid.io.config import load_config as _load
 
     if isinstance(config, Config):
-        if not set:
-            return config
         import copy
 
-        c = Config(copy.deepcopy(dict(config)), config.text, config.source)
+        c = Config(copy.deepcopy(dict(config)), config.text, config.source, config.origins)
         apply_overrides(c, list(set))
-        return c
-    return _load(config, list(set))
+    else:
+        c = _load(config, list(set))
+    s = c.settings
+    check_given(s.effects, s.rig.center_distance_m, c.origins)
+    return c
 
 
 def _seq(x):
@@ -91,9 +106,10 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
     from beltid.io import detect_kind, read_csv, read_decay, read_manifest, read_modal
     from beltid.signal.decay import fit_decay
 
+    check_arguments(length_m=_seq(length_m), mass_kg=_seq(mass_kg), ribs=ribs)
     files = _seq(files)
     cfg = load_config(config, set)
-    eff = resolve_effects("belt-weight", tuple(effects), cfg.get("effects"))
+    eff = resolve_effects("belt-weight", tuple(effects), cfg.settings.effects_table())
     entries = []  # (path, length, mass)
     if manifest:
         top, specs = read_manifest(manifest)
@@ -147,7 +163,7 @@ def fit_longitudinal(files=(), *, manifest=None, length_m=(), mass_kg=(), ribs=N
         if len(table_ribs) > 1:
             raise InputError(f"modal tables disagree on the number of ribs ({sorted(table_ribs)}); "
                              "give --ribs", column="ribs")
-        ribs = table_ribs.pop() if table_ribs else cfg["belt"]["ribs"]
+        ribs = table_ribs.pop() if table_ribs else cfg.settings.belt.ribs
     elif table_ribs and table_ribs != {ribs}:
         raise InputError(f"--ribs {ribs} disagrees with the modal table's ribs {sorted(table_ribs)}",
                          column="ribs")
@@ -311,6 +327,8 @@ def frequencies(records, *, tension_N=(), manifest=None, n_modes=None, fmin=None
     from beltid.io.types import TimeSeries
     from beltid.signal import extract_frequencies, frequencies_result
 
+    check_arguments(tension_N=_seq(tension_N), n_modes=n_modes, fmin=fmin, fmax=fmax,
+                    t_start=t_start, p_false_alarm=p_false_alarm)
     records = _seq(records)
     if fmin is not None and fmin < 0:
         raise InputError(f"--fmin must not be negative, got {fmin:g}", column="--fmin")
@@ -395,6 +413,9 @@ def simulate(solution, *, model="drive", config=None, set=(), **options):
     in :func:`fit_longitudinal`."""
     from beltid.models.simulate import simulate as _simulate
 
+    from beltid.io.settings import ARGUMENTS
+
+    check_arguments(**{k: v for k, v in options.items() if k in ARGUMENTS})
     cfg = load_config(config, set)
     _log.info("simulate %s: model %s, options %s", solution, model, options)
     result = _simulate(solution, cfg, model, **options)
@@ -410,7 +431,11 @@ def _frfs(frf, *, kind=None, tension_N=None):
     from beltid.io import read_frf
     from beltid.io.types import FRF
 
-    if isinstance(frf, FRF):
+    from beltid.result import FitResult
+
+    if isinstance(frf, FitResult):
+        frfs = _frfs_of_result(frf)
+    elif isinstance(frf, FRF):
         frfs = [frf]
     elif isinstance(frf, list) and frf and all(isinstance(x, FRF) for x in frf):
         frfs = list(frf)
@@ -434,12 +459,35 @@ def _frfs(frf, *, kind=None, tension_N=None):
     return frfs
 
 
+def _frfs_of_result(result):
+    """The FRFs of a result of :func:`frf` or ``simulate("frf")`` (receptance, m/N)."""
+    from beltid.io.types import FRF
+
+    got = [fr for fr in result.artifacts.get("frfs", []) or [] if isinstance(fr, FRF)]
+    if got:
+        return got
+    rows = result.to_frame("frf") if any(k.startswith("frf_") for k in result.series) else None
+    if rows is None or rows.empty:
+        raise InputError(f"the {result.command} result holds no FRF (give the result of "
+                         "beltid.frf(...) or beltid.simulate('frf', ...))", param="frf")
+    out = []
+    for sensor, grp in rows.groupby("sensor", sort=False):
+        F = grp["tension_N"].iloc[0]
+        out.append(FRF(grp["frequency_Hz"].to_numpy(float),
+                       grp["re"].to_numpy(float) + 1j * grp["im"].to_numpy(float), "receptance",
+                       None if F is None or F != F else float(F), str(sensor),
+                       grp["coherence"].to_numpy(float) if "coherence" in grp else None,
+                       f"<{result.command} result>"))
+    return out
+
+
 def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coherence=None,
                tension_N=None, kind=None, numbering=None, config=None, set=()):
     """Natural frequency, loss factor, damping ratio and modal constant of each mode of each FRF
     by circle fit (docs/model.md §4.3, equation (12)). ``bands``: [(f_lo, f_hi)] in Hz or
     ``"lo:hi"`` strings (default: automatic peak search, ``n_modes`` peaks). ``frf``: a path (frf
-    table, UFF 58), DataFrame, FRF object(s) or ``(frequency_Hz, H)`` arrays; ``damping``:
+    table, UFF 58), DataFrame, FRF object(s), ``(frequency_Hz, H)`` arrays, or the result of
+    :func:`frf` or ``simulate("frf")``; ``damping``:
     ``hysteretic`` (receptance circle) or ``viscous`` (mobility circle); ``min_coherence``: leave
     out lines of lower coherence; ``tension_N``: for FRFs that carry none; ``kind``: UFF FRF kind
     when the file does not say; ``numbering``: mode numbers of automatic peaks, ``model`` (the
@@ -452,6 +500,7 @@ def circle_fit(frf, *, bands=None, n_modes=None, damping="hysteretic", min_coher
     from beltid.signal.circle_fit import circle_fit as _fit
     from beltid.signal.circle_fit import circle_fit_result, parse_band
 
+    check_arguments(tension_N=tension_N, n_modes=n_modes, min_coherence=min_coherence)
     band_list = None
     if bands:
         band_list = [parse_band(b) if isinstance(b, str) else (float(b[0]), float(b[1]))
@@ -491,6 +540,7 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
     from beltid.result import FitResult
     from beltid.signal.h1 import frf_from_timeseries, welch_settings
 
+    check_arguments(tension_N=tension_N, segment_s=segment_s, overlap=overlap, f_max_Hz=f_max_Hz)
     ts = record if isinstance(record, TimeSeries) else read_timeseries(
         record, required=("time_s", "force_N"), tension_N=tension_N, need_sensors=False)
     if tension_N is not None and ts.tension_N is None:
@@ -518,6 +568,25 @@ def frf(record, *, tension_N=None, sensors=None, estimator="h1", segment_s=None,
         r.series[f"frf_{fr.sensor or 'response'}"] = ser
     r.artifacts.update(frfs=frfs, welch=st)
     return r
+
+
+#: The fitting operations :func:`diagnose` runs, by command name.
+_FITS = {"fit-ei": "fit_ei", "fit-longitudinal": "fit_longitudinal", "fit-rayleigh": "fit_rayleigh",
+         "fit-frf": "fit_frf"}
+
+
+def diagnose(data, *, fit="fit-ei", **options):
+    """Fit ``data`` with the operation ``fit`` (``"fit-ei"``, ``"fit-longitudinal"``,
+    ``"fit-rayleigh"``, ``"fit-frf"``; its keyword ``options``, e.g. ``model="span"``,
+    ``set=[...]``, ``effects=[...]``) and refit with each candidate effect of docs/model.md §5
+    added: the result of the fit, with the verdict (``adequate`` | ``missing-effect`` |
+    ``unexplained``), the ranking and the advice in ``result.extra["diagnosis"]`` (what
+    ``beltid diagnose`` and ``--diagnose`` print)."""
+    if fit not in _FITS:
+        raise InputError(f"unknown fit {fit!r}; choose one of {', '.join(_FITS)}", param="fit")
+    if "diagnose" in options:
+        raise InputError("diagnose() always diagnoses; leave out diagnose=", param="diagnose")
+    return globals()[_FITS[fit]](data, diagnose=True, **options)
 
 
 #: Belt material values a Rayleigh fit can take from a result store: parameter -> config key.
@@ -598,6 +667,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     from beltid.identify.rayleigh import run_fit_rayleigh
     from beltid.io import read_damping, read_csv
 
+    check_arguments(elements=elements, jobs=jobs, segment_s=segment_s, averages=averages)
     cfg = load_config(config, set)
     set = list(set)
     sources = {p: (f"--set belt.{k}" if any(o.split("=", 1)[0].strip() == f"belt.{k}" for o in set)
@@ -611,7 +681,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
         cfg = Config(copy.deepcopy(dict(cfg)), cfg.text, cfg.source)   # never the caller's
         got, prov = _material_from_store(cfg, from_store, set)
         sources.update(got)
-    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    eff = resolve_effects(model, tuple(effects), cfg.settings.effects_table())
     tb = read_csv(damping)
     table = read_damping(damping, table=tb)
     _log.info("fit-rayleigh: %d point(s) from %s, model %s, method %s, effects %s", len(table),
@@ -619,7 +689,7 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     result = run_fit_rayleigh(table, cfg, model=model, method=method, effects=eff,
                               elements=elements, jobs=jobs, diagnose=diagnose, lines=tb.lines,
                               segment_s=segment_s, averages=averages)
-    result.extra["material_source"] = {p: {"value_per_rib": float(cfg["belt"][k]),
+    result.extra["material_source"] = {p: {"value_per_rib": float(getattr(cfg.settings.belt, k)),
                                            "source": sources[p]} for p, k in _STORE_MATERIAL.items()}
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
@@ -717,7 +787,8 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     from beltid.io.types import FRF
 
     cfg = load_config(config, set)
-    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    check_arguments(elements=elements, jobs=jobs)
+    eff = resolve_effects(model, tuple(effects), cfg.settings.effects_table())
     items = frfs if isinstance(frfs, list) and not all(isinstance(x, FRF) for x in frfs) else [frfs]
     records, lines = [], []
     for item in items:
@@ -850,3 +921,46 @@ def new_effect_package(name, discovery, *, term=None, output=None, source=None):
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return str(out)
+
+
+# ---- errors that speak of parameters: the API's words, not the command line's -------------------
+
+def _speaks_parameters(fn):
+    """``fn`` whose InputErrors name its parameters (``model``, ``tension_N``) where the code
+    below speaks of command-line options (``option '--model'``, ``--tension-N``), unless the
+    command line is running it (:data:`beltid.errors.CLI`)."""
+    import functools
+    import inspect
+    import re
+
+    from beltid.errors import CLI, option_name
+
+    names = {option_name(p): p for p in inspect.signature(fn).parameters}
+    pattern = re.compile(r"(option ')?(?<![\w-])(--[a-zA-Z][a-zA-Z0-9]*(?:-[a-zA-Z0-9]+)*)(')?")
+
+    def word(m):
+        p = names.get(m.group(2))
+        if p is None:
+            return m.group(0)
+        return f"parameter '{p}'" if m.group(1) and m.group(3) else \
+            f"{m.group(1) or ''}{p}{m.group(3) or ''}"
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        token = CLI.set(False) if not CLI.get() else None
+        try:
+            return fn(*args, **kwargs)
+        except InputError as exc:
+            if token is not None and exc.args and isinstance(exc.args[0], str):
+                exc.args = (pattern.sub(word, exc.args[0]),) + exc.args[1:]
+            raise
+        finally:
+            if token is not None:
+                CLI.reset(token)
+
+    return wrapper
+
+
+for _name in __all__:
+    globals()[_name] = _speaks_parameters(globals()[_name])
+del _name

@@ -157,7 +157,20 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
               **_tolerances(tol), max_nfev=max_nfev, diff_step=diff_step, method=method,
               jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
     n, p = len(data), len(x0)
-    res = optimize.least_squares(fun, x0, **kw)
+    try:
+        res = optimize.least_squares(fun, x0, **kw)
+    except ValueError as exc:
+        if "not finite in the initial point" not in str(exc):
+            raise
+        # the model has no value at the start (e.g. a held tension offset that makes a span
+        # force negative): bad input, not a failed fit
+        from beltid.errors import InputError
+
+        start = ", ".join(f"{nm} = {v:.4g}" for nm, v in zip(names, x0))
+        raise InputError(f"the model gives no finite prediction at the start values ({start}) "
+                         "for some data points: a value held fixed (an effect's --set value, a "
+                         "config value) makes the model meaningless there, e.g. a span force "
+                         "F + dF <= 0 at the lowest tension") from None
     nfev = int(res.nfev)
 
     typ = None if isinstance(kw["x_scale"], str) else kw["x_scale"]
