@@ -1,7 +1,8 @@
 """beltid: identification of flexible-belt material parameters with an ANCF belt-drive model inside.
 
 The Python API (:mod:`beltid.api`): ``beltid.fit_longitudinal``, ``beltid.fit_ei``,
-``beltid.fit_rayleigh``, ``beltid.fit_frf``, ``beltid.diagnose``, ``beltid.frequencies``,
+``beltid.fit_rayleigh``, ``beltid.fit_frf``, ``beltid.diagnose``, ``beltid.discover``,
+``beltid.new_effect_package``, ``beltid.frequencies``,
 ``beltid.frf``, ``beltid.circle_fit``, ``beltid.simulate`` take paths, DataFrames or arrays and
 return a :class:`beltid.result.FitResult` (``.to_frame()``, ``.to_dict()``);
 ``beltid.load_config`` the typed, validated config. Bad input raises
@@ -18,10 +19,11 @@ if _sys.argv and _sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] in ("beltid"
     _install_sigint()
 
 from beltid._version import __version__  # noqa: E402
-from beltid.api import (circle_fit, diagnose, fit_ei, fit_frf, fit_longitudinal,  # noqa: E402
-                        fit_rayleigh, frequencies, frf, load_config, simulate)
+from beltid.api import (circle_fit, diagnose, discover, fit_ei, fit_frf,  # noqa: E402
+                        fit_longitudinal, fit_rayleigh, frequencies, frf, load_config,
+                        new_effect_package, simulate)
 from beltid.errors import BeltidError, ConvergenceError, InputError  # noqa: E402
 
 __all__ = ["__version__", "fit_longitudinal", "fit_ei", "fit_rayleigh", "fit_frf", "diagnose",
-           "frequencies", "frf", "circle_fit", "simulate", "load_config", "InputError",
+           "discover", "new_effect_package", "frequencies", "frf", "circle_fit", "simulate", "load_config", "InputError",
            "ConvergenceError", "BeltidError"]

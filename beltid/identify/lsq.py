@@ -177,7 +177,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
 
     def where(r):
         return stationarity(r.jac, r.fun, r.x, lower, upper,
-                            _scale(float(r.fun @ r.fun), n - p, known), typ)
+                            covariance_scale(float(r.fun @ r.fun), n - p, known), typ)
 
     def still(st):
         return st["distance_sigma"] > STATIONARY_SIGMA and st["relative_step"] > ROUND_OFF_STEP
@@ -198,7 +198,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     r_w = res.fun
     dof = n - p
     chi2 = float(r_w @ r_w)
-    s2 = _scale(chi2, dof, known)
+    s2 = covariance_scale(chi2, dof, known)
     try:
         cov = np.linalg.pinv(J.T @ J) * s2
     except np.linalg.LinAlgError:
@@ -225,7 +225,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
                      nfev, J.T @ r_w, at_bound, float(st["distance_sigma"]), J, w)
 
 
-def _scale(chi2: float, dof: int, known: bool) -> float:
+def covariance_scale(chi2: float, dof: int, known: bool) -> float:
     """The covariance scale s^2: the Birge ratio max(1, chi2/dof) with known uncertainties, the
     residual variance chi2/dof without (module docstring)."""
     if known:

@@ -143,6 +143,9 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False):
                                                  for s, v, a in zip(specs, x, added) if a))
     cost = np.array([chi2(x) for x in starts])
     order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:POLISH]
+    if not order:
+        # no start where the model is defined: the configured one, whose fit says why
+        order = [0]
     res, report = best_of(local, [starts[i] for i in order], [labels[i] for i in order])
     base_chi2 = chi2(x_base)
     if not (res.success and res.chi2 <= base_chi2 * (1 + 1e-9)):

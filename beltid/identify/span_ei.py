@@ -463,6 +463,16 @@ def effect_warnings(effects, values, ctx, ctx_warnings) -> list:
     return out
 
 
+def _time_route_std(J, r, w, known):
+    """1-sigma of the time route's Gauss-Newton optimum: sqrt(diag(s^2 (J^T W J)^-1)), W = w^2,
+    s^2 the covariance scale of :func:`beltid.identify.lsq.covariance_scale` (the Birge ratio
+    with stated uncertainties, RSS/(n - p) without)."""
+    rw = r * w
+    s2 = lsq.covariance_scale(float(rw @ rw), len(r) - J.shape[1], known)
+    Jw = J * w[:, None]
+    return np.sqrt(np.abs(np.diag(np.linalg.pinv(Jw.T @ Jw))) * s2)
+
+
 def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solver,
                       *, max_iter=4) -> FitResult:
     """EI by the reference free-response route of docs/model.md §4.2 (``fit-ei --model drive
@@ -473,9 +483,10 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     tension (seconds each), and a finite-difference Jacobian of frequencies extracted from
     integrated responses is noisy. The linearised route has the same frequencies to about 0.1 %
     (tested), so its Jacobian J is an accurate, smooth stand-in; the iteration
-    x <- x + (J^T J)^-1 J^T (f_measured - f_time(x)) converges in two or three steps from the
-    linearised optimum to the point where J^T r_time = 0. Uncertainties: s^2 (J^T J)^-1 with
-    s^2 = RSS_time/(n - p). The result records both routes and their difference.
+    x <- x + (J^T W J)^-1 J^T W (f_measured - f_time(x)) (W = 1/sigma^2 from the table's
+    ``uncertainty_Hz``, else 1) converges in two or three steps from the linearised optimum to
+    the point where J^T W r_time = 0. Uncertainties: s^2 (J^T W J)^-1, s^2 the Birge ratio
+    max(1, chi2/(n - p)) with stated uncertainties, RSS_time/(n - p) without. The result records both routes and their difference.
     """
     effects = dict(effects or {})
     lin = fit_ei(table, "drive", cfg, effects, drive_solver=linear_solver)
@@ -496,6 +507,8 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
         xp[j] += h
         xm[j] -= h
         J[:, j] = (p_lin(dict(zip(names, xp)), F, mode) - p_lin(dict(zip(names, xm)), F, mode)) / (2 * h)
+    # weighted by the table's stated uncertainties as the linear route is (lsq.fit)
+    known, w = lsq.weights(table.uncertainty_Hz, len(f))
     history = []
     ok, msg = False, "Gauss-Newton on the time route did not converge"
     for it in range(max_iter):
@@ -505,13 +518,11 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
                                    "(tension, mode) of the table (a sensor at a node, or a record "
                                    f"too short) at iteration {it + 1}")
         r = f - f_t
-        dx = np.linalg.lstsq(J, r, rcond=None)[0]
+        dx = np.linalg.lstsq(J * w[:, None], r * w, rcond=None)[0]
         history.append({"iteration": it, **dict(zip(names, x.tolist())),
                         "rms_Hz": float(np.sqrt(np.mean(r**2)))})
         x_new = np.clip(x + dx, lo, hi)
-        n, p = len(f), len(x)
-        s2 = float(r @ r) / max(n - p, 1)
-        std = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)) * s2)
+        std = _time_route_std(J, r, w, known)
         if np.all(np.abs(x_new - x) <= 0.02 * np.maximum(std, 1e-12)):
             ok, msg = True, f"Gauss-Newton on the time route converged in {it + 1} steps"
             break
@@ -519,8 +530,7 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     else:
         f_t = p_time(dict(zip(names, x)), F, mode)
         r = f - f_t
-        s2 = float(r @ r) / max(len(f) - len(x), 1)
-        std = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)) * s2)
+        std = _time_route_std(J, r, w, known)
     ribs = ctx["ribs"]
     params = {}
     for s, v, sd in zip(specs, x, std):

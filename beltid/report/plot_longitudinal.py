@@ -5,6 +5,8 @@ uncertainties does not, and the panel says so) and the joint value with its 1-si
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
@@ -79,8 +81,10 @@ def plot_longitudinal(result, path=None):
                 label="Hilbert envelope (one period left out at each end)")
         ax.plot(t, -env / a0, "-", lw=0.8, color="C1")
         ax.set_ylabel("signal / amplitude (1)")
-        ax.set_title(f"{d.get('_name', f'decay {i}')}: signal less its offset, divided by the "
-                     f"fit's largest amplitude", fontsize=9)
+        # the record's file name, not its folder: a long path ran off the canvas
+        name = Path(str(d.get("_name", f"decay {i}"))).name
+        ax.set_title(f"{name}: signal less its offset, divided by the fit's largest amplitude",
+                     fontsize=9, wrap=True)
         ax.legend(fontsize=7, loc="upper right")
         axr.plot(t, y - fit, lw=0.5, color="C3")
         axr.set_ylabel("residual (1)")

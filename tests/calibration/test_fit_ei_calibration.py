@@ -172,10 +172,9 @@ def test_time_route_std_matches_the_scatter_of_EI():
 
 def test_time_route_with_stated_uncertainties_is_calibrated():
     """The 18 points with a stated relative noise (2e-3 of each frequency): the time route should
-    weigh by it and scale by the Birge ratio as the linear route does. Measured on this branch:
-    it ignores the uncertainty column (unweighted Gauss-Newton, s^2 = RSS/(n - p)), so its std is
-    0.8x the scatter and +-2 sigma covers 82-87 % (150-200 draws); beltid/identify/span_ei.py is
-    the lead's (issue 21): the check skips, naming it, while it does not hold."""
+    weigh by it and scale by the Birge ratio as the linear route does (before it did, unweighted
+    Gauss-Newton with s^2 = RSS/(n - p) gave a std 0.8x the scatter, +-2 sigma covering 82-87 %
+    over 150-200 draws)."""
     lin, tim = _Route(), _Route(1e-3)
     f_true = beam(EI_TRUE, F18, M18) * (1 + 1e-3)
     sig = 10 * REL_NOISE * f_true
@@ -186,11 +185,6 @@ def test_time_route_with_stated_uncertainties_is_calibrated():
         r = fit_ei_time_route(tab, CFG, {}, lin, tim)
         est.append(r.parameters["EI"].value)
         std.append(r.parameters["EI"].std)
-    e = mc.expected(17, 1.0, 150)
-    rt, cv = mc.std_ratio(est, std), mc.coverage2(est, std, EI_TRUE)
-    if abs(rt - e["ratio"]) > 4 * e["ratio_sd"] or abs(cv - e["cover"]) > 4 * e["cover_sd"]:
-        pytest.skip(f"issue 21 (beltid/identify/span_ei.py, the lead's): the time route ignores "
-                    f"uncertainty_Hz: std {rt:.2f}x the scatter, +-2 sigma covers {cv:.1%}")
     mc.check(est, std, EI_TRUE, dof=17, c=1.0, label="time route, stated")
 
 
