@@ -225,7 +225,8 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool, 
 
     from beltid.identify.mode_check import mode_label_warnings
 
-    eff = resolve_effects(model, tuple(effects), cfg.get("effects"))
+    check_arguments(elements=elements, jobs=jobs)
+    eff = resolve_effects(model, tuple(effects), cfg.settings.effects_table())
     table = read_frequencies(freqs)
     # issue 23: a mode column numbered past a missing mode is named before the fit trusts it
     label_warnings = mode_label_warnings(table.tension_N, table.mode, table.frequency_Hz, cfg,

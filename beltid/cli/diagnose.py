@@ -124,8 +124,10 @@ def rerun_diagnosis(store, run, extra_args=()) -> tuple[dict, dict]:
             except SystemExit as exc:
                 status = exc.code if isinstance(exc.code, int) else 1
             except click.ClickException as exc:
-                exc.show()
-                status = 2
+                # not the re-run command's usage text: what in the stored run no longer parses
+                raise InputError(f"the stored command line of run {r['run_id']} cannot be run "
+                                 f"again ({' '.join(args)}): {exc.format_message()}",
+                                 path=store) from None
         if status:
             raise SystemExit(status)
     finally:

@@ -66,7 +66,7 @@ def _per_specimen(s: SpecimenObs, ribs: int) -> dict:
 
 
 def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | None = None,
-                     *, input_files=(), config_text="") -> FitResult:
+                     *, input_files=(), config_text="", advise=True) -> FitResult:
     """Joint least-squares EA, cA (per rib and whole belt, with 1-sigma) over all specimens.
 
     ``effects`` maps enabled effect names to given parameter values ({} = fitted); the effects
@@ -175,6 +175,7 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
                      "unit": units.unit_of(name)}
               for name, v in (("EA", ea), ("cA", ca))}
     diagnostics = {"spread": spread, "reduced_chi2": {"frequency": chi_f, "damping_ratio": chi_z}}
+    trend = None
     if n >= 3 and np.ptp(L) > 0:
         slope, cov_s = np.polyfit(L, ea, 1, cov=True) if n > 3 else (np.polyfit(L, ea, 1), None)
         s_std = float(np.sqrt(cov_s[0, 0])) if cov_s is not None else np.nan
@@ -183,14 +184,15 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
             "relative_change_per_0.1m": float(slope[0] * 0.1 / ea.mean())}
         length_effects = [nm for nm, e in EFFECTS.items()
                           if "belt-weight" in e.models and "length" in e.patterns]
-        if not effects and length_effects and spread["EA"]["relative_range"] > 0.02:
-            warnings.append(
-                f"EA per specimen ranges over {spread['EA']['relative_range'] * 100:.1f} % and "
-                f"changes by {slope[0] * 0.1 / ea.mean() * 100:+.1f} % per 0.1 m of specimen length: "
-                "an effect at the clamps is likely; try "
-                + " or ".join(f"--effect {nm}" for nm in length_effects))
+        if not effects and length_effects and spread["EA"]["relative_range"] > 0.02 and advise:
+            trend = (f"EA per specimen ranges over {spread['EA']['relative_range'] * 100:.1f} % "
+                     f"and changes by {slope[0] * 0.1 / ea.mean() * 100:+.1f} % per 0.1 m of "
+                     "specimen length: ")
     ok = bool(res.success)
     fit_info = _information(tables, len(x0))
+    if trend is not None:
+        warnings.append(trend + _length_advice(specimens, ribs, length_effects,
+                                               fit_info["aicc"]))
     fit_info["n_free"] = len(x0)
     noise = {"sigma": None, "source": None}
     if known_f and known_z:
@@ -206,6 +208,31 @@ def fit_longitudinal(specimens: list[SpecimenObs], ribs: int, effects: dict | No
         input_files=list(input_files), config_text=config_text,
         series=_series(specimens),
     )
+
+
+def _length_advice(specimens, ribs, names, base_aicc) -> str:
+    """The advice after a trend of EA with specimen length: the length effects whose refit is
+    clearly better *and* determines its values (what the diagnosis would accept), or, when none
+    does, that the data do not tell (advice the diagnosis would reject is not given)."""
+    from beltid.identify.diagnose import CLEARLY_BETTER
+
+    good, weak = [], []
+    for nm in names:
+        r = fit_longitudinal(specimens, ribs, {nm: {}}, advise=False)
+        d = r.extra["fit"]["aicc"] - base_aicc
+        new = {k: p for k, p in r.parameters.items() if k.startswith(nm + ".")}
+        vals = ", ".join(f"{k.split('.', 1)[1]} = {p.value:.3g} ± {p.std:.2g} {p.unit}"
+                         for k, p in new.items())
+        determined = all(np.isfinite(p.std) and p.std < abs(p.value) for p in new.values())
+        if r.success and d < CLEARLY_BETTER and determined:
+            good.append(f"--effect {nm} (a refit with it: dAICc {d:.1f}, {vals})")
+        else:
+            weak.append(f"{nm}: {vals}" + ("" if determined else ", not determined"))
+    if good:
+        return "an effect at the clamps is likely; try " + " or ".join(good)
+    return ("an effect at the clamps would make this pattern, but these data do not determine "
+            "one (" + "; ".join(weak) + "): more specimen lengths, or decay records with their "
+            "uncertainties, would tell")
 
 
 def _series(specimens) -> dict:

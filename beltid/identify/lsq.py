@@ -158,7 +158,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
               jac="2-point" if jac is None else (lambda x: -jac(x) * w[:, None]))
     n, p = len(data), len(x0)
     try:
-        res = optimize.least_squares(fun, x0, **kw)
+        res = _least_squares(fun, x0, kw, names)
     except ValueError as exc:
         if "not finite in the initial point" not in str(exc):
             raise
@@ -189,7 +189,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
         # the given one), re-opens it
         restarts += 1
         scaling = "jac" if restarts % 2 else kw["x_scale"]
-        again = optimize.least_squares(fun, res.x, **{**kw, "x_scale": scaling})
+        again = _least_squares(fun, res.x, {**kw, "x_scale": scaling}, names)
         nfev += int(again.nfev)
         if float(again.fun @ again.fun) <= float(res.fun @ res.fun):
             res = again
@@ -223,6 +223,23 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
                + "[" + ", ".join(f"{nm} {g:.3g}" for nm, g in zip(names, st["gradient"])) + "]")
     return LsqResult(list(names), x, std, cov, model, data - model, chi2, dof, ok, msg,
                      nfev, J.T @ r_w, at_bound, float(st["distance_sigma"]), J, w)
+
+
+def _least_squares(fun, x0, kw, names):
+    """:func:`scipy.optimize.least_squares`, with a model that becomes undefined on the way (a
+    step or a difference into a region without a prediction: non-finite values in the
+    Jacobian) reported as a fit that did not converge (ConvergenceError, exit 3) instead of
+    scipy's ValueError."""
+    try:
+        return optimize.least_squares(fun, x0, **kw)
+    except ValueError as exc:
+        if "infs or NaNs" not in str(exc):
+            raise
+        from beltid.errors import ConvergenceError
+
+        raise ConvergenceError("least squares left the region where the model is defined (the "
+                               "model gave non-finite values near " + ", ".join(
+                                   f"{n} = {v:.4g}" for n, v in zip(names, x0)) + ")") from None
 
 
 def covariance_scale(chi2: float, dof: int, known: bool) -> float:

@@ -22,6 +22,7 @@ from beltid import units
 from beltid.effects import EffectSet, effect_parameters
 from beltid.errors import ConvergenceError, InputError
 from beltid.identify import discretisation, lsq, multistart
+from beltid.io.config import settings_of
 from beltid.result import FitResult, Parameter, Table
 from beltid.models import span as span_model
 from beltid.models import string as string_model
@@ -51,11 +52,12 @@ def rig_geometry(cfg, warnings=None) -> dict:
     uses too (:func:`beltid.models.build.default_force_point`; its warnings go to ``warnings``)."""
     from beltid.models.build import default_force_point
 
-    L = float(cfg["rig"]["center_distance_m"])
+    s = settings_of(cfg)
+    L = s.rig.center_distance_m
     w = [] if warnings is None else warnings
     return {"span_m": L,
-            "rho": float(cfg["belt"]["mass_per_length_kg_m"]),
-            "ribs": int(cfg["belt"]["ribs"]),
+            "rho": s.belt.mass_per_length_kg_m,
+            "ribs": s.belt.ribs,
             "excitation_m": float(default_force_point(cfg, L, w, model="span"))}
 
 
@@ -64,8 +66,8 @@ def effect_context(cfg, model, warnings=None) -> dict:
     g = rig_geometry(cfg, warnings)
     return {"model": model, "span_m": g["span_m"], "rho_kg_m": g["rho"], "ribs": g["ribs"],
             "excitation_m": g["excitation_m"],
-            "transducer_mass_kg": float(cfg["rig"].get("transducer_mass_kg", 0.0) or 0.0),
-            "EI_per_rib": float(cfg["belt"]["EI_Nm2_per_rib"])}
+            "transducer_mass_kg": float(settings_of(cfg).rig.transducer_mass_kg or 0.0),
+            "EI_per_rib": settings_of(cfg).belt.EI_Nm2_per_rib}
 
 
 def parameter_specs(model: str, effects: dict, cfg, ctx=None) -> tuple[list[ParamSpec], dict]:
@@ -75,7 +77,7 @@ def parameter_specs(model: str, effects: dict, cfg, ctx=None) -> tuple[list[Para
         raise InputError(f"unknown model '{model}' for fit-ei (known: {', '.join(MODELS)})",
                          column="--model")
     ctx = effect_context(cfg, model) if ctx is None else ctx
-    EI0 = float(cfg["belt"]["EI_Nm2_per_rib"])
+    EI0 = settings_of(cfg).belt.EI_Nm2_per_rib
     specs, fixed = [], {}
     if model in ("span", "drive"):
         specs.append(ParamSpec("EI", EI0, 0.0, 10.0, units.unit_of("EI"), True, EI0,

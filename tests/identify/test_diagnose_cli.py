@@ -75,3 +75,32 @@ def test_diagnose_of_a_stdin_run_is_exit_2(tmp_path, monkeypatch):
     assert r.exit_code == 0, r.output
     r = run("diagnose", "s.h5")
     assert r.exit_code == 2 and "standard input" in r.stderr
+
+
+@pytest.mark.parametrize("extra, said", [(["--no-such-option"], "cannot be run again"),
+                                          (["--effect", "gone-plugin"], "unknown effect")])
+def test_diagnose_of_a_run_that_no_longer_parses_is_exit_2_without_usage(tmp_path, monkeypatch,
+                                                                          extra, said):
+    """A stored command line with an option the program no longer has, or an effect whose
+    plugin is gone: exit 2 naming what fails, not another command's usage text."""
+    import h5py
+
+    monkeypatch.chdir(tmp_path)
+    _write(tmp_path / "f.csv")
+    r = run("fit-ei", "f.csv", "--model", "string", "--store", "s.h5")
+    assert r.exit_code == 0, r.output
+    with h5py.File(tmp_path / "s.h5", "r+") as h:
+        g = h["runs"][next(iter(h["runs"]))]
+        g.attrs["argv"] = json.dumps(json.loads(g.attrs["argv"]) + extra)
+    for cmd in ("diagnose", "plan"):
+        r = run(cmd, "s.h5")
+        assert r.exit_code == 2, (cmd, r.output)
+        assert said in r.stderr and "Usage:" not in r.stderr + r.stdout, (cmd, r.stderr)
+
+
+def test_diagnose_of_a_run_that_is_not_a_fit_is_exit_2(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = run("simulate", "modes", "--model", "span", "--store", "s.h5")
+    assert r.exit_code == 0, r.output
+    r = run("diagnose", "s.h5")
+    assert r.exit_code == 2 and "only the fits" in r.stderr, r.stderr
