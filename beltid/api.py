@@ -775,7 +775,8 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     ``drive`` (two-pulley ANCF drive linearised about its static equilibrium).
     ``config``/``set``/``effects`` as in :func:`fit_longitudinal`; ``diagnose``: refit with
     each candidate effect and rank them on the FRF misfit (``result.extra["diagnosis"]``);
-    ``elements``: drive belt elements (default ``simulator.elements``); ``jobs``: drive tensions
+    ``elements``: drive belt elements (default ``simulator.elements``), or the span model's FE
+    elements (default 24: its ``discretisation`` says when more are needed); ``jobs``: drive tensions
     prepared and evaluated in parallel processes (the span fit runs in one); ``start_from``:
     result stores ``STORE[:RUN]`` whose fit-ei run gives the start of EI and whose fit-rayleigh
     run those of alpha and beta, instead of the circle-fit estimates
@@ -816,8 +817,11 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
                             else f"store ({', '.join(stored)}), {starts['source']} (the others)")
     drive = drive_model(data, cfg, elements=elements, jobs=jobs) if model == "drive" else None
 
+    span_elements = {"n_elements": int(elements)} if model != "drive" and elements else {}
+
     def refit(e):
-        return _fit(records, cfg, e, model=model, data=data, starts=starts, drive=drive)
+        return _fit(records, cfg, e, model=model, data=data, starts=starts, drive=drive,
+                    **span_elements)
 
     _log.info("fit-frf: %d FRF(s), %d line(s), model %s, effects %s", len(records), data.n_lines,
               model, ", ".join(eff) or "none")
@@ -831,9 +835,6 @@ def fit_frf(frfs, *, model="span", diagnose=False, config=None, set=(), effects=
     finally:
         if drive is not None:
             drive.close()
-    if model != "drive" and elements is not None:
-        result.warnings.append("--elements applies to --model drive only (the span model uses "
-                               "24 FE elements); ignored")
     result.input_files = list(result.input_files) + prov
     result.config_text = cfg.text
     return result

@@ -18,7 +18,8 @@ from beltid.cli.options import check_plot_path, common_options, echo_diagnosis, 
                    "rig.excitation_position_m, sensors at rig.sensor_positions_m.")
 @click.option("--elements", type=int, default=None,
               help="Belt elements of the drive (default simulator.elements; each static "
-                   "equilibrium costs ~0.3 s at 96). The span model always uses 24 FE elements.")
+                   "equilibrium costs ~0.3 s at 96), or FE elements of the span model (default "
+                   "24; the fit's discretisation check says when more are needed).")
 @click.option("--jobs", type=int, default=1, show_default=True,
               help="Drive: tensions prepared and evaluated in parallel processes. The span fit "
                    "runs in one process (more jobs change nothing).")

@@ -34,7 +34,7 @@ import numpy as np
 from beltid import units
 from beltid.effects import EffectSet, effect_parameters, get_effect
 from beltid.errors import ConvergenceError, InputError
-from beltid.identify import lsq
+from beltid.identify import discretisation, lsq
 from beltid.identify.span_ei import ParamSpec, effect_context
 from beltid.models.span_frf import span_receptance, span_receptance_derivatives
 from beltid.result import FitResult, Parameter, Table
@@ -590,6 +590,16 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
     warnings += EffectSet(list(effects), values, data.ctx).warnings()
     if starts.get("note"):
         warnings.append(starts["note"])
+    disc = None
+    if drive is None and ok and names:
+        # the mesh must not pose as physics: the optimum on twice the span's elements
+        fine = model_frfs(data, values, effects, 2 * n_elements)
+        delta = log_residual(data, model_H) - log_residual(data, fine)
+        disc = discretisation.parameter_shift(res.jac, res.weights, delta, names, std,
+                                              elements=n_elements, finer=2 * n_elements)
+        w_disc = discretisation.warning(disc)
+        if w_disc:
+            warnings.append(w_disc)
     extra_model = {"model": "FE span", "elements": int(n_elements)}
     if drive is not None:
         from beltid.models.drive_frf import EI_STEP
@@ -619,7 +629,8 @@ def _fit_frf(frfs, cfg, effects, *, model, lines, n_elements, data, starts, comm
                "lines_used": data.excluded,
                "effects_given": effects,
                "noise": {"sigma": {"magnitude": noise_estimate(data)},
-                         "source": "second differences of ln|H| along frequency"}},
+                         "source": "second differences of ln|H| along frequency"},
+               **({"discretisation": disc} if disc else {})},
         input_files=_provenance(data))
 
 
