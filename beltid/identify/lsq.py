@@ -63,14 +63,19 @@ class LsqResult:
         return float(self.residual @ self.residual)
 
     def aic(self, n=None) -> float:
-        """Akaike information criterion for Gaussian errors of unknown variance (AICc-corrected)."""
+        """Akaike information criterion (AICc-corrected) for Gaussian errors of unknown scale
+        with the fit's own weights: -2 ln L = n ln(chi2/n), chi2 the weighted sum of squares the
+        fit minimises (the plain RSS where no uncertainties are given). Why not the unweighted
+        RSS: with relative uncertainties the fit and the criterion would judge different
+        residuals (measured: an elastic foundation that took chi^2 from 80.5 to 25.9 moved the
+        unweighted RSS by so little that its dAICc came out -0.4)."""
         n = len(self.residual) if n is None else n
-        return aicc(n * np.log(max(self.rss, 1e-300) / n), n, len(self.x) + 1)
+        return aicc(n * np.log(max(self.chi2, 1e-300) / n), n, len(self.x) + 1)
 
     def bic(self, n=None) -> float:
         n = len(self.residual) if n is None else n
         k = len(self.x) + 1
-        return float(n * np.log(max(self.rss, 1e-300) / n) + k * np.log(n))
+        return float(n * np.log(max(self.chi2, 1e-300) / n) + k * np.log(n))
 
 
 #: Largest Gauss–Newton distance (in standard deviations) to the local optimum at which a result
@@ -199,14 +204,7 @@ def fit(predict, x0, data, *, names, sigma=None, lower=None, upper=None, x_scale
     dof = n - p
     chi2 = float(r_w @ r_w)
     s2 = covariance_scale(chi2, dof, known)
-    try:
-        cov = np.linalg.pinv(J.T @ J) * s2
-    except np.linalg.LinAlgError:
-        cov = np.full((p, p), np.nan)
-    # an unidentifiable parameter (zero column of J) has no finite uncertainty
-    dead = np.linalg.norm(J, axis=0) == 0
-    cov[dead, :] = np.nan
-    cov[:, dead] = np.nan
+    cov = covariance(J, s2)
     std = np.sqrt(np.abs(np.diag(cov)))
     x = res.x
     model = predict(x)
@@ -240,6 +238,37 @@ def _least_squares(fun, x0, kw, names):
         raise ConvergenceError("least squares left the region where the model is defined (the "
                                "model gave non-finite values near " + ", ".join(
                                    f"{n} = {v:.4g}" for n, v in zip(names, x0)) + ")") from None
+
+
+def covariance(J, s2) -> np.ndarray:
+    """s^2 (J^T J)^-1, with the parameters the data do not determine set to nan (rows and
+    columns): a zero column of J, or a direction the columns cannot tell apart. Computed on the
+    column-normalised J (D = column norms, cov = D^-1 (J_n^T J_n)^+ D^-1), so that a parameter
+    with a tiny but nonzero sensitivity gets a large variance, not the zero that the
+    pseudo-inverse of J^T J gives a direction below its cut-off (measured: a point mass fitted to
+    0 kg at a pin had been reported as 1e-14 +- 0 kg, like a value held fixed)."""
+    J = np.asarray(J, dtype=float)
+    p = J.shape[1]
+    d = np.linalg.norm(J, axis=0)
+    dead = ~(d > 0)
+    cov = np.full((p, p), np.nan)
+    live = ~dead
+    if live.any():
+        Jn = J[:, live] / d[live]
+        try:
+            U, sv, Vt = np.linalg.svd(Jn, full_matrices=False)
+        except np.linalg.LinAlgError:
+            return cov
+        cut = sv.max() * max(Jn.shape) * np.finfo(float).eps if sv.size else 0.0
+        keep = sv > cut
+        cn = (Vt[keep].T / sv[keep] ** 2) @ Vt[keep]
+        # a parameter with a share in a direction the data do not see is undetermined
+        unseen = (Vt[~keep] ** 2).sum(axis=0) > 1e-8 if (~keep).any() else np.zeros(live.sum(), bool)
+        c = cn / np.outer(d[live], d[live]) * s2
+        c[unseen, :] = np.nan
+        c[:, unseen] = np.nan
+        cov[np.ix_(live, live)] = c
+    return cov
 
 
 def covariance_scale(chi2: float, dof: int, known: bool) -> float:

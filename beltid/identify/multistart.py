@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 #: Most grid starts screened per fit.
-SCREEN_BUDGET = 120
+SCREEN_BUDGET = 80
 #: Grid starts polished by a local fit (besides the baseline's and the configured start).
 POLISH = 3
 #: Points of a "position" scan: fractions of the span (of the half span if mirror-symmetric).
@@ -107,12 +107,14 @@ def best_of(local, starts: list, labels: list):
     return best, report
 
 
-def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False):
+def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, coarse=None):
     """The global refit of the module docstring. ``local(x0, free=None) -> LsqResult`` fits from
     x0 (``free``: a mask of the parameters fitted, the others held at x0); ``specs`` the free
     parameters in order, each with ``name, lower, upper, neutral, plausible, scan`` and ``effect``
     (True: added by an effect; False: the model's own, e.g. EI); ``x_start`` their configured
     starts; ``chi2(x)`` the fit's weighted misfit; ``span_m`` and ``mirror`` for a position scan.
+    ``coarse``: (local, chi2) of a cheaper model of the same parameters (a coarser mesh), on
+    which the starts are screened and polished; the winner is then polished with ``local``.
     Returns (LsqResult, search report: starts screened, local fits, the winning start, chi^2 of
     each, the baseline's chi^2)."""
     added = np.array([bool(getattr(s, "effect", True)) for s in specs])
@@ -141,12 +143,17 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False):
             starts.append(x)
             labels.append(what + " " + ", ".join(f"{s.name}={v:.4g}"
                                                  for s, v, a in zip(specs, x, added) if a))
-    cost = np.array([chi2(x) for x in starts])
+    local_s, chi2_s = coarse if coarse is not None else (local, chi2)
+    cost = np.array([chi2_s(x) for x in starts])
     order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:POLISH]
     if not order:
         # no start where the model is defined: the configured one, whose fit says why
         order = [0]
-    res, report = best_of(local, [starts[i] for i in order], [labels[i] for i in order])
+    res, report = best_of(local_s, [starts[i] for i in order], [labels[i] for i in order])
+    if coarse is not None:
+        # the winner of the search, polished on the fit's own model
+        res = local(res.x)
+        report["polished_on_the_fit_model"] = True
     base_chi2 = chi2(x_base)
     if not (res.success and res.chi2 <= base_chi2 * (1 + 1e-9)):
         # the nested model's own optimum: a refit must never end above the baseline it contains

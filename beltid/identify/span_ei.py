@@ -141,7 +141,7 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
 HOOK_STEP = 1e-6
 
 
-def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
+def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None, n_elements=None):
     """A function (values, tension_N, mode, names) -> d f/d values (n_points, len(names)) in Hz
     per unit of each parameter, for the ``string`` and ``span`` models; None for the drive (its
     solver has its own) or when an effect changes the span length.
@@ -165,7 +165,7 @@ def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
     structural = any(e.end_springs is not None or e.point_masses is not None
                      for e in EffectSet(names_eff, {}, ctx).effects)
 
-    predict = make_predictor(model, cfg, fixed, None, effects, ctx)
+    predict = make_predictor(model, cfg, fixed, None, effects, ctx, n_elements)
 
     def inputs(v, F):
         es = EffectSet(names_eff, v, ctx)
@@ -182,7 +182,8 @@ def make_jacobian(model: str, cfg, fixed: dict, effects=(), ctx=None):
             d["F"] = d["f"] / (2 * Feff)
             d["EI"] = np.zeros_like(d["f"])
         elif structural:
-            d = span_model.derivatives(Feff, mode, L, rho, EI or 0.0, k_theta=k, masses=masses)
+            d = span_model.derivatives(Feff, mode, L, rho, EI or 0.0, k_theta=k, masses=masses,
+                                       n_elements=n_elements)
         else:
             d = span_model.eq11_derivatives(Feff, mode, L, rho, EI or 0.0)
         J = np.zeros((len(Feff), len(names)))
@@ -230,6 +231,11 @@ def drive_starts(table, cfg, effects: dict) -> dict:
 #: of the finer mesh of their discretisation check.
 SPAN_ELEMENTS = 24
 FINER_SPAN_ELEMENTS = 48
+#: Elements of the FE span on which a global refit screens and polishes its starts
+#: (:func:`beltid.identify.multistart.global_fit`; the winner is polished on SPAN_ELEMENTS).
+SEARCH_ELEMENTS = 12
+#: Tolerances of the search's local fits (the winner's polish on the fit's mesh goes to 1e-12).
+SEARCH_TOL = 1e-8
 
 
 def _span_discretisation(predict, cfg, fixed, effects, ctx, model, specs, res, F, mode, f_model):
@@ -363,14 +369,40 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         if multistart_search and model in ("string", "span") and added.any():
             _, w = lsq.weights(table.uncertainty_Hz, len(f))
 
-            def chi2(x):
-                r = (f - pred_x(x)) * w
-                return float(r @ r) if np.all(np.isfinite(r)) else np.inf
+            def chi2_of(pred):
+                def chi2(x):
+                    r = (f - pred(dict(zip(names, x)), F, mode)) * w
+                    return float(r @ r) if np.all(np.isfinite(r)) else np.inf
+                return chi2
+
+            # the search on a coarser FE span (equation (11) plus its change: 1e-4 of the
+            # frequencies, ample to rank starts, 3.5 times cheaper), the winner polished on
+            # the fit's own mesh
+            pc = make_predictor(model, cfg, fixed, None, effects, ctx, n_elements=SEARCH_ELEMENTS)
+            jc = make_jacobian(model, cfg, fixed, effects, ctx, n_elements=SEARCH_ELEMENTS)
+
+            def local_coarse(x0, free=None):
+                x0 = np.asarray(x0, dtype=float)
+                m = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
+
+                def full(xs):
+                    x = x0.copy()
+                    x[m] = xs
+                    return x
+
+                return lsq.fit(lambda xs: pc(dict(zip(names, full(xs))), F, mode), x0[m], f,
+                               names=list(np.array(names)[m]), sigma=table.uncertainty_Hz,
+                               lower=np.array(lower)[m], upper=np.array(upper)[m],
+                               x_scale=np.array(scales)[m],
+                               jac=None if jc is None else
+                               (lambda xs: jc(dict(zip(names, full(xs))), F, mode, names)[:, m]),
+                               tol=SEARCH_TOL)
 
             # the span is mirror-symmetric: a point mass at x and at L - x give the same
             # frequencies
-            res, search = multistart.global_fit(local, specs, x_start, chi2, ctx.get("span_m"),
-                                                mirror=True)
+            res, search = multistart.global_fit(local, specs, x_start, chi2_of(predict),
+                                                ctx.get("span_m"), mirror=True,
+                                                coarse=(local_coarse, chi2_of(pc)))
         else:
             res = local(x_start)
         model_f, ok, msg = res.model, res.success, res.message
@@ -391,7 +423,8 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
     else:
         model_f = pred_x([])
         ok, msg, params = True, "no free parameters: model evaluated as given", {}
-        r = f - model_f
+        _, w0 = lsq.weights(table.uncertainty_Hz, len(f))
+        r = (f - model_f) * w0           # weighted, as every fit's criterion (lsq.LsqResult.aic)
         n = len(f)
         rss = float(r @ r)
         extra_fit = {"chi2": rss, "dof": n, "aicc": n * np.log(rss / n) + 2 + 4 / max(n - 2, 1),
@@ -545,9 +578,9 @@ def fit_ei_time_route(table, cfg, effects: dict | None, linear_solver, time_solv
     f_lin_here = p_lin(dict(zip(names, x)), F, mode)
     from beltid.identify.diagnose import residual_structure
 
-    rss = float((f - f_t) @ (f - f_t))
+    rw = (f - f_t) * w                   # the criterion on the residuals the fit weighs
     n, k = len(f), len(x) + 1
-    aicc = n * np.log(rss / n) + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
+    aicc = lsq.aicc(n * np.log(max(float(rw @ rw), 1e-300) / n), n, k)
     return FitResult(
         command="fit-ei", model="drive", effects=list(effects), parameters=params,
         tables={"frequency": t}, success=ok, message=msg,

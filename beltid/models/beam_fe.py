@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import linalg
+from scipy.linalg import lapack
 
 
 def _element_matrices(h):
@@ -46,14 +47,19 @@ def hermite(xi, h):
 MASS_REFINEMENT = (0.25, 0.6)
 
 
-def mesh_with_nodes_at(span_m, n_elements, points=()):
+def mesh_with_nodes_at(span_m, n_elements, points=(), ends=False):
     """Node coordinates of n equal elements, with the nearest interior node moved onto each of
     ``points`` (m; point masses) and the mesh refined beside it (``MASS_REFINEMENT``). Points at
-    the ends, or a second point for the same node, are left alone."""
+    the ends, or a second point for the same node, are left alone. ``ends``: refined the same
+    way at both ends, where end springs put a boundary layer of width sqrt(EI/F) into the mode
+    shapes (measured against the exact frequency equation, 24 elements, k = 20 N m/rad at 693 N:
+    3.6e-4 relative error in modes 1-4 without, 1.0e-5 with)."""
     L, n = float(span_m), int(n_elements)
     h = L / n
     x = np.linspace(0.0, L, n + 1)
     taken, extra = set(), []
+    if ends:
+        extra += [d * h for d in MASS_REFINEMENT] + [L - d * h for d in MASS_REFINEMENT]
     for p in sorted(float(q) for q in points):
         if not (0.0 < p < L):
             continue
@@ -69,6 +75,17 @@ def mesh_with_nodes_at(span_m, n_elements, points=()):
     keep = np.concatenate([[True], np.diff(pts) > 0.05 * h])
     keep[-1] = True
     return pts[keep]
+
+
+def _lowest_eigenvalues(K, M, n):
+    """The n lowest eigenvalues of K x = lambda M x (symmetric, M positive definite): LAPACK's
+    dsygvx directly for real matrices -- scipy.linalg.eigh's checks and dispatch cost as much as
+    the solve on these ~30-60 dof spans, called ~20 000 times by one diagnosis -- else eigh."""
+    if K.dtype == np.float64 and M.dtype == np.float64:
+        w, _, m, _, info = lapack.dsygvx(K, M, itype=1, jobz="N", range="I", il=1, iu=n)
+        if info == 0 and m >= n:
+            return w[:n]
+    return linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, n - 1])
 
 
 class SpanBeam:
@@ -159,7 +176,7 @@ class SpanBeam:
     def frequencies(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=(), extra=None):
         """First n_modes natural frequencies in Hz (generalised symmetric eigenproblem)."""
         K, M = self.matrices(EI, F, rho, k_theta, masses, extra)
-        w2 = linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, n_modes - 1])
+        w2 = _lowest_eigenvalues(K, M, n_modes)
         return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi)
 
     def shape_rows(self, x):

@@ -39,29 +39,32 @@ _BEAMS: dict = {}
 _MAX_BEAMS = 64
 
 
-def beam(span_m, n_elements=24, nodes_at=()) -> SpanBeam:
-    """Cached assembled FE span with nodes at the points ``nodes_at`` (point masses; see
+def beam(span_m, n_elements=24, nodes_at=(), ends=False) -> SpanBeam:
+    """Cached assembled FE span with nodes at the points ``nodes_at`` (point masses, forces,
+    sensors) and, with ``ends``, refined at both ends (end springs; see
     :func:`beltid.models.beam_fe.mesh_with_nodes_at`). Assembly is done once per geometry; the
     cache keeps the last ``_MAX_BEAMS`` geometries, since a fitted length or position changes at
     every evaluation."""
-    key = (float(span_m), int(n_elements), tuple(sorted(float(x) for x in nodes_at)))
+    key = (float(span_m), int(n_elements), tuple(sorted(float(x) for x in nodes_at)), bool(ends))
     if key not in _BEAMS:
         if len(_BEAMS) >= _MAX_BEAMS:
             _BEAMS.pop(next(iter(_BEAMS)))
-        nodes = mesh_with_nodes_at(span_m, n_elements, key[2]) if key[2] else None
+        nodes = (mesh_with_nodes_at(span_m, n_elements, key[2], ends=key[3])
+                 if key[2] or key[3] else None)
         _BEAMS[key] = SpanBeam(span_m, n_elements, nodes)
     return _BEAMS[key]
 
 
 def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None, nodes_at=None, extra=None):
+                   n_elements=None, nodes_at=None, extra=None, ends=None):
     """Natural frequencies in Hz at each (tension, mode) point from the FE span (a node at each
     point mass); modes are numbered 1, 2, 3 ... in frequency order. ``span_m`` a length or one
     per point. ``n_elements`` default 24 (plus the refinement beside each point mass,
     :data:`beltid.models.beam_fe.MASS_REFINEMENT`). ``nodes_at``: the points with nodes instead
     of the masses' positions (the same mesh with and without masses, :func:`frequencies`).
     ``extra(parts) -> {"K", "M"}``: matrices the enabled effects add (their matrix hook,
-    :meth:`beltid.models.beam_fe.SpanBeam.parts`)."""
+    :meth:`beltid.models.beam_fe.SpanBeam.parts`). ``ends``: the mesh refined at both ends
+    (default: where there are end springs)."""
     if n_elements is None:
         n_elements = 24
     F = np.asarray(tension_N, dtype=float)
@@ -73,8 +76,8 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
     for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
-        f = beam(Lk, n_elements, at).frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses,
-                                                extra)
+        b = beam(Lk, n_elements, at, bool(k_theta) if ends is None else ends)
+        f = b.frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses, extra)
         out[sel] = f[mode[sel] - 1]
     return out
 
@@ -94,10 +97,29 @@ def frequencies(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masse
     if not k_theta and not masses and extra is None:
         return f11
     at = [x for _, x in masses]
-    kw = dict(n_elements=n_elements, nodes_at=at)
+    kw = dict(n_elements=n_elements, nodes_at=at, ends=bool(k_theta))
     return (f11 + frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, k_theta=k_theta,
                                  masses=masses, extra=extra, **kw)
-            - frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw))
+            - _bare_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw))
+
+
+_BARE: dict = {}
+
+
+def _bare_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, **kw):
+    """:func:`frequencies_fe` without springs and masses on a given mesh, remembered: a global
+    refit screens many springs and masses at one EI and one mass position, and this part of
+    :func:`frequencies` is the same for all of them."""
+    F, m = np.asarray(tension_N, dtype=float), np.asarray(mode, dtype=int)
+    key = (F.tobytes(), m.tobytes(), np.asarray(span_m, dtype=float).tobytes(), float(rho_kg_m),
+           float(EI_Nm2), kw.get("n_elements"), tuple(kw.get("nodes_at") or ()),
+           bool(kw.get("ends")))
+    got = _BARE.get(key)
+    if got is None:
+        if len(_BARE) >= 4 * _MAX_BEAMS:
+            _BARE.pop(next(iter(_BARE)))
+        got = _BARE[key] = frequencies_fe(F, m, span_m, rho_kg_m, EI_Nm2, **kw)
+    return got.copy()
 
 
 def derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
@@ -107,7 +129,7 @@ def derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masse
     and masses' own from the FE span with them (zero masses count)."""
     d11 = eq11_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2)
     at = [x for m, x in masses if m]
-    kw = dict(n_elements=n_elements, nodes_at=at)
+    kw = dict(n_elements=n_elements, nodes_at=at, ends=bool(k_theta))
     d = fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, k_theta=k_theta,
                        masses=masses, **kw)
     if not k_theta and not at:
@@ -120,7 +142,7 @@ def derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masse
 
 
 def fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, masses=(),
-                   n_elements=None, nodes_at=None):
+                   n_elements=None, nodes_at=None, ends=False):
     """The FE span's frequencies (as :func:`frequencies_fe`, one span length) and their exact
     first-order derivatives at each (tension, mode) point (:meth:`SpanBeam.sensitivities`):
     {"f", "EI", "F", "k_theta"} arrays like ``tension_N``, {"mass", "position"} arrays
@@ -132,7 +154,7 @@ def fe_derivatives(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     mode = np.asarray(mode, dtype=int)
     nmax = int(mode.max())
     b = beam(float(span_m), n_elements,
-             [x for m, x in masses if m] if nodes_at is None else list(nodes_at))
+             [x for m, x in masses if m] if nodes_at is None else list(nodes_at), ends)
     nm = len(masses)
     out = {k: np.empty(F.shape) for k in ("f", "EI", "F", "k_theta")}
     out["mass"], out["position"] = np.empty((nm,) + F.shape), np.empty((nm,) + F.shape)

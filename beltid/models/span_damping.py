@@ -38,7 +38,7 @@ def span_matrices(F, *, span_m, rho, EI, k_theta=0.0, masses=(), n_elements=N_EL
     ``extra(parts) -> {"K", "M", "C"}`` the enabled effects' matrix hook (K and M added to the
     model's, C to its damping beside Rayleigh's; beltid/effects/registry.py)."""
     # a node at every point mass (the kink it puts in the mode shapes)
-    b = span_model.beam(span_m, n_elements, [x for m, x in masses if m])
+    b = span_model.beam(span_m, n_elements, [x for m, x in masses if m], bool(k_theta))
     K, M = b.matrices(EI, F, rho, k_theta, masses, extra)
     ix = np.ix_(b.free, b.free)
     KM = EI * b.Kb[ix]

@@ -26,14 +26,14 @@ def _shape_vector(b, x):
     return b.shape_rows(x)[0]
 
 
-def _span(span_m, n_elements, masses, force_at_m, response_at_m):
+def _span(span_m, n_elements, masses, force_at_m, response_at_m, k_theta=0.0):
     """The FE span with a node at every point mass, the force point and every sensor
     (:func:`beltid.models.beam_fe.mesh_with_nodes_at`): a point load, a point mass or a point
     response inside an element puts the kink of the mode shapes where the cubic shape
     functions cannot follow it (measured: a 25 g mass at the excitation point between nodes left
     a misfit of 0.078 dB against 0.067 dB of noise over 3486 FRF lines)."""
     pts = [x for m, x in masses if m] + [force_at_m] + list(np.atleast_1d(response_at_m))
-    return beam(span_m, n_elements, pts)
+    return beam(span_m, n_elements, pts, bool(k_theta))
 
 
 def span_receptance(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_1_s, beta_s,
@@ -50,7 +50,7 @@ def span_receptance(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_
     B = [[K, 0], [0, -M]], the eigenpairs (lambda_r, psi_r = [phi_r, lambda_r phi_r]) normalised
     by a_r = psi_r^T A psi_r give H(omega) = sum_r phi_r(x_s) phi_r(x_f) / (a_r (i omega - lambda_r)).
     """
-    b = _span(span_m, n_elements, masses, force_at_m, response_at_m)
+    b = _span(span_m, n_elements, masses, force_at_m, response_at_m, k_theta)
     K, C, M = span_matrices(tension_N=tension_N, span_m=span_m, rho_kg_m=rho_kg_m, EI_Nm2=EI_Nm2,
                             alpha_1_s=alpha_1_s, beta_s=beta_s, k_theta=k_theta, masses=masses,
                             eta=eta, n_elements=n_elements, beam_=b)
@@ -66,7 +66,8 @@ def span_matrices(*, tension_N, span_m, rho_kg_m, EI_Nm2, alpha_1_s, beta_s, k_t
                   masses=(), eta=0.0, n_elements=24, beam_=None):
     """(K (1 + i eta), C, M) of the damped FE span on its reduced (pinned) dofs (module
     docstring); ``beam_`` the assembled span to use (default: nodes at the point masses)."""
-    b = beam(span_m, n_elements, [x for m, x in masses if m]) if beam_ is None else beam_
+    b = (beam(span_m, n_elements, [x for m, x in masses if m], bool(k_theta)) if beam_ is None
+         else beam_)
     K, Mb = b.matrices(EI_Nm2, tension_N, rho_kg_m, k_theta)
     M = b.matrices(EI_Nm2, tension_N, rho_kg_m, 0.0, masses)[1] if masses else Mb
     f = b.free
@@ -96,7 +97,7 @@ def span_receptance_derivatives(frequency_Hz, *, tension_N, span_m, rho_kg_m, EI
     whole-belt EI (N m^2), alpha (1/s) and beta (s): (H, {"EI": dH, "alpha": dH, "beta": dH}),
     each (n_s, n_f). From dH/dtheta = -N_s^T D^-1 (dD/dtheta) D^-1 N_f with D^-1 in complex
     modes, dD/dEI = K_b (1 + i eta) + s beta K_b, dD/dalpha = s M_belt, dD/dbeta = s EI K_b."""
-    b = _span(span_m, n_elements, masses, force_at_m, response_at_m)
+    b = _span(span_m, n_elements, masses, force_at_m, response_at_m, k_theta)
     K, C, M = span_matrices(tension_N=tension_N, span_m=span_m, rho_kg_m=rho_kg_m, EI_Nm2=EI_Nm2,
                             alpha_1_s=alpha_1_s, beta_s=beta_s, k_theta=k_theta, masses=masses,
                             eta=eta, n_elements=n_elements, beam_=b)

@@ -226,15 +226,16 @@ def _span_table(seed=0):
 @pytest.mark.parametrize("cand", candidates_for("span", ("hysteretic-damping",)) + [(None, None)],
                          ids=lambda c: str(c))
 def test_fit_ei_aicc_of_every_span_candidate_from_rss_n_k(cand):
-    """Every candidate type of the span diagnosis (and the baseline): AICc = n ln(RSS/n) + 2 k +
-    2 k (k + 1)/(n - k - 1), k = free parameters + 1 (the variance)."""
+    """Every candidate type of the span diagnosis (and the baseline): AICc = n ln(RSS_w/n) + 2 k +
+    2 k (k + 1)/(n - k - 1), k = free parameters + 1 (the variance), RSS_w the sum of squared
+    residuals weighted by the stated uncertainties (the sum the fit minimises)."""
     eff = {} if cand[0] is None else {cand[0]: dict(cand[1])}
     r = fit_ei(_span_table(), "span", CFG, eff)
     t = r.main_table
     k = r.extra["fit"]["n_free"] + 1
     assert k == 1 + 1 + sum(1 for n in r.parameters if n != "EI" and r.parameters[n].std != 0)
-    assert r.extra["fit"]["aicc"] == pytest.approx(_aicc(float(t.residual @ t.residual), 18, k),
-                                                   rel=1e-10)
+    wr = t.residual / np.asarray(r.extra["noise"]["sigma"])
+    assert r.extra["fit"]["aicc"] == pytest.approx(_aicc(float(wr @ wr), 18, k), rel=1e-10)
 
 
 def test_fit_ei_string_baseline_without_parameters_has_the_one_variance_correction():
@@ -242,8 +243,8 @@ def test_fit_ei_string_baseline_without_parameters_has_the_one_variance_correcti
     2 k (k + 1)/(n - k - 1) = 4/16."""
     r = fit_ei(_span_table(), "string", CFG, {})
     t = r.main_table
-    assert r.extra["fit"]["aicc"] == pytest.approx(_aicc(float(t.residual @ t.residual), 18, 1),
-                                                   rel=1e-10)
+    wr = t.residual / np.asarray(r.extra["noise"]["sigma"])
+    assert r.extra["fit"]["aicc"] == pytest.approx(_aicc(float(wr @ wr), 18, 1), rel=1e-10)
 
 
 @pytest.mark.parametrize("lengths,effects", [

@@ -91,10 +91,18 @@ def test_fe_span_with_end_springs_converges_to_exact_equation(F, k):
     1e-8 .. 2.7e-6). A spring doubled at one end would be 0.07-0.5 % off at any mesh."""
     EI = EI_RIB * RIBS
     exact = exact_frequencies(F, EI, k)
-    err = [np.abs(span.frequencies_fe([F] * 3, [1, 2, 3], L, RHO, EI, k_theta=k, n_elements=n)
-                  / exact - 1).max() for n in (24, 96)]
+    err = [np.abs(span.frequencies_fe([F] * 3, [1, 2, 3], L, RHO, EI, k_theta=k, n_elements=n,
+                                      ends=False) / exact - 1).max() for n in (24, 96)]
     assert err[0] < 5e-4 and err[1] < 5e-6, err
     assert err[0] / err[1] > 100, err  # h^4: 256 for 4x finer
+    # the mesh the fits use with end springs: refined at both ends (the boundary layer), within
+    # 2e-5 at 24 elements (measured 5e-7 .. 1.1e-5), several times better than the uniform one
+    # (measured 7x at 198 N, 3 N m/rad .. 40x where the layer is thinnest)
+    refined = np.abs(span.frequencies_fe([F] * 3, [1, 2, 3], L, RHO, EI, k_theta=k,
+                                         n_elements=24) / exact - 1).max()
+    assert refined < 2e-5, refined
+    if k >= 3.0:
+        assert refined < err[0] / 5, (refined, err[0])
 
 
 def test_end_restraint_fit_recovers_exact_data():
