@@ -43,8 +43,9 @@ For every FRF and every mode (peaks found automatically, or bands ``lo:hi`` in H
    tan(theta/2) is delta / sin(theta), which is more than 3 delta below 20 deg (and above 160 deg);
    an error delta_r of the natural-frequency point changes tan(theta_a/2) + tan(theta_b/2) by
    (sec^2(theta_a/2) - sec^2(theta_b/2)) delta_r / 2, which vanishes for theta_a = theta_b and is
-   small for alike angles. The standard deviation of the diagonal values (the surface's spread) is
-   the uncertainty. The viscous damping ratio is xi = eta / 2 (docs/data.md §4).
+   small for alike angles. The uncertainty is the FRF's noise propagated to first order through
+   steps 2-4 (:func:`_noise_std`, docs/model.md §4.3), not the spread of the diagonal values,
+   whose pairs share their points. The viscous damping ratio is xi = eta / 2 (docs/data.md §4).
 5. **Modal constant** from the diameter D = 2R: hysteretic |A_r| = D eta omega_r^2, arg A_r =
    arg(z_r - c) + 90 deg; viscous |A_r| = 2 D xi omega_r, arg A_r = arg(z_r - c) (z_r the natural-
    frequency point, c the centre). A_r is the receptance modal constant of
@@ -68,7 +69,8 @@ import scipy.optimize
 import scipy.signal
 
 from beltid.errors import InputError
-from beltid.signal.h1 import DAMPING_BIAS_COEFFICIENT, damping_resolution_bias
+from beltid.signal.h1 import (DAMPING_BIAS_COEFFICIENT, damping_resolution_bias,
+                              line_correlation)
 from beltid.result import FitResult, Parameter, Table
 from beltid.io.types import FRF
 
@@ -98,9 +100,20 @@ MAX_CIRCLE_RMS = 0.05
 #: Equivalent noise bandwidth (lines) of the Hann window used by :mod:`beltid.signal.h1`.
 HANN_ENBW_BINS = 1.5
 #: Fraction of the leakage correction of the damping kept as its 1-sigma (see :func:`_uncertainty`).
+#: The bias law itself is better than that (against the brute-force expected Welch H1 of
+#: tests/signal/test_leakage_reference.py it leaves -12 % of the correction at 3 lines per
+#: half-power band, -8 % at 4, 3 % or less from 5), but an H1 of few averages smears each
+#: record differently: on the rig records of tests/signal/test_rig_records.py (5.5 lines, a 7 %
+#: correction) the uncorrected damping scatters by 0.43 of the correction from seed to seed.
 LEAKAGE_CORRECTION_UNCERTAINTY = 0.3
 #: Median coherence of a peak's lines above which it is a coherent response, never "noise".
 COHERENT = 0.8
+#: The FRF's local noise (:func:`_local_noise`): lines within this many band widths of the band,
+#: second differences of the single-mode residual at a lag of NOISE_LAG lines (past the
+#: correlation of neighbouring Welch lines), at least NOISE_MIN_DIFFERENCES of them.
+NOISE_WINDOW_BANDS = 4.0
+NOISE_LAG = 3
+NOISE_MIN_DIFFERENCES = 12
 
 MODAL_CONSTANT_UNIT = "1/kg"
 _KINDS = ("receptance", "mobility", "accelerance")
@@ -523,7 +536,9 @@ def circle_fit_mode(frf: FRF, band: tuple | None = None, *, mode: int = 1,
     f_peak = _peak_frequency(f, np.abs(z), ip)
     z_r, modal_constant = _modal_constant(centre, radius, sgn, nat.psi_r, nat.fr, surf.eta,
                                           damping)
-    eta, eta_std, lines_hp, leak = _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins,
+    noise_std = _noise_std(frf, f, z, centre, radius, rms, sgn, nat, surf, damping,
+                           min_coherence)
+    eta, eta_std, lines_hp, leak = _uncertainty(frf, f, nat, surf, noise_std, damping, enbw_bins,
                                                 min_lines_half_power, where, warns)
     if rms > MAX_CIRCLE_RMS * radius:
         warns.append(f"{where}: the points lie poorly on a circle (rms distance "
@@ -798,22 +813,181 @@ def _modal_constant(centre, radius, sgn, psi_r, fr, eta, damping):
     return z_r, complex(A_mag * np.exp(1j * A_ph))
 
 
-def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_power, where,
+def _noise_std(frf, f, z, centre, radius, rms, sgn, nat, surf, damping, min_coherence) -> float:
+    """1-sigma of the loss factor (the diagonal mean of (12)) from the FRF's noise, to first order.
+
+    The estimate is a function of the band's points z_i only: the circle (step 2), the angles
+    psi_i = arg(z_i - c) at its centre, the angle law's f_r and psi_r fitted to them (step 3) and
+    the mean of (12) over the diagonal pairs (step 4). :func:`_loss_factor_gradient` gives its
+    gradient g with respect to the 2n real components of the points, so var = g^T C g with C the
+    noise covariance sigma^2 (R kron I_2): independent lines (R = I) unless the FRF is a Welch
+    estimate, whose neighbouring lines are correlated (:func:`beltid.signal.h1.line_correlation`;
+    the window recorded with the FRF, Hann when it only carries a coherence).
+
+    Why not the spread of the diagonal values: the pairs share their points, so the spread is that
+    of single pair values (3x the error of their mean at 24 lines per half-power band, 1.5x at 6,
+    tests/calibration/test_circle_fit_calibration.py), and dividing it by sqrt(n_pairs) would make
+    it 6x too small. The gradient counts each point once, with its weight in the mean.
+
+    sigma^2 is the larger of the circle's residual variance sum r_i^2 / (n - 3) and the FRF's
+    local noise (:func:`_local_noise`, many more lines): the Birge-ratio rule of docs/model.md
+    §4.1 with the local noise as the stated noise. A band of few points (a light mode on coarse
+    lines: 7 points, 4 degrees of freedom at 2.4 lines per half-power band) alone would give a
+    1-sigma whose +-2 sigma covers only 88 % (Student's t); where the circle is distorted beyond
+    the noise (a neighbouring mode, leakage) its residuals take over. NaN when the gradient
+    cannot be formed (the angle law did not fit)."""
+    n = len(f)
+    if not nat.ok or n <= 3 or not surf.diagonal.any():
+        return float("nan")
+    G = _loss_factor_gradient(f, z, centre, sgn, nat, surf, damping)
+    if G is None:
+        return float("nan")
+    s2 = n * rms**2 / (n - 3)
+    local = _local_noise(frf, f, centre, radius, sgn, nat, damping, min_coherence)
+    if np.isfinite(local):
+        s2 = max(s2, local)
+    window = frf.window or ("hann" if frf.coherence is not None else None)
+    R = np.eye(n)
+    if window is not None:
+        try:
+            rho = line_correlation(window)
+        except (ValueError, TypeError):
+            rho = line_correlation("hann")
+        df = float(np.median(np.diff(f)))
+        k = np.rint(f / df).astype(int)
+        lag = np.abs(k[:, None] - k[None, :])
+        R = np.where(lag < rho.size, rho[np.minimum(lag, rho.size - 1)], 0.0)
+    Gx, Gy = G[:, 0::2], G[:, 1::2]
+    Cv = s2 * (Gx @ R @ Gx.T + Gy @ R @ Gy.T)        # covariance of the diagonal values
+    m = Cv.shape[0]
+    var = float(Cv.sum()) / m**2                     # of their mean
+    if window is not None and m > 1:
+        # A Welch H1 (of few averages above all) has errors the additive-noise model does not
+        # describe: each record's leakage smears its circle differently, a smooth distortion
+        # that neither the circle's residuals nor the local noise see. The diagonal's flatness
+        # does: the spread the noise model predicts against the observed one (the Birge ratio
+        # of the surface) widens the 1-sigma (rig records of tests/signal/test_rig_records.py:
+        # rms z 1.37 without it, 0.99 with it over 12 seeds). Not for FRFs of additive noise,
+        # where the model holds and this ratio of few pairs would only inflate (1.43x at 2.4
+        # lines per half-power band).
+        expected = (float(np.trace(Cv)) - float(Cv.sum()) / m) / (m - 1)
+        observed = float(np.var(surf.vals, ddof=1))
+        if expected > 0 and observed > expected:
+            var *= observed / expected
+    return float(math.sqrt(max(var, 0.0)))
+
+
+def _loss_factor_gradient(f, z, centre, sgn, nat, surf, damping):
+    """Gradients (one row per diagonal pair, 2n columns: d/d Re z_i, d/d Im z_i) of the diagonal
+    values of (12) with respect to the band's points, through steps 2-4, by the chain rule at the
+    fitted values (their mean over the rows is the loss factor's gradient):
+
+    * circle: residuals r_i = |z_i - c| - R with Jacobian A = -[u_x, u_y, 1] (u_i the radial unit
+      vectors); at the optimum d(c, R) = -(A^T A)^-1 A^T (u_i . dz_i);
+    * angles: d psi_i = sgn (v_i . (dz_i - dc)) / |z_i - c|, v_i = i u_i the tangential unit;
+    * angle law: d(psi_r, f_r, d) = (J^T J)^-1 J^T d psi, J the law's Jacobian at the solution
+      (Gauss-Newton; the residuals' curvature term is second order);
+    * (12): theta_a = psi_a - psi_r, theta_b = psi_r - psi_b; hysteretic eta = (f_a^2 - f_b^2) /
+      (f_r^2 S), S = tan(theta_a/2) + tan(theta_b/2), so d eta / d theta_a = -eta sec^2(theta_a/2)
+      / (2 S) (likewise b) and d eta / d f_r = -2 eta / f_r; viscous 2 xi = (f_a^2 - f_b^2) /
+      (f_r (f_a tan(theta_a/2) + f_b tan(theta_b/2))), the tangents weighted by f_a, f_b and
+      d / d f_r = -eta / f_r.
+
+    The pairs on the diagonal and which points lie above f_r are held fixed (a small change of
+    the data does not move them). None when the angle law's Jacobian is singular."""
+    n = len(f)
+    d = z - centre
+    rho = np.abs(d)
+    u = d / np.maximum(rho, np.finfo(float).tiny)
+    v = 1j * u
+    rows = np.arange(n)
+    Ur = np.zeros((n, 2 * n))
+    Ur[rows, 2 * rows], Ur[rows, 2 * rows + 1] = u.real, u.imag
+    Vt = np.zeros((n, 2 * n))
+    Vt[rows, 2 * rows], Vt[rows, 2 * rows + 1] = v.real, v.imag
+    A = np.column_stack([-u.real, -u.imag, -np.ones(n)])
+    try:
+        dq = -np.linalg.solve(A.T @ A, A.T @ Ur)                      # d(cx, cy, R), 3 x 2n
+        J = -np.asarray(nat.sol.jac, dtype=float)                     # d(law) / d(psi_r, f_r, d)
+        dpsi = sgn * (Vt - np.outer(v.real, dq[0]) - np.outer(v.imag, dq[1])) / rho[:, None]
+        dp = np.linalg.lstsq(J, dpsi, rcond=None)[0]                  # d(psi_r, f_r, d), 3 x 2n
+    except (np.linalg.LinAlgError, ValueError, AttributeError):
+        return None
+    fr = nat.fr
+    ia, ib = np.flatnonzero(f > fr), np.flatnonzero(f < fr)
+    a, b = np.nonzero(surf.diagonal)
+    ta, tb = np.radians(surf.ta_deg[a]), np.radians(surf.tb_deg[b])
+    Ta, Tb = np.tan(ta / 2), np.tan(tb / 2)
+    sa, sb = 0.5 / np.cos(ta / 2) ** 2, 0.5 / np.cos(tb / 2) ** 2
+    fa, fb = surf.fa[a], surf.fb[b]
+    if damping == "hysteretic":
+        den = Ta + Tb
+        e = (fa**2 - fb**2) / (fr**2 * den)
+        de_a, de_b, de_f = -e * sa / den, -e * sb / den, -2.0 * e / fr
+    else:
+        den = fa * Ta + fb * Tb
+        e = (fa**2 - fb**2) / (fr * den)
+        de_a, de_b, de_f = -e * fa * sa / den, -e * fb * sb / den, -e / fr
+    G = (de_a[:, None] * (dpsi[ia[a]] - dp[0]) + de_b[:, None] * (dp[0] - dpsi[ib[b]])
+         + de_f[:, None] * dp[1])                                     # one row per diagonal pair
+    return G if np.all(np.isfinite(G)) else None
+
+
+def _local_noise(frf, f, centre, radius, sgn, nat, damping, min_coherence) -> float:
+    """Variance (per real component, in the fitted form's unit squared) of the FRF's noise near
+    the mode, from the lines within :data:`NOISE_WINDOW_BANDS` band widths of the band.
+
+    The single-mode circle of steps 2-3, z(f) = c + R exp(i sgn (psi_r + 2 atan(x(f)))) with x
+    the angle law's argument, is subtracted; what the other modes add is smooth over a few lines
+    and cancels in second differences at a lag of :data:`NOISE_LAG` lines, e_k = r_{k+L} - 2 r_k
+    + r_{k-L}. For independent complex noise of variance s^2 per component |e_k| is Rayleigh
+    with median sqrt(12 ln 2) s (the median: a neighbouring mode's peak in the window is a few
+    outliers). Lines of untrusted coherence (as in :func:`find_mode_bands`) are left out. NaN
+    with fewer than :data:`NOISE_MIN_DIFFERENCES` differences."""
+    f_all, H_all = _prepared(frf, damping)
+    lo, hi = float(f[0]), float(f[-1])
+    w = NOISE_WINDOW_BANDS * (hi - lo)
+    sel = (f_all >= lo - w) & (f_all <= hi + w)
+    coh = _coherence_sorted(frf, f_all)
+    trusted = np.ones(f_all.size, bool)
+    if coh is not None:
+        trusted = coh >= (TRUST_COHERENCE if min_coherence is None else float(min_coherence))
+    idx = np.flatnonzero(sel)
+    L = NOISE_LAG
+    if idx.size < 2 * L + NOISE_MIN_DIFFERENCES:
+        return float("nan")
+    ff, zz, ok = f_all[idx], H_all[idx], trusted[idx]
+    p = np.array([nat.psi_r, nat.fr, nat.eta_ang if damping == "hysteretic" else nat.eta_ang / 2])
+    if damping == "hysteretic":
+        x = (ff**2 - p[1] ** 2) / (p[2] * p[1] ** 2)
+    else:
+        x = (ff**2 - p[1] ** 2) / (2.0 * p[2] * p[1] * ff)
+    r = zz - (centre + radius * np.exp(1j * sgn * (p[0] + 2.0 * np.arctan(x))))
+    e = r[2 * L:] - 2.0 * r[L:-L] + r[:-2 * L]
+    good = ok[2 * L:] & ok[L:-L] & ok[:-2 * L] & np.isfinite(e)
+    if good.sum() < NOISE_MIN_DIFFERENCES:
+        return float("nan")
+    med = float(np.median(np.abs(e[good])))
+    return med**2 / (12.0 * math.log(2.0))
+
+
+def _uncertainty(frf, f, nat, surf, noise_std, damping, enbw_bins, min_lines_half_power, where,
                  warns):
     """The damping and its 1-sigma after the analysis window's resolution (leakage) bias.
 
-    For an FRF estimated from time series (``enbw_bins`` known) a circle fit overestimates the
-    damping by b = 0.8 (B_e/B)^2 (:func:`beltid.signal.h1.damping_resolution_bias`, B the true
-    half-power bandwidth, B_e the window's analysis bandwidth). The measured bandwidth is
-    B_m = B (1 + b) = B + 0.8 B_e^2 / B, so B = (B_m + sqrt(B_m^2 - 3.2 B_e^2)) / 2: the
-    damping is divided by 1 + b (:data:`LEAKAGE_CORRECTION`), and
-    :data:`LEAKAGE_CORRECTION_UNCERTAINTY` of the correction (the formula's calibration: within
-    15 % from 5 lines per half-power band, about 30 % at 2.5) joins the 1-sigma. The correction
-    needs at least ``min_lines_half_power`` lines in the band and B_m >= 1.8 B_e; below that the
-    fit is resolution-limited and the uncorrected damping is reported with an uncertainty that
-    includes where f_r falls between the lines, the angle law against the pairs and the whole
-    bias. Returns (eta, eta_std, lines in the half-power band, the correction b applied)."""
-    eta, eta_std, vals, fr = surf.eta, surf.eta_std, surf.vals, nat.fr
+    ``noise_std`` is the 1-sigma from the FRF's noise (:func:`_noise_std`); where it cannot be
+    formed, the spread of the diagonal values (conservative) stands in. For an FRF estimated
+    from time series (``enbw_bins`` known) a circle fit overestimates the damping by b = 0.8
+    (B_e/B)^2 (:func:`beltid.signal.h1.damping_resolution_bias`, B the true half-power
+    bandwidth, B_e the window's analysis bandwidth). The measured bandwidth is B_m = B (1 + b) =
+    B + 0.8 B_e^2 / B, so B = (B_m + sqrt(B_m^2 - 3.2 B_e^2)) / 2: the damping is divided by 1 + b,
+    and :data:`LEAKAGE_CORRECTION_UNCERTAINTY` of the correction joins the 1-sigma. The correction needs at least ``min_lines_half_power`` lines in the band
+    and B_m >= 1.8 B_e; below that the fit is resolution-limited and the uncorrected damping is
+    reported with the whole bias in its uncertainty. Where f_r falls between the lines is part of
+    ``noise_std`` (the angle law's f_r is a function of the points). Returns (eta, eta_std,
+    lines in the half-power band, the correction b applied)."""
+    eta, vals, fr = surf.eta, surf.vals, nat.fr
+    eta_std = noise_std if np.isfinite(noise_std) else surf.eta_std
     df = float(np.median(np.diff(f)))
     bw = eta * fr  # half-power bandwidth (Hz): eta f_r (hysteretic), 2 xi f_r (viscous)
     lines_hp = bw / df if df > 0 else float("inf")
@@ -824,15 +998,9 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
     leak = 0.0
     if lines_hp < min_lines_half_power:
         # resolution-limited: (12) holds for any pair of points, so the lines around the peak
-        # still give the damping, but its error is set by where f_r falls between the lines, by
-        # how well the angle law and the pairs agree and, for FRFs from time series, by the
-        # window's resolution bias. The uncertainty says so.
-        sens = 0.0
-        if vals.size and np.isfinite(nat.fr_std) and nat.fr_std > 0:
-            sens = _fr_sensitivity(f, psi, fr, nat.psi_r, nat.fr_std, eta, surf.diagonal,
-                                   damping)
-        parts = [eta_std, abs(eta - nat.eta_ang), sens, bias * eta]
-        eta_std = float(np.sqrt(np.sum(np.square(parts))))
+        # still give the damping, but for FRFs from time series the window's resolution bias
+        # cannot be corrected: all of it joins the uncertainty.
+        eta_std = float(np.hypot(eta_std, bias * eta))
         df_need = bw / min_lines_half_power
         warns.append(f"{where}: only {lines_hp:.1f} frequency lines lie inside the half-power "
                      f"band ({bw:.3g} Hz wide at {fr:.4g} Hz): the circle is coarsely sampled and "
@@ -856,8 +1024,8 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
             b_true = 0.5 * (bw + math.sqrt(disc))
             leak = bw / b_true - 1.0
             eta = eta / (1.0 + leak)
-            eta_std = float(np.hypot(eta_std / (1.0 + leak),
-                                     LEAKAGE_CORRECTION_UNCERTAINTY * leak * eta))
+            share = LEAKAGE_CORRECTION_UNCERTAINTY
+            eta_std = float(np.hypot(eta_std / (1.0 + leak), share * leak * eta))
             if leak > MAX_RESOLUTION_BIAS:
                 t_need = enbw * math.sqrt(DAMPING_BIAS_COEFFICIENT / MAX_RESOLUTION_BIAS) / b_true
                 warns.append(f"{where}: window leakage biased the damping high by about "
@@ -877,40 +1045,6 @@ def _uncertainty(frf, f, psi, nat, surf, damping, enbw_bins, min_lines_half_powe
                          "in the uncertainty; estimate the FRF with longer segments (at least "
                          f"{t_need:.3g} s, i.e. a finer resolution)")
     return eta, eta_std, lines_hp, leak
-
-
-def angle_law_slope(fr, eta) -> float:
-    """d theta / d f (rad/Hz) of the angle law of step 3 at the natural frequency ``fr`` (Hz):
-    4 / (eta f_r) for both forms. Hysteretic: theta = theta_r + 2 atan(x), x = (f^2 - f_r^2) /
-    (eta f_r^2), dx/df = 2 / (eta f_r) at f_r. Viscous: x = (f^2 - f_r^2) / (2 xi f_r f),
-    dx/df = 1 / (xi f_r) at f_r, so 2 / (xi f_r) = 4 / (eta f_r) with eta = 2 xi (the viscous
-    fit's ``eta``). Before issue 26 the viscous branch used 2 / (eta f_r), half the slope, which
-    halved that branch's natural-frequency term of the resolution-limited uncertainty."""
-    return 4.0 / (eta * fr)
-
-
-def _fr_sensitivity(f, psi, fr, psi_r, fr_std, eta, diag, damping) -> float:
-    """Half the change of the diagonal mean of (12) when the natural frequency moves by +-fr_std
-    (the natural-frequency point moving along the circle with it, by the angle law's slope)."""
-    out = []
-    slope = angle_law_slope(fr, eta)
-    for s in (-1.0, 1.0):
-        fr2 = fr + s * fr_std
-        th = psi - (psi_r + s * fr_std * slope)
-        ab, be = f > fr, f < fr
-        fa, fb = f[ab], f[be]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta, tb = np.tan(th[ab] / 2.0)[:, None], np.tan(-th[be] / 2.0)[None, :]
-            if damping == "hysteretic":
-                sf = (fa[:, None] ** 2 - fb[None, :] ** 2) / (fr2**2 * (ta + tb))
-            else:
-                sf = 2.0 * (fa[:, None] ** 2 - fb[None, :] ** 2) / (
-                    2.0 * fr2 * (fa[:, None] * ta + fb[None, :] * tb))
-        v = sf[diag] if sf.shape == diag.shape else np.zeros(0)
-        v = v[np.isfinite(v)]
-        if v.size:
-            out.append(float(np.mean(v)))
-    return 0.5 * abs(out[1] - out[0]) if len(out) == 2 else 0.0
 
 
 def _param_std(sol, i) -> float:

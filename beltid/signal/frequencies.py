@@ -66,6 +66,10 @@ from beltid.signal.spectrum import (DYNAMIC_RANGE, MAIN_LOBE_BINS, TWO_PI, Spect
 
 _log = logging.getLogger(__name__)
 
+#: Main lobes on each side of a fitted mode left out of the residual's noise floor
+#: (:func:`_segment_spectrum`).
+NOTCH_LOBES = 2.0
+
 # ---------------------------------------------------------------------------------------------------
 # extraction of span natural frequencies
 
@@ -268,12 +272,28 @@ def _segments(N, fs, fmin, fmax, window, p_false_alarm, levels=4, min_samples=12
     return out
 
 
-def _segment_spectrum(y, fs, seg, *, window, pad):
-    """Spectrum of y[:n] and its noise floor, masking bins clearly above a first, global floor."""
+def _segment_spectrum(y, fs, seg, *, window, pad, fitted_Hz=None):
+    """Spectrum of y[:n] and its noise floor, masking bins clearly above a first, global floor.
+
+    ``fitted_Hz``: for a fit's residual, the frequencies of the fitted modes. The fit has taken
+    the noise's projection on each mode (its frequency, damping, amplitude, phase) out of the
+    residual, which leaves a notch in the residual's spectrum there; counted in the median floor
+    it lowers the floor of the whole block, and a threshold over a floor a few % low lets noise
+    through at twice the stated rate (the rate goes as 2^(-k^2): 2 % on the floor is a factor
+    1.7 at k = 4.4). The bins within :data:`NOTCH_LOBES` main lobes of a fitted mode are left
+    out of the floor (the floor there is interpolated from the neighbouring blocks), and so are
+    the lines below the lowest fitted frequency 1.5/T, where removing the mean (and fitting the
+    offset) leaves less than the noise: with the modes masked they were most of the first block
+    of a short segment, whose floor then fell to 0.6 of the noise's (measured)."""
     f, amp = amplitude_spectrum(y[: seg.n], fs, window=window, pad=pad)
     band = (f >= seg.fit_lo) & (f <= fs / 2)
     g = np.median(amp[band]) if band.any() else np.median(amp)
-    mask = _peak_mask(f, amp > seg.thr_fit * g, seg.lobe)
+    # the lines below 1.5/T (the mean removed, the offset fitted) are no noise level either
+    above = (amp > seg.thr_fit * g) | (f < seg.fit_lo)
+    if fitted_Hz is not None and np.size(fitted_Hz):
+        near = np.abs(f[:, None] - np.asarray(fitted_Hz, float)[None, :]) <= NOTCH_LOBES * seg.lobe
+        above |= near.any(axis=1)
+    mask = _peak_mask(f, above, seg.lobe)
     return f, amp, noise_floor(f, amp, mask=mask, record_s=seg.T)
 
 
@@ -308,7 +328,8 @@ def _mode_snr(fit, y_res, t, fs, segs, fmin, fmax, *, window, pad):
     fd = fit.damped_frequencies_Hz
     best_snr, best_ratio, floor_full = np.zeros(K), np.zeros(K), None
     for seg in segs:  # <= 4 segment lengths
-        fr, famp, floor = _segment_spectrum(y_res, fs, seg, window=window, pad=pad)
+        fr, famp, floor = _segment_spectrum(y_res, fs, seg, window=window, pad=pad,
+                                            fitted_Hz=fd)
         if floor_full is None:
             floor_full = (fr, floor)
         f, amp = amplitude_spectrum(Y[:, : seg.n], fs, window=window, pad=pad)
@@ -390,7 +411,8 @@ def _fit_sensor(t, y, fs, fmin, fmax, *, window, pad, p_false_alarm, max_modes, 
         new_f = np.empty(0)
         biggest = float(np.max(fit.amplitudes)) if fd.size else 0.0
         for seg in segs:
-            fr, famp, fl = _segment_spectrum(fit.residuals, fs, seg, window=window, pad=pad)
+            fr, famp, fl = _segment_spectrum(fit.residuals, fs, seg, window=window, pad=pad,
+                                             fitted_Hz=fd)
             pk = _candidates(fr, famp, fl, seg, fmin, fmax, fs)
             ok = pk.amplitude > DYNAMIC_RANGE * biggest
             add = _union(np.r_[fd, new_f], pk.frequency_Hz[ok], pk.snr[ok], 2.0 * seg.lobe)

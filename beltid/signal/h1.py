@@ -159,6 +159,24 @@ def random_error(coherence, n_effective: float):
     return np.sqrt(1.0 - g2) / (np.sqrt(g2) * np.sqrt(2.0 * n_effective))
 
 
+def line_correlation(window=DEFAULT_WINDOW, max_lag: int = 4) -> np.ndarray:
+    """Correlation of the H1 error between lines k and k + j of a Welch estimate, j = 0..max_lag
+    (dimensionless; entry 0 is 1), for white force and response noise.
+
+    One segment's DFT of white noise N has E[N_k conj(N_{k+j})] / E|N_k|^2 = W2_j / W2_0 with
+    W2_j = sum_n w_n^2 exp(-2 pi i j n / M) (w the window of M samples); the H1 error of a line is
+    sum_s N_s conj(X_s) / sum_s |X_s|^2 over the segments, and the force X has the same
+    correlation, so the error's is |W2_j / W2_0|^2: Hann (2/3)^2 = 4/9 at one line, (1/6)^2 = 1/36
+    at two, 0 beyond; a rectangular window 0. Segment overlap correlates the segments, not the
+    lines, and leaves this unchanged.
+    """
+    M = 4096
+    w = scipy.signal.get_window(window, M, fftbins=True) ** 2
+    W = np.fft.fft(w)[: int(max_lag) + 1]
+    rho = np.abs(W / W[0]) ** 2
+    return np.where(rho > 1e-12, rho, 0.0)
+
+
 def resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1.5):
     """Relative bias of the FRF magnitude at a resonance from the analysis bandwidth:
 
