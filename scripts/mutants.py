@@ -144,6 +144,8 @@ MUTANTS = [
     ("circle_gradient_fr_term", "beltid/signal/circle_fit.py",
      "de_a, de_b, de_f = -e * sa / den, -e * sb / den, -2.0 * e / fr",
      "de_a, de_b, de_f = -e * sa / den, -e * sb / den, -1.0 * e / fr", CAL_CIRCLE),
+    ("frequencies_residual_notch", "beltid/signal/frequencies.py",
+     "NOTCH_LOBES = 2.0", "NOTCH_LOBES = 0.0", CAL_FREQ),
     ("frequencies_consensus_weights", "beltid/signal/frequencies.py",
      "1.0 / np.where(s > 0, s, 1.0) ** 2", "1.0 / np.where(s > 0, s, 1.0)", CAL_FREQ),
     # --- survivors named in issue 26: the diagnosis

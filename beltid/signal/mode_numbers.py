@@ -20,7 +20,9 @@ frequencies). Each cluster is then numbered by one of three rules:
     which what follows works); every higher cluster gets the order k whose frequency, predicted
     by the law fitted to the clusters numbered so far, is nearest, and must lie within
     :data:`HARMONIC_TOLERANCE` (0.15) of the spacing between orders, |f/f_k - 1| <
-    0.15/k. Without a model a record whose lowest visible mode is 2 while mode 3 is missing too
+    0.15/k; a cluster at no order is left out (0, with a warning) and the numbers above it are
+    kept, so a spurious peak between two modes shifts nothing; at least 2/3 of the clusters
+    must be numbered (:data:`HARMONIC_SHARE`). Without a model a record whose lowest visible mode is 2 while mode 3 is missing too
     cannot be told from one starting at mode 1: give a config for model numbering.
 ``rank``
     1, 2, 3 ... in frequency order, which shifts every number above a missing mode: used only
@@ -38,6 +40,9 @@ MODEL_MARGIN = 0.10
 HARMONIC_TOLERANCE = 0.15
 #: Lowest order tried for the lowest cluster in harmonic numbering.
 MAX_LOWEST_ORDER = 2
+#: Harmonic numbering: at least this share of the clusters must lie at an order (the others are
+#: left out, each with a warning), else the peaks are no harmonic series.
+HARMONIC_SHARE = 2.0 / 3.0
 NUMBERINGS = ("model", "harmonic", "rank")
 #: Peaks of two channels are one mode within 4 sigma, at most this fraction of the frequency.
 MERGE_FRACTION = 0.01
@@ -125,24 +130,47 @@ def _law_fit(k, f):
 
 
 def number_by_harmonic(centres, tolerance: float = HARMONIC_TOLERANCE):
-    """Harmonic orders (module docstring) of cluster ``centres`` (Hz, ascending), or None when
-    no lowest order 1..:data:`MAX_LOWEST_ORDER` numbers every cluster within ``tolerance``."""
+    """Harmonic orders (module docstring) of cluster ``centres`` (Hz, ascending), 0 for a cluster
+    that lies at no order, or None when no lowest order 1..:data:`MAX_LOWEST_ORDER` numbers
+    enough of them.
+
+    A base cluster is mode j; each higher one, in turn, gets the nearest order above the last one
+    numbered, predicted by the law fitted to the clusters numbered so far, when it lies within
+    ``tolerance`` of the spacing, and 0 otherwise: a peak that is no span mode (a noise peak that
+    passed the detection threshold, a rig resonance) is left out and does not shift the numbers
+    of those above it. Every base cluster and j = 1..:data:`MAX_LOWEST_ORDER` is tried; the
+    numbering kept is the one with the most clusters numbered less those left out (twice those
+    below the base: the lowest peak is the likelier mode) less the orders missing below the
+    highest (a gap), the first (lowest base, smaller j) on a tie: so
+    45, 67.6, 89, 137 Hz are modes 1, -, 2, 3 and not 2, 3, 4, 6, and 90, 135, 180 Hz are 2, 3,
+    4 and not 1, -, 2. At least 2 and at least :data:`HARMONIC_SHARE` of the clusters must be
+    numbered, else there is no harmonic series (None)."""
     fc = np.sort(np.asarray(centres, dtype=float))
     if fc.size == 0:
         return np.zeros(0, int)
-    for j in range(1, MAX_LOWEST_ORDER + 1):
-        ks = [j]
-        for f in fc[1:]:
-            a, b = _law_fit(ks, fc[:len(ks)])
-            cand = np.arange(ks[-1] + 1, ks[-1] + 1 + max(8, 2 * ks[-1]))
-            pred = np.sqrt(a * cand**2 + b * cand**4)
-            i = int(np.argmin(np.abs(f / pred - 1.0)))
-            if abs(f / pred[i] - 1.0) >= tolerance / cand[i]:
-                break
-            ks.append(int(cand[i]))
-        else:
-            return np.array(ks, dtype=int)
-    return None
+    best, best_score = None, -np.inf
+    for base in range(fc.size):          # a handful of clusters
+        for j in range(1, MAX_LOWEST_ORDER + 1):
+            ks, placed = [j], [base]
+            for i in range(base + 1, fc.size):
+                a, b = _law_fit(ks, fc[placed])
+                cand = np.arange(ks[-1] + 1, ks[-1] + 1 + max(8, 2 * ks[-1]))
+                pred = np.sqrt(a * cand**2 + b * cand**4)
+                c = int(np.argmin(np.abs(fc[i] / pred - 1.0)))
+                if abs(fc[i] / pred[c] - 1.0) < tolerance / cand[c]:
+                    ks.append(int(cand[c]))
+                    placed.append(i)
+            skipped = fc.size - len(placed) + base      # those below the base count twice
+            gaps = ks[-1] - len(ks)
+            score = len(placed) - skipped - gaps
+            if score > best_score:
+                best_score = score
+                best = np.zeros(fc.size, int)
+                best[placed] = ks
+    n_ok = int(np.sum(best > 0))
+    if fc.size > 1 and (n_ok < 2 or n_ok < HARMONIC_SHARE * fc.size):
+        return None
+    return best
 
 
 def number_modes(freqs, stds=None, *, resolution_Hz: float = 0.0, numbering: str = "harmonic",
@@ -179,6 +207,12 @@ def number_modes(freqs, stds=None, *, resolution_Hz: float = 0.0, numbering: str
         of_cluster = np.arange(1, fc.size + 1)
         warns.append("modes numbered by rank in frequency (--numbering rank): a missing mode "
                      "shifts every number above it")
+    if used == "harmonic":
+        for j in np.flatnonzero(of_cluster == 0):
+            warns.append(f"the peak at {fc[j]:.4g} Hz lies at no harmonic order of the others "
+                         f"(within {HARMONIC_TOLERANCE:g} of the spacing of the orders): not "
+                         "reported and the numbers of the others kept (a noise peak or no span "
+                         "mode? give a config for model numbering, or --numbering rank)")
     if used != "rank":
         missing = sorted(set(range(1, int(of_cluster.max(initial=0)) + 1))
                          - set(of_cluster.tolist()))

@@ -39,12 +39,14 @@ def _draws(n):
     for s in range(n):
         t, ch = record(np.random.default_rng(120_000 + s))
         ex = extract_frequencies(t, ch)
-        # each true mode by its nearest row: 3 of 100 such records also show a spurious peak
-        # (measured, e.g. 72.6 Hz at SNR 5.4), which with --modes 3 takes a true mode's number
+        # each true mode by its nearest row (about 1 % of the sensors also show a noise peak, the
+        # stated false-alarm rate: test_false_alarm_rate_is_the_stated_one); the true modes keep
+        # their physical numbers whatever else is found
         rows = {}
         for r in ex.records():
             k = int(np.argmin(np.abs(FN - r["frequency_Hz"])))
             if abs(r["frequency_Hz"] - FN[k]) < 1.0:
+                assert r["mode"] == k + 1, (s, r)
                 rows[(r["sensor"], k + 1)] = (r["frequency_Hz"], r["uncertainty_Hz"])
         assert len(rows) == 6, rows                    # every mode found at every sensor
         out.append((t, ch, ex, rows))
@@ -89,3 +91,71 @@ def test_consensus_is_the_inverse_variance_mean_over_the_sensors():
             # 1/s weights would differ from 1/s^2 by more than that tolerance here
             sensitive += abs(np.sum(f / u) / np.sum(1 / u) - ref) > 1e-10 * ref
     assert sensitive >= 10
+
+
+# ------------------------------------------------------------------------- false alarms
+P_FA = 0.01          # extract_frequencies' default false-alarm probability per sensor record
+
+
+def _noise_only(rng):
+    t = np.arange(int(FS * T)) / FS
+    return t, {k: NOISE * 1e-4 * rng.standard_normal(t.size) for k in SHAPES}
+
+
+def test_residual_noise_floor_is_that_of_the_noise():
+    """The floor a fit's residual is judged by (the detection threshold is k times it, and the
+    false-alarm rate goes as 2^(-k^2): 2 % on the floor is a factor 1.7 at k = 4.4) against the
+    floor of the same noise draw without the modes, on every segment length: the mean ratio over
+    60 records within 0.7 % of 1 (measured 0.1-0.3 %; before the fitted modes' notches and the
+    lines below 1.5/T were left out of it, 1.3-2.5 % low)."""
+    from beltid.signal import frequencies as F
+    from beltid.signal.damped_sinusoids import fit_damped_sinusoids
+
+    t = np.arange(int(FS * T)) / FS
+    segs = F._segments(t.size, FS, 1.5 / T, 0.45 * FS, "half-hann", P_FA)
+    ratios = []
+    for s in range(60):
+        rng = np.random.default_rng(130_000 + s)
+        noise = NOISE * 1e-4 * rng.standard_normal(t.size)
+        y = record(np.random.default_rng(0), noise=0.0)[1]["mid"] + noise
+        fit = fit_damped_sinusoids(t, y, FN * np.sqrt(1 - ZETA**2), ZETA, offset=True,
+                                   max_shift_Hz=np.full(3, 1.5))
+        row = []
+        for seg in segs:
+            f, _, fl_res = F._segment_spectrum(fit.residuals, FS, seg, window="half-hann", pad=8,
+                                               fitted_Hz=fit.frequencies_Hz)
+            _, _, fl_noise = F._segment_spectrum(noise, FS, seg, window="half-hann", pad=8)
+            band = (f > 1.5 / seg.T) & (f < 0.45 * FS)
+            row.append(np.median(fl_res[band] / fl_noise[band]))
+        ratios.append(row)
+    mean = np.mean(ratios, axis=0)
+    assert np.all(np.abs(mean - 1) < 0.007), mean
+
+
+@pytest.mark.slow
+def test_false_alarm_rate_is_the_stated_one():
+    """Peaks reported where there is no mode, per sensor record, against the stated 1 %: 1000
+    noise-only records and 300 three-mode records (modes at 45, 89, 137 Hz; a row farther than
+    1 Hz from every one is a false alarm), 2 sensors each, 2600 sensor records: the count within
+    4 binomial sigmas of 26 (6 to 46). Measured 1.05 % on noise alone (4000 sensor records) and
+    1.1 % with the modes (2000); before, the residual's low floor made it 1.75 % with the modes.
+    A true mode is always found and always keeps its number (no noise peak shifts it)."""
+    false, looks, shifted = 0, 0, 0
+    for s in range(1300):
+        rng = np.random.default_rng(140_000 + s)
+        modes = s >= 1000
+        t, ch = record(rng) if modes else _noise_only(rng)
+        ex = extract_frequencies(t, ch)
+        looks += len(ch)
+        for r in ex.records():
+            k = int(np.argmin(np.abs(FN - r["frequency_Hz"])))
+            if modes and abs(r["frequency_Hz"] - FN[k]) < 1.0:
+                shifted += r["mode"] != k + 1
+            else:
+                false += 1
+        if modes:
+            assert len([r for r in ex.records() if np.min(np.abs(FN - r["frequency_Hz"])) < 1.0]) == 6
+    expected = P_FA * looks
+    sd = np.sqrt(looks * P_FA * (1 - P_FA))
+    assert abs(false - expected) < 4 * sd, (false, expected, sd)
+    assert shifted == 0

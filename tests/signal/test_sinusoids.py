@@ -340,10 +340,22 @@ def test_two_sensors_and_mode_numbering():
     assert set(tbl.sensor) == {"quarter", "mid"}
 
 
-def test_harmonic_numbering_falls_back_to_rank_with_a_warning():
+def test_a_peak_at_no_harmonic_order_is_left_out_without_shifting_the_others():
+    """70 Hz between 45.3 and 135.7 Hz (modes 1 and 3) is no harmonic: not reported, named in a
+    warning, and 135.7 Hz keeps its number 3 (by rank it would be 3 and 70 Hz 'mode 2')."""
     t, y, _ = span_record(0.5, 5000.0, 1e-5, seed=15, F=np.array([45.3, 70.0, 135.7]))
     ex = extract_frequencies(t, {"s": y}, numbering="harmonic")
-    assert list(ex.mode) == [1, 2, 3]
+    assert list(ex.mode) == [1, 3]
+    assert np.allclose(ex.frequency_Hz, [45.3, 135.7], atol=0.1)
+    assert any("70" in w and "no harmonic order" in w for w in ex.warnings), ex.warnings
+
+
+def test_harmonic_numbering_falls_back_to_rank_with_a_warning():
+    t, y, _ = span_record(0.5, 5000.0, 1e-5, seed=15, F=np.array([45.3, 58.0, 77.0, 135.7]),
+                          Z=np.r_[SPAN_Z[:2], SPAN_Z[1:]], A=np.r_[SPAN_A[:2], SPAN_A[1:]],
+                          PH=np.r_[SPAN_PH[:2], SPAN_PH[1:]])
+    ex = extract_frequencies(t, {"s": y}, numbering="harmonic")
+    assert list(ex.mode) == [1, 2, 3, 4]
     assert any("harmonic numbering not possible" in w for w in ex.warnings)
 
 
