@@ -255,9 +255,16 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
                 mu=RIG["mu"], contact_stiffness=None, friction_stiffness=None,
                 friction_damping=0.0, contact_damping=0.0, pulley_mass=RIG["pulley_mass"],
                 pulley_inertia=RIG["pulley_inertia"], slider_mass=RIG["slider_mass"],
-                pulleys="fixed"):
+                pulleys="fixed", point_masses=(), point_mass_stiffness=1e9):
     """Closed ANCF belt on two pulleys with penalty contact and a slider force 2F (not yet solved:
     call :func:`solve_static`).
+
+    ``point_masses``: [(x, m)] point masses m (kg) on the upper span at x (m along the stretched
+    span from its left tangent point, path coordinate x): each an Exudyn ``MassPoint2D`` tied to
+    the belt's material point there by a stiff ``CartesianSpringDamper``
+    (``point_mass_stiffness`` N/m in x and y; 1e9 N/m puts the tie's own mode of a 10 g mass at
+    ~50 kHz, so it shifts the span modes below 300 Hz by ~(f/f_tie)^2 x the mass effect, < 1e-6
+    relative). No gravity: the statics do not see the masses.
 
     ``contact_stiffness`` k_P and ``friction_stiffness`` k_T per unit belt length (N/m^2; default
     k_P = F/(1e-4 R^2), k_T = k_P), ``friction_damping`` c_T and ``contact_damping`` c_P per unit
@@ -274,6 +281,7 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
                                           NodeGenericData, NodePointGround, NodeRigidBody2D,
                                           ObjectContactFrictionCircleCable2D, ObjectRigidBody2D,
                                           Point2DS1, SensorNode)
+        from exudyn.itemInterface import MassPoint2D, NodePoint2D
         F, R, C = float(tension), float(pulley_radius), float(center_distance)
         lam = 1.0 + F / EA
         kP = F / (RIG["penetration_ratio"] * R**2) if contact_stiffness is None else contact_stiffness
@@ -338,6 +346,20 @@ def build_drive(tension, n_elements=32, *, path_coordinates=None, mesh="graded",
         reg = mbs.AddObject(CartesianSpringDamper(markerNumbers=[mGp, mF],
                                                   stiffness=[0.0, EA / total, 0.0],
                                                   damping=[0.0, 0.0, 0.0]))
+        mass_nodes = []
+        for x_m, m_kg in point_masses:
+            if not 0.0 < x_m < C:
+                raise ValueError(f"point mass position {x_m} m outside the upper span (0, {C})")
+            jm = int(np.clip(np.searchsorted(s, x_m, side="right") - 1, 0, n - 1))
+            mB = mbs.AddMarker(MarkerBodyPosition(bodyNumber=elems[jm],
+                                                  localPosition=[(x_m - s[jm]) / lam, 0.0, 0.0]))
+            nM = mbs.AddNode(NodePoint2D(referenceCoordinates=[float(x_m), R]))
+            mbs.AddObject(MassPoint2D(physicsMass=float(m_kg), nodeNumber=nM))
+            mM = mbs.AddMarker(MarkerNodePosition(nodeNumber=nM))
+            mbs.AddObject(CartesianSpringDamper(markerNumbers=[mB, mM],
+                                                stiffness=[point_mass_stiffness] * 2 + [0.0],
+                                                damping=[0.0, 0.0, 0.0]))
+            mass_nodes.append(nM)
         s_nodes = s[:-1]
         upper = (seg == 0) & (s_nodes > 1e-12)
         k_s = int(np.flatnonzero(upper)[np.argmin(np.abs(s_nodes[upper] - SENSOR_FRACTION * C))])

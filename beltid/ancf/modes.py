@@ -256,7 +256,6 @@ def order_weights(sysm, q_full, shapes, shares, n, min_weight=0.05):
     if span is None:
         raise InputError("the system has no upper span (builder metadata 'upper_span')")
     X = np.linspace(span["X0"], span["X1"], 41)
-    xi = (X - X[0]) / (X[-1] - X[0])
     rp = sysm.slopes(q_full, X)
     nrm = np.stack([-rp[:, 1], rp[:, 0]], 1) / np.linalg.norm(rp, axis=1)[:, None]
     Phi = np.zeros((sysm.n_full, shapes.shape[1]))
@@ -265,17 +264,30 @@ def order_weights(sysm, q_full, shapes, shares, n, min_weight=0.05):
     U = np.einsum("pk,pkm->pm", nrm, P)                                            # (41, n_modes)
     # sine coefficients by the discrete orthogonality of sin(k pi i/40) on the 41 points; a_rk is the
     # fraction of the span displacement's squared norm carried by order k (k = 1..20)
+    return weights_from_span_shapes(U, shares[:, 0], n, min_weight)
+
+
+def weights_from_span_shapes(U, s_up, n, min_weight=0.05):
+    """The soft membership rule of :func:`order_weights` from its two inputs: ``U`` (..., 41,
+    n_modes), the modes' transverse displacements at 41 equally spaced points of the upper span
+    (ends included), and ``s_up`` (..., n_modes), their upper-span transverse kinetic-energy
+    shares; leading axes are a batch (the reduced drive of :mod:`beltid.models.drive_reduced`
+    classifies the modes of every tension at once). Returns W (..., n_modes, n)."""
+    U = np.asarray(U, float)
+    npts = U.shape[-2]
+    xi = np.linspace(0.0, 1.0, npts)
     B = np.sin(np.pi * np.outer(xi, np.arange(1, 21)))
-    coef = B.T @ U / (0.5 * (X.size - 1))                                          # (20, n_modes)
-    frac = 0.5 * (X.size - 1) * coef**2 / np.maximum((U**2).sum(axis=0), 1e-300)
-    s_up = np.clip(shares[:, 0], 0, None)
+    coef = np.einsum("pk,...pm->...km", B, U) / (0.5 * (npts - 1))               # (..., 20, n_modes)
+    frac = 0.5 * (npts - 1) * coef**2 / np.maximum((U**2).sum(axis=-2), 1e-300)[..., None, :]
+    s_up = np.clip(s_up, 0, None)
     # soft membership (continuous in the mode shapes, hence in the parameters): mode r counts for
     # order k with its share s_r if its order-k fraction a_rk is a leading one (ramp 0.35 -> 0.45)
     # and its order-k energy E_rk = s_r a_rk is at least half the largest of that order (ramp
     # 0.4 -> 0.5). The old rule (argmax order, hard share threshold) let a pulley-coupled mode with
     # 46 % order 3 and 45 % order 5 switch in and out of order 3 (+10 % jump in f_3).
-    frac_k = frac[:n].T                                                            # (n_modes, n)
-    E = np.where(s_up[:, None] >= min_weight, s_up[:, None] * frac_k, 0.0)
-    top = E.max(axis=0)
-    W = s_up[:, None] * _ramp(frac_k, 0.35, 0.45) * _ramp(E / np.where(top > 0, top, 1.0), 0.4, 0.5)
+    frac_k = np.swapaxes(frac[..., :n, :], -1, -2)                                 # (..., n_modes, n)
+    E = np.where(s_up[..., :, None] >= min_weight, s_up[..., :, None] * frac_k, 0.0)
+    top = E.max(axis=-2, keepdims=True)
+    W = s_up[..., :, None] * _ramp(frac_k, 0.35, 0.45) * _ramp(E / np.where(top > 0, top, 1.0),
+                                                                0.4, 0.5)
     return W
