@@ -291,10 +291,30 @@ def _fit_ei(freqs, cfg, model, method, elements, jobs, diagnose, effects, pool, 
                                               "model's optimum least squares ended above it")
                         return again
                     return first
+            screen = None
+            if model == "drive" and result.success and time_solver is None:
+                from beltid.identify.span_ei import DriveScreen
+                from beltid.models.drive_reduced import reducible
+
+                if reducible(solver.options):
+                    def refit_from(e, starts):
+                        if starts is None:
+                            return refit(e)
+                        first = run_fit(e, starts=starts)
+                        if first.success and first.extra["fit"]["chi2"] <= chi2_base:
+                            return first
+                        again = refit(e)
+                        return first if (first.success and not again.success) or (
+                            first.success and first.extra["fit"]["chi2"]
+                            <= again.extra["fit"]["chi2"]) else again
+
+                    # issue 24: candidates screened on a reduced drive, exact refits only for
+                    # those that can reach the noise
+                    screen = DriveScreen(table, cfg, result, solver, refit_from)
             planner = (FrequencyPlanner(table, cfg, model, plan_tensions)
                        if model in ("string", "span") else None)
             result.extra["diagnosis"] = rank_effects(refit, result, eff, cands, len(table),
-                                                     planner=planner)
+                                                     planner=planner, screen=screen)
     finally:
         for sv in (solver, time_solver):
             if sv is not None:

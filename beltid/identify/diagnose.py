@@ -343,6 +343,16 @@ def _row(names, given, res, baseline, noise):
             "clearly_better": clearly, "explains": explains, "note": note}
 
 
+def _needed(res, noise):
+    """The largest chi^2 (weighted, or RSS for the F tests) at which ``res`` would still be
+    consistent with ``noise`` (p = ALPHA), or None."""
+    p = _n_free(res)
+    if noise["method"] in ("uncertainty", "resolution"):
+        n = sum(len(res.tables[k].residual) for k in noise["sigma"])
+        return float(2.0 * special.gammainccinv(max(n - p, 1) / 2, ALPHA))
+    return None
+
+
 def _key(r):
     d = r.get("delta_aicc", np.inf)
     return d if np.isfinite(d) else np.inf
@@ -493,8 +503,68 @@ def _plain(x):
     return x.item() if isinstance(x, np.generic) else x
 
 
+#: A screened candidate gets an exact refit when its exact chi^2 at the reduced optimum already
+#: reaches the noise, or when the reduced fit's chi^2, lowered by SCREEN_SAFETY times the reduced
+#: model's own error there (in sigmas), would (docs/model.md §5, "Screening on the drive").
+SCREEN_SAFETY = 2.0
+
+
+def _relaxed_consistency(res, noise, shrink) -> dict:
+    """:func:`consistency` of ``res`` with every residual multiplied by ``shrink`` (<= 1)."""
+    from copy import copy
+
+    from beltid.result import Table
+
+    scaled = copy(res)
+    scaled.tables = {k: Table(t.name, t.keys, t.measured, t.measured - shrink * t.residual,
+                              t.unit, t.quantity) for k, t in res.tables.items()}
+    return consistency(scaled, noise)
+
+
+def screening_verdict(reduced, at, noise) -> dict:
+    """Whether a candidate screened on a reduced model (``reduced``: the fit there; ``at``: the
+    exact model at its optimum, :func:`beltid.identify.span_ei.at_exact_model`) can reach the
+    noise, so that it needs an exact refit: {"can_pass", "exact_chi2", "reduced_chi2",
+    "reduced_model_error" (the norm of exact - reduced frequencies at that optimum, in the units
+    of the noise test), "lowest_chi2" (the reduced chi^2 lowered by SCREEN_SAFETY times that
+    error, in square-root terms: what an exact refit could at best reach), "p_value_at_lowest"}.
+    """
+    ta, tr = at.main_table, reduced.main_table
+    sig = (noise.get("sigma") or {}).get(ta.name) if noise["method"] in ("uncertainty",
+                                                                        "resolution") else None
+    w = 1.0 / np.asarray(sig, float) if sig is not None else np.ones(len(ta.residual))
+    # in the units of the noise test: chi^2 (weighted) for the chi-square tests, the RSS for the
+    # lack-of-fit F tests
+    chi2_at = float(np.sum((ta.residual * w) ** 2))
+    chi2_red = float(np.sum((tr.residual * w) ** 2))
+    err = float(np.sqrt(np.sum(((ta.model - tr.model) * w) ** 2)))
+    out = {"exact_chi2": chi2_at, "reduced_chi2": chi2_red, "reduced_model_error": err,
+           "units": "chi^2 in the noise's sigmas" if sig is not None else "RSS (Hz^2)"}
+    cons_at = consistency(at, noise)
+    if cons_at["consistent"] is None:
+        return {**out, "can_pass": False, "lowest_chi2": None, "p_value_at_lowest": None,
+                "why": "the noise is unknown: no candidate can be shown to reach it"}
+    if cons_at["consistent"]:
+        return {**out, "can_pass": True, "lowest_chi2": chi2_at,
+                "p_value_at_lowest": cons_at["p_value"],
+                "why": "the exact model at the reduced optimum already reaches the noise"}
+    if (reduced.extra.get("screening_trust") or {}).get("at_edge"):
+        return {**out, "can_pass": True, "undecided": True, "lowest_chi2": None,
+                "p_value_at_lowest": None,
+                "why": "EI ended on the edge of the range the reduced drive is trusted in"}
+    if not (np.isfinite(chi2_red) and np.isfinite(err) and chi2_at > 0):
+        return {**out, "can_pass": True, "lowest_chi2": None, "p_value_at_lowest": None,
+                "why": "the reduced fit gave no usable chi^2"}
+    low = max(np.sqrt(min(chi2_red, chi2_at)) - SCREEN_SAFETY * err, 0.0) ** 2
+    cons = _relaxed_consistency(at, noise, np.sqrt(low / chi2_at))
+    ok = bool(cons["consistent"])
+    return {**out, "can_pass": ok, "lowest_chi2": float(low), "p_value_at_lowest": cons["p_value"],
+            "why": ("within reach of the noise allowing for the reduced model's error" if ok else
+                    "misses the noise even allowing for twice the reduced model's error")}
+
+
 def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int, *,
-                 pairs: bool = True, triples: bool = True, planner=None) -> dict:
+                 pairs: bool = True, triples: bool = True, planner=None, screen=None) -> dict:
     """Refit with each candidate effect added to ``base_effects``, rank them and give a verdict.
 
     ``refit(effects) -> FitResult`` runs the same fit with another effect set; ``baseline`` is the
@@ -506,6 +576,12 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
     together (``ambiguous``), with Akaike weights and model-averaged parameters, and
     ``planner`` (optional: the fit's grid of measurements not in the data, see
     :func:`next_measurement`) says which new measurement separates them best.
+    ``screen`` (optional; the drive, :class:`beltid.identify.span_ei.DriveScreen`): every
+    candidate is first fitted on a reduced model (``screen.fit(effects)``), the exact model is
+    evaluated at all those optima in one batch (``screen.check``), and only the candidates that
+    can reach the noise (:func:`screening_verdict`) are refitted exactly (``screen.refit``,
+    started at the reduced optimum); the others keep the exact model's residuals at the reduced
+    optimum and say so (``screened`` in their row).
     Returns the diagnosis object (docs/model.md §5):
     {"verdict", "summary", "noise", "baseline", "candidates", "patterns", "partial_improvements",
     "best", "add" (the effect to add next, with its given values: one at a time), "ambiguous",
@@ -515,9 +591,11 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
     base_cons = consistency(baseline, noise)
     rows, skipped, results = [], [], {}
 
-    def run(names, given_by_name):
+    def run(names, given_by_name, error=None):
         eff = {**base_effects, **{n: dict(given_by_name[n]) for n in names}}
         try:
+            if error is not None:
+                raise error
             res = refit(eff)
         except InputError as exc:     # does not apply to this fit's quantity
             if len(names) == 1:
@@ -536,13 +614,80 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
         results[id(row)] = res
         return row
 
+    screening = {"reduced_fits": 0, "exact_checks": 0, "exact_refits": 0,
+                 "rule": (f"each candidate fitted on the reduced drive; the exact model at that "
+                          f"optimum; an exact refit only where the noise is within reach "
+                          f"(allowing {SCREEN_SAFETY:g} x the reduced model's error there)")}
+
+    def run_screened(batch):
+        """Rows of [(names, given_by_name)] by the screen (see the docstring)."""
+        out = [None] * len(batch)
+        effs = [{**base_effects, **{n: dict(g[n]) for n in names}} for names, g in batch]
+        def undecided(red, at):
+            # a correction only where the screening cannot yet speak: EI on the edge of the
+            # reduced drive's trusted range, and the baseline not already at the noise
+            return (base_cons["consistent"] is False
+                    and screening_verdict(red, at, noise).get("undecided", False))
+
+        got = screen.screen(effs, undecided)
+        todo = []
+        for i, ((names, given_by_name), eff, r) in enumerate(zip(batch, effs, got)):
+            if isinstance(r, InputError):
+                if len(names) == 1:
+                    skipped.append({"effect": names[0], "fixed": dict(given_by_name[names[0]]),
+                                    "reason": str(r)})
+                continue
+            if isinstance(r, BaseException):
+                out[i] = run(names, given_by_name, error=r)
+                continue
+            screening["reduced_fits"] += 1
+            todo.append((i, eff, r[0], r[1]))
+        screening["exact_checks"] += len(todo)
+        for i, eff, red, at in todo:
+            names, given_by_name = batch[i]
+            verdict = (screening_verdict(red, at, noise) if base_cons["consistent"] is False
+                       else {"can_pass": False, "why": "the baseline reaches the noise"})
+            res = at
+            if verdict["can_pass"]:
+                try:
+                    res = screen.refit(eff, red)
+                    screening["exact_refits"] += 1
+                except BeltidError as exc:
+                    out[i] = run(names, given_by_name, error=exc)
+                    continue
+            g = (given_by_name[names[0]] if len(names) == 1
+                 else {n: given_by_name[n] for n in names})
+            row = _row(list(names), g, res, baseline, noise)
+            sc = {k: v for k, v in verdict.items()}
+            sc["exact_refit"] = res is not at
+            sc["corrections"] = len((at.extra.get("screening") or {}).get("corrections") or [])
+            row["screening"] = sc
+            if res is at:
+                need = _needed(at, noise)
+                row["screened"] = True
+                row["note"] = ("screened out (fitted on the reduced drive; residuals of the exact "
+                               f"model at that optimum): chi^2 {verdict.get('exact_chi2', np.nan):.4g}"
+                               + (f", at best ~{verdict['lowest_chi2']:.4g} allowing for the reduced "
+                                  f"model's error ({verdict['reduced_model_error']:.2g})"
+                                  if verdict.get("lowest_chi2") is not None else "")
+                               + (f", where the noise needs <= {need:.4g}" if need else "")
+                               + "; no exact refit; " + row["note"])
+            results[id(row)] = res
+            out[i] = row
+        return [r for r in out if r is not None]
+
+    def run_all(batch):
+        if screen is None:
+            return [r for r in (run(n, g) for n, g in batch) if r is not None]
+        return run_screened(batch)
+
+    singles = []
     for cand in candidates:
         name, given = cand if isinstance(cand, tuple) else (cand, {})
         if name in base_effects:
             continue
-        row = run([name], {name: given})
-        if row is not None:
-            rows.append(row)
+        singles.append(([name], {name: given}))
+    rows += run_all(singles)
     rows.sort(key=_key)
     singles_explain = [r for r in rows if r.get("explains")]
     ok_singles = [r for r in rows if "error" not in r and r.get("success")]
@@ -559,11 +704,15 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
             row["note"] = "no clear gain over its better member alone; " + row["note"]
 
     if pairs and base_cons["consistent"] is not True and not singles_explain:
-        for a, b in combinations(ok_singles, 2):
-            if a["effects"][0] == b["effects"][0]:
-                continue
-            pr = run([a["effects"][0], b["effects"][0]],
-                     {a["effects"][0]: a["fixed"], b["effects"][0]: b["fixed"]})
+        combos = [(a, b) for a, b in combinations(ok_singles, 2)
+                  if a["effects"][0] != b["effects"][0]]
+        got = run_all([([a["effects"][0], b["effects"][0]],
+                        {a["effects"][0]: a["fixed"], b["effects"][0]: b["fixed"]})
+                       for a, b in combos])
+        by_key = {(tuple(r["effects"]), repr(r["fixed"])): r for r in got}
+        for a, b in combos:
+            pr = by_key.get(((a["effects"][0], b["effects"][0]),
+                             repr({a["effects"][0]: a["fixed"], b["effects"][0]: b["fixed"]})))
             if pr is None:
                 continue
             better_than_members(pr, [a, b])
@@ -577,10 +726,13 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
             trip.sort(key=lambda t: sum(_key(m) for m in t))
             search["budget"]["triples_possible"] = len(trip)
             pair_of = {frozenset(p["members"]): p for p in pair_rows if "members" in p}
+            got = run_all([([m["effects"][0] for m in t], {m["effects"][0]: m["fixed"] for m in t})
+                           for t in trip[:MAX_TRIPLES]])
+            by_key = {(tuple(r["effects"]), repr(r["fixed"])): r for r in got}
             for a, b, c in trip[:MAX_TRIPLES]:
                 members = [a, b, c]
-                tr = run([m["effects"][0] for m in members],
-                         {m["effects"][0]: m["fixed"] for m in members})
+                tr = by_key.get((tuple(m["effects"][0] for m in members),
+                                 repr({m["effects"][0]: m["fixed"] for m in members})))
                 if tr is None:
                     continue
                 inner = [pair_of[k] for k in (frozenset([x["setting"], y["setting"]])
@@ -590,6 +742,8 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
                 triple_rows.append(tr)
             triple_rows.sort(key=_key)
             search["triples"] = len(triple_rows)
+    if screen is not None:
+        search["screening"] = screening
     all_rows = sorted(rows + pair_rows + triple_rows, key=_key)
     explaining = (singles_explain or [r for r in pair_rows if r["explains"]]
                   or [r for r in triple_rows if r["explains"]])
@@ -706,6 +860,12 @@ def rank_effects(refit, baseline, base_effects: dict, candidates, n_points: int,
                 f"{p['what']} ({p['significance_sigma']:.1f} sigma) - made by "
                 + (", ".join(p["effects_in_catalogue"]) + " or " if p["effects_in_catalogue"] else "")
                 + p["kinds_of_effect"] for p in patterns)
+    if screen is not None and screening["exact_checks"]:
+        n_out = sum(1 for r in all_rows if r.get("screened"))
+        summary += (f"; screening: {screening['exact_checks']} candidate(s) fitted on the reduced "
+                    f"drive, {screening['exact_refits']} refitted exactly, {n_out} screened out "
+                    "(their rows: the exact model at the reduced optimum, and by how much they "
+                    "miss the noise)")
     at_bound = list(baseline.extra.get("fit", {}).get("at_bound") or [])
     if at_bound:
         summary += ("; the baseline's " + ", ".join(at_bound) + " ended on a bound (the refits "

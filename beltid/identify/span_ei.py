@@ -268,7 +268,7 @@ def drive_discretisation(result, cfg, fine_solver) -> dict | None:
 
 def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=None,
            command="fit-ei", starts: dict | None = None, baseline=None,
-           multistart_search: bool = True) -> FitResult:
+           multistart_search: bool = True, bounds: dict | None = None) -> FitResult:
     """Least-squares fit of EI (and enabled effects' parameters) to a :class:`FrequencyTable`.
 
     ``starts``: start values by parameter name (per rib for EI) instead of the config's; for
@@ -289,6 +289,9 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
         starts = drive_starts(table, cfg, effects)
     extra_names = any(s.name != "EI" for s in specs)
     for s in specs:
+        if bounds and s.name in bounds:           # a narrower range (the reduced drive's trust)
+            s.lower, s.upper = max(s.lower, bounds[s.name][0]), min(s.upper, bounds[s.name][1])
+            s.start = float(np.clip(s.start, s.lower, s.upper))
         if starts and s.name in starts and s.lower <= starts[s.name] <= s.upper:
             s.start = float(starts[s.name])
         if (s.name == "EI" and model == "drive" and hasattr(drive_solver, "snap") and s.start > 0
@@ -348,27 +351,32 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                 x[m] = xs
                 return x
 
+            x0 = np.clip(x0, lower, upper)
             with drive_solver.exact_solves(exact) if exact else nullcontext():
                 return lsq.fit(lambda xs: pred_x(full(xs)), x0[m], f, names=list(np.array(names)[m]),
                                sigma=table.uncertainty_Hz, lower=np.array(lower)[m],
                                upper=np.array(upper)[m], x_scale=np.array(scales)[m],
                                jac=None if jac is None else (lambda xs: jac(full(xs))[:, m]),
                                **({"tol": drive_solver.EXACT_TOL, "method": "dogbox"}
-                                  if exact else {}))
+                                  if exact else {"tol": drive_solver.TOL} if hasattr(
+                                      drive_solver, "TOL") else {}))
 
         x_start = np.array([s.start for s in specs])
         added = np.array([s.effect for s in specs])
-        if multistart_search and model in ("string", "span") and added.any():
+        # the global search where a model evaluation is cheap: the string and span models, and
+        # the reduced drive of a diagnosis' screening (models/drive_reduced.py)
+        cheap = model in ("string", "span") or bool(getattr(drive_solver, "cheap", False))
+        if multistart_search and cheap and added.any():
             _, w = lsq.weights(table.uncertainty_Hz, len(f))
 
             def chi2(x):
                 r = (f - pred_x(x)) * w
                 return float(r @ r) if np.all(np.isfinite(r)) else np.inf
 
-            # the span is mirror-symmetric: a point mass at x and at L - x give the same
-            # frequencies
+            # the span is mirror-symmetric (a point mass at x and at L - x give the same
+            # frequencies); the drive is not (its pulleys turn, the slider sits on one side)
             res, search = multistart.global_fit(local, specs, x_start, chi2, ctx.get("span_m"),
-                                                mirror=True)
+                                                mirror=model != "drive")
         else:
             res = local(x_start)
         model_f, ok, msg = res.model, res.success, res.message
@@ -430,6 +438,239 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
                      artifacts=({"lsq": (res.jac, res.weights, list(names), res.std)}
                                 if specs and res.jac is not None else {}),
                      input_files=[table.provenance] if table.provenance else [])
+
+
+class _Inputs:
+    """A stand-in drive solver that records the inputs of one predictor call (effective span
+    forces, mode numbers, EI whole belt, point masses) and solves nothing."""
+
+    def __call__(self, tension_N, mode, EI, masses=()):
+        self.call = (np.asarray(tension_N, dtype=float).copy(), np.asarray(mode, dtype=int).copy(),
+                     float(EI), tuple((float(m), float(x)) for m, x in masses))
+        return np.zeros(np.shape(tension_N))
+
+
+def drive_inputs(table, cfg, effects: dict, values: dict, fixed: dict | None = None):
+    """(effective span force per point (N), mode, EI whole belt (N m^2), point masses ((kg, m),
+    ...)) of the drive model with ``effects`` at parameter ``values`` (per rib for EI) on the
+    points of ``table``: what :func:`make_predictor` hands the drive solver."""
+    rec = _Inputs()
+    pred = make_predictor("drive", cfg, dict(fixed or {}), rec, dict(effects), effect_context(cfg, "drive"))
+    pred(dict(values), table.tension_N, table.mode)
+    return rec.call
+
+
+def at_exact_model(screened: FitResult, table, model_f) -> FitResult:
+    """A copy of ``screened`` (a fit on the reduced drive, :mod:`beltid.models.drive_reduced`)
+    with the exact model's frequencies ``model_f`` (Hz, one per point of ``table``) at its
+    optimum: the residuals, chi^2, AICc and BIC are the exact model's there (an upper bound on
+    the exact optimum's chi^2); the parameters and their 1-sigma stay the reduced fit's.
+    ``extra["screening"]`` keeps the reduced model's chi^2 and the reduced model's error at the
+    optimum (weighted norm of exact - reduced frequencies, in sigmas)."""
+    from copy import copy
+
+    t0 = screened.main_table
+    f = np.asarray(table.frequency_Hz, float)
+    model_f = np.asarray(model_f, float)
+    _, w = lsq.weights(table.uncertainty_Hz, len(f))
+    r = f - model_f
+    n = len(f)
+    fit = dict(screened.extra.get("fit") or {})
+    k = int(fit.get("n_free", 0)) + 1
+    rss = float(r @ r)
+    chi2 = float((r * w) @ (r * w))
+    err = float(np.sqrt(np.sum(((model_f - t0.model) * w) ** 2))) if t0 is not None else np.nan
+    screening = {"reduced_chi2": fit.get("chi2"), "exact_chi2": chi2,
+                 "reduced_model_error_sigma": err, "search": fit.get("search")}
+    fit.update(chi2=chi2, aicc=lsq.aicc(n * np.log(max(rss, 1e-300) / n), n, k),
+               bic=float(n * np.log(max(rss, 1e-300) / n) + k * np.log(n)))
+    fit.pop("search", None)
+    out = copy(screened)
+    out.tables = {t0.name: Table(t0.name, t0.keys, t0.measured, model_f, t0.unit, t0.quantity)}
+    out.extra = {**screened.extra, "fit": fit, "screening": screening,
+                 "residual_structure": None}
+    from beltid.identify.diagnose import residual_structure
+
+    out.extra["residual_structure"] = residual_structure(out.main_table)
+    out.artifacts = {}
+    return out
+
+
+class DriveScreen:
+    """The screening of a drive diagnosis (docs/model.md §5, "Screening on the drive";
+    :func:`beltid.identify.diagnose.rank_effects`' ``screen``).
+
+    The reduced drive (:mod:`beltid.models.drive_reduced`) is built at the baseline's optimum,
+    one reduction per tension through ``drive_solver``
+    (:meth:`beltid.models.drive.DriveFrequencySolver.reductions`). :meth:`screen` fits every
+    candidate on it (global: multistart over the added parameters' plausible ranges, a position
+    scan along the whole span; EI within TRUST of the reduction's), evaluates the exact model at
+    all those optima in one batch, and, for a candidate whose EI ended on the edge of that range
+    or whose exact chi^2 there differs from the reduced one by more than CORRECTED_AGREEMENT,
+    corrects the reduced model by the exact-minus-reduced frequencies at that point (an additive
+    correction per point: the corrected model is exact there) and fits again with EI within
+    TRUST of the new point, at most CORRECTIONS times (each one exact solve per tension, no
+    derivatives). :meth:`refit` is the exact fit (``refit_from(effects, starts)``: the caller's)
+    started at the last optimum."""
+
+    #: the smallest EI (whole belt, N m^2) a reduction is built at: its EI sensitivity needs
+    #: EI > 0, and below it bending changes the drive's frequencies by < 1e-4 (96 elements)
+    EI_MIN = 1e-6
+    #: the reduced fits keep EI within this factor of the EI where the reduced model is exact
+    #: (measured at 96 elements, 198 and 693 N, uncorrected: frequency errors <= 5e-4 over
+    #: EI x0.5-1.5, 1.5e-3 at x2.5; the exact check at every reduced optimum measures the error
+    #: where it matters)
+    TRUST = 3.0
+    #: corrected refits of one candidate at most
+    CORRECTIONS = 2
+    #: EI range factor of a corrected refit about its starting point (halved in ln EI after a
+    #: step that did not lower the exact chi^2)
+    STEP_TRUST = 1.5
+    #: no further correction once the exact and the (corrected) reduced chi^2 at the optimum
+    #: agree to this fraction and EI is inside its range
+    CORRECTED_AGREEMENT = 0.05
+
+    def __init__(self, table, cfg, baseline: FitResult, drive_solver, refit_from):
+        from beltid.models.drive_reduced import ReducedDrive, ReducedDriveSolver
+
+        self.table, self.cfg, self.solver = table, cfg, drive_solver
+        self.refit_from = refit_from
+        self.fixed = dict(baseline.extra.get("fixed") or {})
+        self.base_effects = dict(baseline.extra.get("effects_given") or {})
+        self.base_values = {k: p.value for k, p in baseline.parameters.items()
+                            if k not in self.fixed}
+        Feff, _, EI, masses = drive_inputs(table, cfg, self.base_effects, self.base_values,
+                                           self.fixed)
+        nominal = np.asarray(table.tension_N, float)
+        Fs = list(dict.fromkeys(nominal.tolist()))
+        # a baseline whose EI collapsed onto its bound (a point mass the model lacks pulls it
+        # there) is not where the candidates' optima lie: the reduction is then built at the
+        # configured EI (the exact check at every reduced optimum says how far off it is)
+        self.EI_ref = (EI if EI > self.EI_MIN
+                       else units.to_whole_belt(float(cfg["belt"]["EI_Nm2_per_rib"]), int(cfg["belt"]["ribs"])))
+        points = [(float(Feff[np.flatnonzero(nominal == F)[0]]), self.EI_ref, masses) for F in Fs]
+        self.reduced_drive = ReducedDrive(drive_solver.reductions(points), nominal=Fs)
+        self.pairs = drive_solver.pairs
+        self.nominal = nominal
+        self.ribs = int(cfg["belt"]["ribs"])
+
+    def _solver(self, offset=None):
+        from beltid.models.drive_reduced import ReducedDriveSolver
+
+        sv = ReducedDriveSolver(self.reduced_drive, self.pairs).for_points(self.nominal)
+        sv.offset = offset
+        return sv
+
+    def fit(self, effects, start=None, offset=None, EI_center=None, trust=None) -> FitResult:
+        """The fit with ``effects`` on the reduced drive (plus ``offset``, Hz per point), from
+        ``start`` (values by name; default the baseline's optimum, with the multistart's grid),
+        EI within TRUST of ``EI_center`` (per rib; default the reduction's EI);
+        ``extra["screening_trust"]`` says whether EI ended on that range's edge."""
+        from threadpoolctl import threadpool_limits
+
+        EI0 = units.to_per_rib(self.EI_ref, self.ribs) if EI_center is None else EI_center
+        tr = self.TRUST if trust is None else trust
+        lo = 0.0 if units.to_whole_belt(EI0, self.ribs) <= self.EI_MIN * (1 + 1e-9) else EI0 / tr
+        hi = max(EI0, units.to_per_rib(self.EI_MIN, self.ribs)) * tr
+        # small dense eigenproblems: multithreaded BLAS was measured 100x slower on them
+        L = float(self.cfg["rig"]["center_distance_m"])
+        bounds = {"EI": (lo, hi)}
+        for eff in effects:                      # positions inside the span, off its ends
+            bounds[f"{eff}.position_m"] = (1e-3 * L, (1 - 1e-3) * L)
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = fit_ei(self.table, "drive", self.cfg, effects, drive_solver=self._solver(offset),
+                         starts=self.base_values if start is None else start, command="fit-ei",
+                         bounds=bounds, multistart_search=start is None)
+        res.extra["reduced"] = True
+        EI = res.parameters["EI"].value if "EI" in res.parameters else EI0
+        edge = (lo > 0 and EI <= lo * (1 + 1e-6)) or EI >= hi * (1 - 1e-6)
+        res.extra["screening_trust"] = {"EI_range_per_rib": [lo, hi], "at_edge": bool(edge)}
+        return res
+
+    def _values(self, res):
+        return {k: p.value for k, p in res.parameters.items()
+                if k not in (res.extra.get("fixed") or {})}
+
+    def check(self, items) -> list:
+        """[(effects, reduced fit)] -> the exact model at each reduced optimum
+        (:func:`at_exact_model`), all solved in one executor map."""
+        calls = [drive_inputs(self.table, self.cfg, eff, self._values(red),
+                              red.extra.get("fixed") or {}) for eff, red in items]
+        values = self.solver.exact_values(calls)
+        return [at_exact_model(red, self.table, v) for (_, red), v in zip(items, values)]
+
+    def screen(self, effects_list, undecided=None) -> list:
+        """[effects] -> [(reduced fit, the exact model at its optimum) or the BeltidError it
+        raised], the corrections of the class docstring included (``at.extra["screening"]``
+        records them) for the candidates ``undecided(reduced, at)`` names (default: EI on the
+        edge of its range, or exact and reduced chi^2 apart by more than CORRECTED_AGREEMENT):
+        a corrected fit is kept only if the exact chi^2 at its optimum is lower
+        than at the point it corrected from (else the step's EI range is halved in ln EI), so the
+        exact chi^2 reported never rises."""
+        from beltid.errors import BeltidError
+
+        out, live = [], []
+        for i, eff in enumerate(effects_list):
+            try:
+                red = self.fit(eff)
+            except BeltidError as exc:
+                out.append(exc)
+                continue
+            red.extra["screening_offset"] = None
+            out.append(red)
+            live.append(i)
+        ats = self.check([(effects_list[i], out[i]) for i in live])
+        state = {i: [out[i], at, self.STEP_TRUST] for i, at in zip(live, ats)}
+        history = {i: [] for i in live}
+        for _ in range(self.CORRECTIONS):
+            todo = [i for i in live if (undecided(*state[i][:2]) if undecided is not None
+                                        else self._needs_correction(*state[i][:2]))]
+            if not todo:
+                break
+            redo = []
+            for i in todo:
+                red, at, trust = state[i]
+                prev = red.extra.get("screening_offset")
+                off = at.main_table.model - (red.main_table.model - (0.0 if prev is None else prev))
+                try:
+                    new = self.fit(effects_list[i], start=self._values(red), offset=off,
+                                   EI_center=self._values(red).get("EI"), trust=trust)
+                except BeltidError:
+                    continue
+                new.extra["screening_offset"] = off
+                redo.append((i, new))
+            for (i, new), at_new in zip(redo, self.check([(effects_list[i], n) for i, n in redo])):
+                red, at, trust = state[i]
+                ok = at_new.extra["screening"]["exact_chi2"] < at.extra["screening"]["exact_chi2"]
+                history[i].append({"EI_per_rib": self._values(new).get("EI"),
+                                   "exact_chi2": at_new.extra["screening"]["exact_chi2"],
+                                   "accepted": bool(ok)})
+                if ok:
+                    state[i] = [new, at_new, trust]
+                else:
+                    # keep the better point; its own trust flag no longer applies (a smaller
+                    # step from it was tried)
+                    red.extra["screening_trust"] = dict(red.extra["screening_trust"], at_edge=False)
+                    state[i] = [red, at, np.sqrt(trust)]
+        for i in live:
+            red, at, _ = state[i]
+            at.extra["screening"]["corrections"] = history[i]
+            out[i] = (red, at)
+        return out
+
+    def _needs_correction(self, red, at) -> bool:
+        sc = at.extra["screening"]
+        if (red.extra.get("screening_trust") or {}).get("at_edge"):
+            return True
+        a, b = sc["exact_chi2"], sc["reduced_chi2"]
+        return not (np.isfinite(a) and np.isfinite(b)
+                    and abs(a - b) <= self.CORRECTED_AGREEMENT * max(a, b))
+
+    def refit(self, effects, red) -> FitResult:
+        """The exact fit with ``effects`` started at the (corrected) reduced optimum ``red``."""
+        res = self.refit_from(effects, self._values(red))
+        res.extra.setdefault("fit", {})["start"] = "the optimum of the same fit on the reduced drive"
+        return res
 
 
 def neutral_values(effects: dict) -> dict:

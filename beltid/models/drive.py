@@ -206,6 +206,7 @@ class DriveFrequencySolver:
         self.nodes: dict = {}            # (F, masses, n_modes, k) -> (f, df/dk) at lattice node k
         self.states: dict = {}           # (tension, masses) -> [(EI, ContinuationState)]
         self.exact_cache: dict = {}      # (F, EI, masses, n_modes) -> (f, df/dEI), exact solves
+        self.value_cache: dict = {}      # (F, EI, masses, n_modes) -> f, exact solves without df
         self.exact = False               # every EI solved exactly (see exact_solves)
         self.n_solves = 0
         self.last_call = None
@@ -281,13 +282,25 @@ class DriveFrequencySolver:
         finally:
             self.exact = was
 
+    #: EI (N m^2, whole belt) of the lowest lattice node: below it the frequencies are
+    #: interpolated between an exact solve at EI = 0 and that node (quadratic in sqrt(EI), C^1
+    #: at the node: near 0 they grow as sqrt(EI), the bending transitions' length). Measured at
+    #: 96 elements, 198 N: from EI = 0 to 1e-6 N m^2 the frequencies rise by 8e-5 relative.
+    #: Why: a baseline pulled to EI = 0 (a point mass the model lacks) had walked the geometric
+    #: lattice down to 1e-34 N m^2, two new nodes per step (150 solves for one fit)
+    LATTICE_FLOOR = 1e-6
+
+    def _floor_k(self):
+        return int(np.ceil(np.log(self.LATTICE_FLOOR / self.LATTICE_ORIGIN) / np.log1p(self.lattice)))
+
     def snap(self, EI):
-        """The lattice node nearest EI (N m^2, whole belt) in ln EI: a fit started there solves
-        one node (with its derivative) for its first step instead of the two around EI. EI
-        itself without a lattice."""
+        """The lattice node nearest EI (N m^2, whole belt) in ln EI (at least the lowest node): a
+        fit started there solves one node (with its derivative) for its first step instead of
+        the two around EI. EI itself without a lattice."""
         if not self.lattice or not EI > 0:
             return float(EI)
-        return float(self._node_EI(round(np.log(EI / self.LATTICE_ORIGIN) / np.log1p(self.lattice))))
+        k = round(np.log(EI / self.LATTICE_ORIGIN) / np.log1p(self.lattice))
+        return float(self._node_EI(max(k, self._floor_k())))
 
     # ---- public --------------------------------------------------------------------------------
     def _evaluate(self, tensions, EI, masses, n_modes):
@@ -323,6 +336,9 @@ class DriveFrequencySolver:
     def _interpolate(self, todo, EI, masses, n_modes):
         du = np.log1p(self.lattice)
         x = np.log(EI / self.LATTICE_ORIGIN) / du
+        k0 = self._floor_k()
+        if x < k0 - 1e-12:
+            return self._interpolate_floor(todo, EI, masses, n_modes, k0, du)
         k = int(np.floor(x))
         t = x - k
         if t < 1e-12 or t > 1 - 1e-12:            # on a node (to round-off)
@@ -347,6 +363,35 @@ class DriveFrequencySolver:
                 dfdx = ((6 * t2 - 6 * t) * p0 + (3 * t2 - 4 * t + 1) * m0
                         + (-6 * t2 + 6 * t) * p1 + (3 * t2 - 2 * t) * m1)
             self.cache[(F, EI, masses, n_modes)] = (np.asarray(f), np.asarray(dfdx) / (EI * du))
+
+    def _interpolate_floor(self, todo, EI, masses, n_modes, k0, du):
+        """Below the lowest node E1: f(u) = f0 + c1 u + c2 u^2 in u = sqrt(EI/E1), through the
+        exact solve at EI = 0 (f0) and node k0 (value and slope): C^1 there."""
+        E1 = self._node_EI(k0)
+        need = [(F, j) for F in todo for j in (k0,) if (F, masses, n_modes, j) not in self.nodes]
+        if need:
+            for (F, j), (f, df) in zip(need, self._solve([(F, E1) for F, _ in need], masses,
+                                                         n_modes)):
+                self.nodes[(F, masses, n_modes, j)] = (f, df * E1 * du)
+        zero = [F for F in todo if (F, masses, n_modes, "zero") not in self.nodes]
+        if zero:
+            tasks = [(F, 0.0, masses, n_modes, self.options, self.pairs,
+                      self._start(F, E1, masses), False) for F in zero]
+            for F, (f, _, state) in zip(zero, self.executor.map(_solve_linear, tasks)):
+                self.nodes[(F, masses, n_modes, "zero")] = (np.asarray(f), None)
+            self.n_solves += len(zero)
+        u = np.sqrt(max(EI, 0.0) / E1)
+        for F in todo:
+            f1, m1 = self.nodes[(F, masses, n_modes, k0)]
+            f0 = self.nodes[(F, masses, n_modes, "zero")][0]
+            s1 = 2.0 * m1 / du                   # df/du at u = 1 (m1 = df/dk, dk = 2 du_u / du)
+            c2 = s1 - (f1 - f0)
+            c1 = 2.0 * (f1 - f0) - s1
+            f = f0 + c1 * u + c2 * u * u
+            # d f/d EI = (c1 + 2 c2 u) / (2 u E1); at EI = 0 (the bound) that of u = 1e-6
+            uu = max(u, 1e-6)
+            self.cache[(F, EI, masses, n_modes)] = (np.asarray(f),
+                                                    np.asarray((c1 + 2 * c2 * uu) / (2 * uu * E1)))
 
     @property
     def interpolation_nodes(self) -> int:
@@ -549,6 +594,50 @@ class DriveFrequencySolver:
         elif any(nm != "EI" for nm in names):
             self.want_tension = self.want_masses = True
         return jac
+
+    def exact_values(self, calls) -> list:
+        """Exact frequencies (Hz, no derivatives) of several predictor calls at once, [(effective
+        span force per point (N), mode per point, EI whole belt (N m^2), point masses ((kg, m),
+        ...))] -> [array per call]: the distinct (tension, EI, masses) of all of them solved in
+        one executor map (the diagnosis' screening checks every candidate's optimum this way),
+        each continued from the nearest stored equilibrium."""
+        keys, tasks = [], []
+        todo = {}
+        for Feff, mode, EI, masses in calls:
+            n = int(np.max(mode))
+            ms = tuple((float(m), float(x)) for m, x in masses)
+            for F in np.unique(np.asarray(Feff, float)):
+                key = (float(F), float(EI), ms, n)
+                if key in self.value_cache or key in todo:
+                    continue
+                todo[key] = len(tasks)
+                tasks.append((key[0], key[1], ms, n, self.options, self.pairs,
+                              self._start(key[0], key[1], ms), False))
+                keys.append(key)
+        if tasks:
+            for key, (f, _, state) in zip(keys, self.executor.map(_solve_linear, tasks)):
+                self.states.setdefault((key[0], key[2]), []).append((key[1], state))
+                self.value_cache[key] = np.asarray(f)
+            self.n_solves += len(tasks)
+        out = []
+        for Feff, mode, EI, masses in calls:
+            n = int(np.max(mode))
+            ms = tuple((float(m), float(x)) for m, x in masses)
+            out.append(np.array([self.value_cache[(float(F), float(EI), ms, n)][int(k) - 1]
+                                 for F, k in zip(np.asarray(Feff, float), mode)]))
+        return out
+
+    def reductions(self, points) -> list:
+        """Reduced drives (:class:`beltid.models.drive_reduced.ReducedTension`) at [(span force
+        (N), EI whole belt (N m^2), point masses ((kg, m), ...))], built in one executor map, each
+        from the nearest stored equilibrium."""
+        from beltid.models.drive_reduced import reduce_task
+
+        tasks = [(float(F), float(EI), tuple(ms), self.options, self._start(float(F), float(EI), tuple(ms)))
+                 for F, EI, ms in points]
+        out = self.executor.map(reduce_task, tasks)
+        self.n_solves += len(tasks)
+        return list(out)
 
     def close(self):
         if self._own_executor:

@@ -153,10 +153,14 @@ class ReducedDrive:
     for all tensions at once (batched n_t x r x r eigenproblems: ~0.3 ms for six tensions where a
     loop over them took ~6 ms)."""
 
-    def __init__(self, tensions: list, n_keep=None):
+    def __init__(self, tensions: list, nominal=None, n_keep=None):
         if not tensions:
             raise ValueError("no reduced tensions")
-        tensions = sorted(tensions, key=lambda t: t.F)
+        nominal = [t.F for t in tensions] if nominal is None else [float(v) for v in nominal]
+        order = np.argsort(nominal, kind="stable")
+        tensions = [tensions[i] for i in order]
+        #: the table's tension each reduction belongs to (its F is the effective span force there)
+        self.nominal = np.asarray(nominal, float)[order]
         self.parts = list(tensions)
         self.F = np.array([t.F for t in tensions])
         self.EI = np.array([t.EI for t in tensions])
@@ -270,11 +274,15 @@ class ReducedDriveSolver:
     search of the span fits."""
 
     cheap = True
+    #: least-squares tolerances on the reduced drive: a screening, polished by the exact refit
+    TOL = {"xtol": 1e-6, "ftol": 1e-6, "gtol": 1e-8}
 
     def __init__(self, reduced: ReducedDrive, pairs: str):
         self.reduced = reduced
         self.pairs = pairs
         self.nominal = None
+        #: Hz per point added to every result (None: none): DriveScreen's correction
+        self.offset = None
         self.n_evaluations = 0
 
     def for_points(self, tension_N):
@@ -286,10 +294,9 @@ class ReducedDriveSolver:
         Feff = np.asarray(tension_N, dtype=float)
         mode = np.asarray(mode, dtype=int)
         nominal = (self.nominal if self.nominal is not None and self.nominal.shape == Feff.shape
-                   else rd.F[np.argmin(np.abs(Feff[:, None] - rd.F[None, :]), axis=1)])
-        idx = np.searchsorted(rd.F, nominal)
-        idx = np.clip(idx, 0, rd.F.size - 1)
-        ok = rd.F[idx] == nominal
+                   else rd.nominal[np.argmin(np.abs(Feff[:, None] - rd.F[None, :]), axis=1)])
+        idx = np.clip(np.searchsorted(rd.nominal, nominal), 0, rd.nominal.size - 1)
+        ok = rd.nominal[idx] == nominal
         Ft = rd.F.copy()
         Ft[idx[ok]] = Feff[ok]                       # one effective force per tension
         ms = tuple((float(m), float(x)) for m, x in masses if float(m) != 0.0)
@@ -299,6 +306,8 @@ class ReducedDriveSolver:
         f = rd.frequencies(EI, Ft, ms, n, method)
         out = np.full(Feff.shape, np.nan)
         out[ok] = f[idx[ok], mode[ok] - 1]
+        if self.offset is not None and np.shape(self.offset) == out.shape:
+            out = out + self.offset      # a correction to the exact model at one point
         return out
 
     def close(self):
