@@ -107,14 +107,15 @@ def best_of(local, starts: list, labels: list):
     return best, report
 
 
-def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False):
+def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, polish=None):
     """The global refit of the module docstring. ``local(x0, free=None) -> LsqResult`` fits from
     x0 (``free``: a mask of the parameters fitted, the others held at x0); ``specs`` the free
     parameters in order, each with ``name, lower, upper, neutral, plausible, scan`` and ``effect``
     (True: added by an effect; False: the model's own, e.g. EI); ``x_start`` their configured
     starts; ``chi2(x)`` the fit's weighted misfit; ``span_m`` and ``mirror`` for a position scan.
     Returns (LsqResult, search report: starts screened, local fits, the winning start, chi^2 of
-    each, the baseline's chi^2)."""
+    each, the baseline's chi^2). ``polish``: grid starts polished (default POLISH; a cheap model
+    affords more)."""
     added = np.array([bool(getattr(s, "effect", True)) for s in specs])
     lower = np.array([s.lower for s in specs])
     upper = np.array([s.upper for s in specs])
@@ -142,7 +143,7 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False):
             labels.append(what + " " + ", ".join(f"{s.name}={v:.4g}"
                                                  for s, v, a in zip(specs, x, added) if a))
     cost = np.array([chi2(x) for x in starts])
-    order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:POLISH]
+    order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:polish or POLISH]
     res, report = best_of(local, [starts[i] for i in order], [labels[i] for i in order])
     base_chi2 = chi2(x_base)
     if not (res.success and res.chi2 <= base_chi2 * (1 + 1e-9)):

@@ -134,6 +134,9 @@ def make_predictor(model: str, cfg, fixed: dict, drive_solver=None, effects=(), 
     return predict
 
 
+#: Grid starts polished by the reduced drive's global fits (multistart.POLISH for the others).
+SCREEN_POLISH = 8
+
 #: Relative step of the differences through the effects' hooks (cheap functions of the
 #: parameters, mostly linear: the step only has to stay above round-off).
 HOOK_STEP = 1e-6
@@ -375,8 +378,13 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
 
             # the span is mirror-symmetric (a point mass at x and at L - x give the same
             # frequencies); the drive is not (its pulleys turn, the slider sits on one side)
+            # the reduced drive (a diagnosis' screening) polishes more grid starts: its
+            # evaluations cost ~1-2 ms, and with 3 the pair mass (position free) + dF on the
+            # published table ended in a worse valley (RMS 0.90 Hz against 0.74 Hz) when the
+            # parameters came in another order
             res, search = multistart.global_fit(local, specs, x_start, chi2, ctx.get("span_m"),
-                                                mirror=model != "drive")
+                                                mirror=model != "drive",
+                                                polish=SCREEN_POLISH if model == "drive" else None)
         else:
             res = local(x_start)
         model_f, ok, msg = res.model, res.success, res.message
