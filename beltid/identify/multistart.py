@@ -144,6 +144,10 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, polish=No
                                                  for s, v, a in zip(specs, x, added) if a))
     cost = np.array([chi2(x) for x in starts])
     order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:polish or POLISH]
+    # no start where the model is defined (a tension offset making every span force negative):
+    # the configured start's own fit says why (lsq's bad-start InputError), instead of min() of
+    # nothing (exit 1, found by tests/test_property_config.py)
+    order = order or [0]
     res, report = best_of(local, [starts[i] for i in order], [labels[i] for i in order])
     base_chi2 = chi2(x_base)
     if not (res.success and res.chi2 <= base_chi2 * (1 + 1e-9)):

@@ -112,3 +112,20 @@ def test_screened_diagnosis_finds_the_mass_and_dismisses_only_what_cannot_pass()
             assert chi2_ex <= chi2_row * (1 + 1e-3) + 1.0
     finally:
         solver.close()
+
+
+def test_point_mass_reference_table_is_the_one_its_exudyn_script_wrote():
+    """data/drive-point-mass/: the table is the one make.py wrote (sha256 in provenance.json),
+    made by Exudyn through the harness, which imports nothing of beltid."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    ref = Path(__file__).resolve().parents[2] / "data" / "drive-point-mass"
+    prov = json.loads((ref / "provenance.json").read_text())
+    assert hashlib.sha256((ref / "span_frequencies.csv").read_bytes()).hexdigest() == prov["csv_sha256"]
+    assert prov["code"].startswith("Exudyn") and prov["hidden"]["mass_kg"] == 0.003
+    body = (ref / "make.py").read_text().split('"""', 2)[2]
+    assert "import beltid" not in body and "from beltid" not in body
+    tb = read_frequencies(ref / "span_frequencies.csv")
+    assert len(tb) == 18 and np.all(tb.uncertainty_Hz > 0)
