@@ -107,7 +107,8 @@ def best_of(local, starts: list, labels: list):
     return best, report
 
 
-def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, coarse=None):
+def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, coarse=None,
+               polish=None):
     """The global refit of the module docstring. ``local(x0, free=None) -> LsqResult`` fits from
     x0 (``free``: a mask of the parameters fitted, the others held at x0); ``specs`` the free
     parameters in order, each with ``name, lower, upper, neutral, plausible, scan`` and ``effect``
@@ -116,7 +117,8 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, coarse=No
     ``coarse``: (local, chi2) of a cheaper model of the same parameters (a coarser mesh), on
     which the starts are screened and polished; the winner is then polished with ``local``.
     Returns (LsqResult, search report: starts screened, local fits, the winning start, chi^2 of
-    each, the baseline's chi^2)."""
+    each, the baseline's chi^2). ``polish``: grid starts polished (default POLISH; a cheap model
+    affords more)."""
     added = np.array([bool(getattr(s, "effect", True)) for s in specs])
     lower = np.array([s.lower for s in specs])
     upper = np.array([s.upper for s in specs])
@@ -145,10 +147,11 @@ def global_fit(local, specs, x_start, chi2, span_m=None, mirror=False, coarse=No
                                                  for s, v, a in zip(specs, x, added) if a))
     local_s, chi2_s = coarse if coarse is not None else (local, chi2)
     cost = np.array([chi2_s(x) for x in starts])
-    order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:POLISH]
-    if not order:
-        # no start where the model is defined: the configured one, whose fit says why
-        order = [0]
+    order = [i for i in np.argsort(cost, kind="stable") if np.isfinite(cost[i])][:polish or POLISH]
+    # no start where the model is defined (a tension offset making every span force negative):
+    # the configured start's own fit says why (lsq's bad-start InputError), instead of min() of
+    # nothing (exit 1, found by tests/test_property_config.py)
+    order = order or [0]
     res, report = best_of(local_s, [starts[i] for i in order], [labels[i] for i in order])
     if coarse is not None:
         # the winner of the search, polished on the fit's own model
