@@ -238,7 +238,7 @@ FINER_SPAN_ELEMENTS = 48
 #: (:func:`beltid.identify.multistart.global_fit`; the winner is polished on SPAN_ELEMENTS).
 SEARCH_ELEMENTS = 12
 #: Tolerances of the search's local fits (the winner's polish on the fit's mesh goes to 1e-12).
-SEARCH_TOL = 1e-8
+SEARCH_TOL = 1e-5
 
 
 def _span_discretisation(predict, cfg, fixed, effects, ctx, model, specs, res, F, mode, f_model):

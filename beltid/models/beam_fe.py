@@ -88,6 +88,17 @@ def _lowest_eigenvalues(K, M, n):
     return linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, n - 1])
 
 
+def _lowest_eigenpairs(K, M, n):
+    """The n lowest eigenpairs (lambda, phi with phi^T M phi = 1) of K x = lambda M x: dsygvx
+    directly as :func:`_lowest_eigenvalues` (the sensitivities of every diagnosis refit's
+    Jacobian), else eigh."""
+    if K.dtype == np.float64 and M.dtype == np.float64:
+        w, z, m, _, info = lapack.dsygvx(K, M, itype=1, jobz="V", range="I", il=1, iu=n)
+        if info == 0 and m >= n:
+            return w[:n], z[:, :n]
+    return linalg.eigh(K, M, subset_by_index=[0, n - 1])
+
+
 class SpanBeam:
     """Assembled matrices of a span of length L (m) with n elements, equal unless ``nodes`` (the
     node coordinates, 0 ... L) are given (built once, reused for every tension and EI:
@@ -125,6 +136,8 @@ class SpanBeam:
         self._K3 = 0.5 * (A + A.T)
         self._red = -np.ones(ndof, dtype=int)   # full dof -> reduced dof (-1: dropped)
         self._red[f] = np.arange(len(f))
+        self._pm: dict = {}
+        self._rows: dict = {}
 
     def shape(self, x):
         """The interpolation vector N(x) in the reduced dofs at x (m from the left end)."""
@@ -163,15 +176,30 @@ class SpanBeam:
         for m, x in masses:
             if m == 0:
                 continue
-            xc = float(np.clip(x, 0, self.L))
+            flat, NN = self._point_mass(x)
+            M.flat[flat] += m * NN
+        return K, M
+
+    def _point_mass(self, x):
+        """(flat indices into the reduced M, N N^T at them) of a unit point mass at x (m),
+        remembered: a refit evaluates the same position at every tension (and the pattern was
+        4/5 of the matrix build)."""
+        key = float(x)
+        got = self._pm.get(key)
+        if got is None:
+            xc = min(max(key, 0.0), self.L)
             e = int(np.clip(np.searchsorted(self.nodes, xc, side="right") - 1, 0, self.n - 1))
             h = self.nodes[e + 1] - self.nodes[e]
-            xi = (xc - self.nodes[e]) / h
-            N = hermite(xi, h)
+            N = hermite((xc - self.nodes[e]) / h, h)
             d = self._red[2 * e + np.arange(4)]
             ok = d >= 0
-            M[np.ix_(d[ok], d[ok])] += m * np.outer(N[ok], N[ok])
-        return K, M
+            d, N = d[ok], N[ok]
+            nr = len(self.free)
+            got = ((d[:, None] * nr + d[None, :]).ravel(), np.outer(N, N).ravel())
+            if len(self._pm) >= 256:
+                self._pm.pop(next(iter(self._pm)))
+            self._pm[key] = got
+        return got
 
     def frequencies(self, EI, F, rho, n_modes=3, k_theta=0.0, masses=(), extra=None):
         """First n_modes natural frequencies in Hz (generalised symmetric eigenproblem)."""
@@ -181,8 +209,19 @@ class SpanBeam:
 
     def shape_rows(self, x):
         """Rows (N(x), N'(x)) on the reduced dofs: the transverse displacement and slope at x (m)
-        of a reduced dof vector, (2, n_reduced)."""
-        xc = float(np.clip(x, 0, self.L))
+        of a reduced dof vector, (2, n_reduced); remembered per x (the sensitivities ask for the
+        same position at every tension). Read-only."""
+        key = float(x)
+        got = self._rows.get(key)
+        if got is None:
+            if len(self._rows) >= 256:
+                self._rows.pop(next(iter(self._rows)))
+            got = self._rows[key] = self._shape_rows(key)
+            got.flags.writeable = False
+        return got
+
+    def _shape_rows(self, x):
+        xc = min(max(x, 0.0), self.L)
         e = int(np.clip(np.searchsorted(self.nodes, xc, side="right") - 1, 0, self.n - 1))
         h = self.nodes[e + 1] - self.nodes[e]
         xi = (xc - self.nodes[e]) / h
@@ -202,7 +241,7 @@ class SpanBeam:
         n_modes: per kg), "position" (n_masses, n_modes: per m)}. ``masses`` may hold zero masses:
         their derivatives are those of a mass appearing there."""
         K, M = self.matrices(EI, F, rho, k_theta, masses)
-        lam, phi = linalg.eigh(K, M, subset_by_index=[0, n_modes - 1])
+        lam, phi = _lowest_eigenpairs(K, M, n_modes)
         lam = np.maximum(lam, 1e-300)
         f = np.sqrt(lam) / (2 * np.pi)
         to_f = 1.0 / (8 * np.pi**2 * f)

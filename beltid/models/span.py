@@ -73,8 +73,13 @@ def frequencies_fe(tension_N, mode, span_m, rho_kg_m, EI_Nm2, *, k_theta=0.0, ma
     out = np.empty(F.shape)
     nmax = int(mode.max())
     at = [x for m, x in masses if m] if nodes_at is None else list(nodes_at)
-    pairs = np.stack([F.ravel(), Ls.ravel()], axis=1)
-    for Fk, Lk in np.unique(pairs, axis=0):  # one eigen-solve per (tension, length)
+    if np.ndim(span_m) == 0:
+        # one length (every fit but a fitted per-point length): group by tension only, without
+        # the row-wise unique's cost (a third of this function's overhead)
+        groups = [(Fk, float(span_m)) for Fk in np.unique(F)]
+    else:
+        groups = np.unique(np.stack([F.ravel(), Ls.ravel()], axis=1), axis=0)
+    for Fk, Lk in groups:  # one eigen-solve per (tension, length)
         sel = (F == Fk) & (Ls == Lk)
         b = beam(Lk, n_elements, at, bool(k_theta) if ends is None else ends)
         f = b.frequencies(EI_Nm2, Fk, rho_kg_m, nmax, k_theta, masses, extra)

@@ -858,9 +858,12 @@ def _noise_std(frf, f, z, centre, radius, rms, sgn, nat, surf, damping, min_cohe
         lag = np.abs(k[:, None] - k[None, :])
         R = np.where(lag < rho.size, rho[np.minimum(lag, rho.size - 1)], 0.0)
     Gx, Gy = G[:, 0::2], G[:, 1::2]
-    Cv = s2 * (Gx @ R @ Gx.T + Gy @ R @ Gy.T)        # covariance of the diagonal values
-    m = Cv.shape[0]
-    var = float(Cv.sum()) / m**2                     # of their mean
+    # Cv = s2 (Gx R Gx^T + Gy R Gy^T), the covariance of the diagonal values, is m x m with m
+    # ~ n^2/4 pairs (10^8 entries at 200 lines in the band): only its sum and trace are needed
+    m = Gx.shape[0]
+    gx, gy = Gx.sum(axis=0), Gy.sum(axis=0)
+    cv_sum = s2 * float(gx @ R @ gx + gy @ R @ gy)
+    var = cv_sum / m**2                              # of their mean
     if window is not None and m > 1:
         # A Welch H1 (of few averages above all) has errors the additive-noise model does not
         # describe: each record's leakage smears its circle differently, a smooth distortion
@@ -870,7 +873,8 @@ def _noise_std(frf, f, z, centre, radius, rms, sgn, nat, surf, damping, min_cohe
         # rms z 1.37 without it, 0.99 with it over 12 seeds). Not for FRFs of additive noise,
         # where the model holds and this ratio of few pairs would only inflate (1.43x at 2.4
         # lines per half-power band).
-        expected = (float(np.trace(Cv)) - float(Cv.sum()) / m) / (m - 1)
+        cv_trace = s2 * float(np.einsum("ij,ij->", Gx @ R, Gx) + np.einsum("ij,ij->", Gy @ R, Gy))
+        expected = (cv_trace - cv_sum / m) / (m - 1)
         observed = float(np.var(surf.vals, ddof=1))
         if expected > 0 and observed > expected:
             var *= observed / expected
