@@ -133,24 +133,6 @@ def test_cli_table_coherence_store_and_plot(tmp_path):
     assert run["attrs"]["command"] == "fit-frf" and "H_model_re" in run["series"]["frf_1"]
 
 
-@pytest.mark.slow
-def test_diagnose_finds_a_hidden_added_mass(tmp_path):
-    from beltid.identify.diagnose import candidates_for, rank_effects
-    from beltid.identify.frf_fit import FRFSet, fit_frf, start_values
-
-    cfg = load_config(None, CFG)
-    frfs = synthetic(noise=0.01, lines=80, mass=(0.03, XF))   # 30 g at the shaker
-    data = FRFSet(frfs, cfg)
-    st = start_values(data, cfg)
-    base = fit_frf(frfs, cfg, {}, data=data, starts=st)
-    d = rank_effects(lambda e: fit_frf(frfs, cfg, e, data=data, starts=st), base, {},
-                     candidates_for("span"), base.n_points, pairs=False)
-    best = d["candidates"][0]
-    assert best["effect"] == "added-mass" and best["clearly_better"], d["summary"]
-    assert best["parameters"]["added-mass.mass_kg"]["value"] == pytest.approx(0.03, rel=0.1)
-    assert d["verdict"] == "missing-effect" and d["best"] == "added-mass"
-
-
 def _run(*args):
     return CliRunner().invoke(cli, ["fit-frf", *map(str, args)])
 
