@@ -8,9 +8,17 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import linalg as sp_linalg
-from scipy import signal as sp_signal
 
 from beltid.signal.spectrum import TWO_PI, _one_blas_thread
+
+
+def _signal():
+    """scipy.signal, imported on first use: it costs 1.1 s to import on the reference machine,
+    and every fit imports this package (mode numbering) without ever filtering a record."""
+    import scipy.signal
+
+    return scipy.signal
+
 
 # ---------------------------------------------------------------------------------------------------
 # ESPRIT
@@ -60,8 +68,8 @@ def _decimate(y, fs, q):
     """Low-pass (linear-phase FIR, 'valid' part only: no edge transients) and keep every q-th sample."""
     if q <= 1:
         return y, fs
-    taps = sp_signal.firwin(16 * q + 1, 0.8 / q)
-    yf = sp_signal.oaconvolve(y, taps, mode="valid")
+    taps = _signal().firwin(16 * q + 1, 0.8 / q)
+    yf = _signal().oaconvolve(y, taps, mode="valid")
     return yf[::q], fs / q
 
 

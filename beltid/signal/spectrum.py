@@ -10,10 +10,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft as sp_fft
-from scipy import signal as sp_signal
 from threadpoolctl import threadpool_limits
 
 from beltid.errors import InputError
+
+
+def _signal():
+    """scipy.signal, imported on first use: it costs 1.1 s to import on the reference machine,
+    and every fit imports this package (mode numbering) without ever filtering a record."""
+    import scipy.signal
+
+    return scipy.signal
+
 
 TWO_PI = 2.0 * np.pi
 
@@ -119,7 +127,7 @@ def _window(name, n):
     if name == "half-hann":
         return 0.5 * (1.0 + np.cos(np.pi * np.arange(n) / n))
     name = "boxcar" if name in ("rect", "rectangular", None) else name
-    return sp_signal.get_window(name, n, fftbins=True)
+    return _signal().get_window(name, n, fftbins=True)
 
 
 def amplitude_spectrum(y, fs, *, window="hann", pad=8, detrend="mean"):
@@ -136,7 +144,7 @@ def amplitude_spectrum(y, fs, *, window="hann", pad=8, detrend="mean"):
     if detrend == "mean":
         y = y - y.mean(axis=-1, keepdims=True)
     elif detrend == "linear":
-        y = sp_signal.detrend(y, axis=-1, type="linear")
+        y = _signal().detrend(y, axis=-1, type="linear")
     w = _window(window, n)
     nfft = sp_fft.next_fast_len(int(max(1, pad)) * n, real=True)
     spec = sp_fft.rfft(y * w, n=nfft, axis=-1)
@@ -249,7 +257,7 @@ def find_spectral_peaks(f, amp, floor, *, threshold, fmin=0.0, fmax=np.inf, min_
         # the peak must also stand threshold * floor above the higher of the valleys on either side
         # (its prominence): a noise ripple riding on the leakage skirt of a strong mode does not
         wlen = 2 * int(np.ceil(prominence_window_Hz / (f[1] - f[0]))) + 1
-        prom = sp_signal.peak_prominences(amp, idx, wlen=wlen)[0]
+        prom = _signal().peak_prominences(amp, idx, wlen=wlen)[0]
         idx = idx[prom > thr[idx] * floor[idx]]
     if idx.size == 0:
         e = np.empty(0)
@@ -286,7 +294,7 @@ def noise_colour(residuals, fs, f_Hz, *, smooth_Hz=None):
     r = np.asarray(residuals, dtype=float)
     n = r.size
     nper = int(max(32, min(n, n // 8)))
-    f, S = sp_signal.welch(r, fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant")
+    f, S = _signal().welch(r, fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant")
     var = float(np.var(r))
     if var <= 0 or not np.isfinite(var):
         return np.ones(np.size(f_Hz))
