@@ -277,6 +277,20 @@ def drive_discretisation(result, cfg, fine_solver) -> dict | None:
                                           finer=fine_solver.options["n_elements"])
 
 
+def _subset(x0, free):
+    """(x0, mask, full): a fit of the parameters ``free`` (a mask; None: all) with the others
+    held at x0; ``full(xs)`` is x0 with the fitted ones replaced."""
+    x0 = np.asarray(x0, dtype=float)
+    m = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
+
+    def full(xs):
+        x = x0.copy()
+        x[m] = xs
+        return x
+
+    return x0, m, full
+
+
 def _coarse_search(model, cfg, fixed, effects, ctx, names, F, mode, f, table, lower, upper,
                    scales):
     """The local fit of a global search on a coarser FE span (equation (11) plus its change:
@@ -286,14 +300,7 @@ def _coarse_search(model, cfg, fixed, effects, ctx, names, F, mode, f, table, lo
     jc = make_jacobian(model, cfg, fixed, effects, ctx, n_elements=SEARCH_ELEMENTS)
 
     def local_coarse(x0, free=None):
-        x0 = np.asarray(x0, dtype=float)
-        m = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
-
-        def full(xs):
-            x = x0.copy()
-            x[m] = xs
-            return x
-
+        x0, m, full = _subset(x0, free)
         return lsq.fit(lambda xs: pc(dict(zip(names, full(xs))), F, mode), x0[m], f,
                        names=list(np.array(names)[m]), sigma=table.uncertainty_Hz,
                        lower=np.array(lower)[m], upper=np.array(upper)[m],
@@ -383,15 +390,7 @@ def fit_ei(table, model: str, cfg, effects: dict | None = None, *, drive_solver=
 
         def local(x0, free=None):
             """Least squares from x0; ``free`` (mask) fits a subset, the rest held at x0."""
-            x0 = np.asarray(x0, dtype=float)
-            m = np.ones(len(x0), bool) if free is None else np.asarray(free, bool)
-
-            def full(xs):
-                x = x0.copy()
-                x[m] = xs
-                return x
-
-            x0 = np.clip(x0, lower, upper)
+            x0, m, full = _subset(np.clip(np.asarray(x0, dtype=float), lower, upper), free)
             with drive_solver.exact_solves(exact) if exact else nullcontext():
                 return lsq.fit(lambda xs: pred_x(full(xs)), x0[m], f, names=list(np.array(names)[m]),
                                sigma=table.uncertainty_Hz, lower=np.array(lower)[m],
