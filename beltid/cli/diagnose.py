@@ -90,10 +90,50 @@ def _config_args(argv) -> str | None:
     return None
 
 
+def rerun_stored(store, r, edit) -> dict:
+    """Re-run the stored command line of run ``r`` (a :func:`beltid.store.read_run` record; its
+    config text in a temporary file), changed by ``edit(args) -> args``, in this process with
+    its standard output captured; returns the JSON it printed. A stored command line that no
+    longer parses is bad input naming the run (exit 2), not the command's usage text."""
+    from beltid.cli.main import cli
+
+    a = r["attrs"]
+    argv = list(a.get("argv") or [])
+    command = str(a.get("command") or "")
+    tmp = None
+    try:
+        if _config_args(argv) is not None:
+            fd, tmp = tempfile.mkstemp(prefix="beltid-rerun-", suffix=".toml")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(a.get("config") or "")
+        args = edit(rerun_argv(argv, tmp))
+        click.echo(f"beltid: re-running run {r['run_id']}: beltid {' '.join(args)}", err=True)
+        buf = io.StringIO()
+        status = 0
+        with contextlib.redirect_stdout(buf):
+            try:
+                cli.main(args=args, prog_name="beltid", standalone_mode=False)
+            except SystemExit as exc:
+                status = exc.code if isinstance(exc.code, int) else 1
+            except click.ClickException as exc:
+                raise InputError(f"the stored command line of run {r['run_id']} cannot be run "
+                                 f"again ({' '.join(args)}): {exc.format_message()}",
+                                 path=store) from None
+        if status:
+            raise SystemExit(status)
+    finally:
+        if tmp is not None:
+            os.unlink(tmp)
+    try:
+        return json.loads(buf.getvalue())
+    except json.JSONDecodeError:
+        raise InputError(f"the re-run of '{command}' printed no JSON result",
+                         path=store) from None
+
+
 def rerun_diagnosis(store, run, extra_args=()) -> tuple[dict, dict]:
     """Re-run the fit RUN of STORE with --diagnose (and ``extra_args``), as the module docstring
     says; returns (the stored run, the diagnosis object with its run and command)."""
-    from beltid.cli.main import cli
     from beltid.store import read_run
 
     r = read_run(store, run)
@@ -106,38 +146,7 @@ def rerun_diagnosis(store, run, extra_args=()) -> tuple[dict, dict]:
         raise InputError(f"run {r['run_id']} is a '{command or 'unknown'}' run; only the fits "
                          f"({', '.join(_DIAGNOSABLE)}) have a diagnosis", path=store)
     check_inputs(a.get("input_files") or [])
-    tmp = None
-    try:
-        cfg_text = a.get("config") or ""
-        cfg_path = _config_args(argv)
-        if cfg_path is not None:
-            fd, tmp = tempfile.mkstemp(prefix="beltid-diagnose-", suffix=".toml")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(cfg_text)
-        args = rerun_argv(argv, tmp) + list(extra_args)
-        click.echo(f"beltid: re-running run {r['run_id']}: beltid {' '.join(args)}", err=True)
-        buf = io.StringIO()
-        status = 0
-        with contextlib.redirect_stdout(buf):
-            try:
-                cli.main(args=args, prog_name="beltid", standalone_mode=False)
-            except SystemExit as exc:
-                status = exc.code if isinstance(exc.code, int) else 1
-            except click.ClickException as exc:
-                # not the re-run command's usage text: what in the stored run no longer parses
-                raise InputError(f"the stored command line of run {r['run_id']} cannot be run "
-                                 f"again ({' '.join(args)}): {exc.format_message()}",
-                                 path=store) from None
-        if status:
-            raise SystemExit(status)
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
-    try:
-        out = json.loads(buf.getvalue())
-    except json.JSONDecodeError:
-        raise InputError(f"the re-run of '{command}' printed no JSON result",
-                         path=store) from None
+    out = rerun_stored(store, r, lambda args: args + list(extra_args))
     d = out.get("diagnosis")
     if d is None:
         raise InputError(f"command '{command}' has no --diagnose", path=store)

@@ -9,11 +9,7 @@ input files, checked by sha256; beltid/cli/diagnose.py); a missing or changed in
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
-import os
-import tempfile
 
 import click
 
@@ -24,8 +20,7 @@ from beltid.errors import InputError
 def rerun_discovery(store, run) -> tuple[dict, dict]:
     """(the stored run, its discovery): the stored discovery if the run was made with
     --discover, else the run re-made with --discover."""
-    from beltid.cli.diagnose import _config_args, check_inputs, rerun_argv
-    from beltid.cli.main import cli
+    from beltid.cli.diagnose import check_inputs, rerun_stored
     from beltid.store import read_run
 
     r = read_run(store, run)
@@ -44,34 +39,9 @@ def rerun_discovery(store, run) -> tuple[dict, dict]:
     if not argv:
         raise InputError(f"run {r['run_id']} has no stored command line to re-run", path=store)
     check_inputs(a.get("input_files") or [])
-    tmp = None
-    try:
-        if _config_args(argv) is not None:
-            fd, tmp = tempfile.mkstemp(prefix="beltid-discover-", suffix=".toml")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(a.get("config") or "")
-        args = rerun_argv(argv, tmp)
-        args = [x for x in args if x not in ("--diagnose", "--discover")] + ["--discover"]
-        click.echo(f"beltid: re-running run {r['run_id']}: beltid {' '.join(args)}", err=True)
-        buf = io.StringIO()
-        status = 0
-        with contextlib.redirect_stdout(buf):
-            try:
-                cli.main(args=args, prog_name="beltid", standalone_mode=False)
-            except SystemExit as exc:
-                status = exc.code if isinstance(exc.code, int) else 1
-            except click.ClickException as exc:
-                exc.show()
-                status = 2
-        if status:
-            raise SystemExit(status)
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
-    try:
-        out = json.loads(buf.getvalue())
-    except json.JSONDecodeError:
-        raise InputError("the re-run printed no JSON result", path=store) from None
+    out = rerun_stored(store, r, lambda args: [x for x in args
+                                               if x not in ("--diagnose", "--discover")]
+                       + ["--discover"])
     return r, out["discovery"]
 
 
