@@ -1,5 +1,6 @@
 """Shared fixtures: paths to the bundled data and writers of synthetic measurement files."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -51,3 +52,14 @@ def decay_files(tmp_path):
         t, y = synth_decay(w0, z, noise=2e-6, seed=i)
         out.append((write_csv(tmp_path / f"decay_L{L:.2f}.csv", {"time_s": t, "displacement_m": y}), L))
     return out
+
+
+def readme_walkthrough(name):
+    """The command lines of README.md's ``<!-- walkthrough: NAME ... -->`` sh block, comment
+    lines and trailing ``  # ...`` comments left out (tests/cli/test_readme.py leaves these
+    blocks to the test the marker names)."""
+    text = (ROOT / "README.md").read_text()
+    block = re.search(rf"<!-- walkthrough: {re.escape(name)} .*?```sh\n(.*?)```", text, re.S)
+    assert block, f"README.md has no {name} walkthrough block"
+    return [ln.split("  #")[0].rstrip() for ln in block.group(1).splitlines()
+            if ln.strip() and not ln.startswith("#")]

@@ -94,12 +94,16 @@ def rerun_stored(store, r, edit) -> dict:
     """Re-run the stored command line of run ``r`` (a :func:`beltid.store.read_run` record; its
     config text in a temporary file), changed by ``edit(args) -> args``, in this process with
     its standard output captured; returns the JSON it printed. A stored command line that no
-    longer parses is bad input naming the run (exit 2), not the command's usage text."""
+    longer parses is bad input naming the run (exit 2), not the command's usage text; so is a
+    run without a command line, or whose input files are missing or changed."""
     from beltid.cli.main import cli
 
     a = r["attrs"]
     argv = list(a.get("argv") or [])
     command = str(a.get("command") or "")
+    if not argv:
+        raise InputError(f"run {r['run_id']} has no stored command line to re-run", path=store)
+    check_inputs(a.get("input_files") or [])
     tmp = None
     try:
         if _config_args(argv) is not None:
@@ -137,15 +141,10 @@ def rerun_diagnosis(store, run, extra_args=()) -> tuple[dict, dict]:
     from beltid.store import read_run
 
     r = read_run(store, run)
-    a = r["attrs"]
-    argv = list(a.get("argv") or [])
-    command = str(a.get("command") or "")
-    if not argv:
-        raise InputError(f"run {r['run_id']} has no stored command line to re-run", path=store)
+    command = str(r["attrs"].get("command") or "")
     if command not in _DIAGNOSABLE:
         raise InputError(f"run {r['run_id']} is a '{command or 'unknown'}' run; only the fits "
                          f"({', '.join(_DIAGNOSABLE)}) have a diagnosis", path=store)
-    check_inputs(a.get("input_files") or [])
     out = rerun_stored(store, r, lambda args: args + list(extra_args))
     d = out.get("diagnosis")
     if d is None:

@@ -20,7 +20,7 @@ from beltid.errors import InputError
 def rerun_discovery(store, run) -> tuple[dict, dict]:
     """(the stored run, its discovery): the stored discovery if the run was made with
     --discover, else the run re-made with --discover."""
-    from beltid.cli.diagnose import check_inputs, rerun_stored
+    from beltid.cli.diagnose import rerun_stored
     from beltid.store import read_run
 
     r = read_run(store, run)
@@ -35,10 +35,6 @@ def rerun_discovery(store, run) -> tuple[dict, dict]:
         stored = None
     if stored:
         return r, stored
-    argv = list(a.get("argv") or [])
-    if not argv:
-        raise InputError(f"run {r['run_id']} has no stored command line to re-run", path=store)
-    check_inputs(a.get("input_files") or [])
     out = rerun_stored(store, r, lambda args: [x for x in args
                                                if x not in ("--diagnose", "--discover")]
                        + ["--discover"])

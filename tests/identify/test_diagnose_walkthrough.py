@@ -4,7 +4,6 @@ data/hidden-effect), the verdicts are the ones the README states, and the hidden
 within their uncertainty of the truth in data/hidden-effect/make.py."""
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -12,21 +11,16 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import readme_walkthrough
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def walkthrough_lines():
-    text = (ROOT / "README.md").read_text()
-    block = re.search(r"<!-- walkthrough: hidden-effect.*?```sh\n(.*?)```", text, re.S)
-    assert block, "README.md has no hidden-effect walkthrough block"
-    return [ln for ln in block.group(1).splitlines() if ln.strip() and not ln.startswith("#")]
 
 
 @pytest.mark.slow
 def test_readme_walkthrough_finds_both_hidden_effects(tmp_path):
     shutil.copytree(ROOT / "data/hidden-effect", tmp_path / "data/hidden-effect")
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ["PATH"])
-    lines = walkthrough_lines()
+    lines = readme_walkthrough("hidden-effect")
     setup = [ln for ln in lines if not ln.startswith("beltid")]
     outs = []
     for ln in lines:

@@ -10,7 +10,6 @@ SITE ./PKG` (no network, and the test's venv is not changed), with SITE on PYTHO
 commands after it."""
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -18,15 +17,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import readme_walkthrough
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def walkthrough_lines():
-    text = (ROOT / "README.md").read_text()
-    block = re.search(r"<!-- walkthrough: unlisted-effect.*?```sh\n(.*?)```", text, re.S)
-    assert block, "README.md has no unlisted-effect walkthrough block"
-    return [ln.split("  #")[0].rstrip() for ln in block.group(1).splitlines()
-            if ln.strip() and not ln.startswith("#")]
 
 
 @pytest.mark.slow
@@ -36,7 +29,7 @@ def test_readme_walkthrough_discovers_the_foundation_and_installs_it(tmp_path):
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ["PATH"],
                MPLBACKEND="Agg")
     env.pop("PYTHONPATH", None)
-    lines = walkthrough_lines()
+    lines = readme_walkthrough("unlisted-effect")
     setup = [ln for ln in lines if "=" in ln.split()[0] and not ln.startswith(("beltid", "pip", "python"))]
     outs = []
     for ln in lines:

@@ -14,14 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import readme_walkthrough
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def walkthrough_lines():
-    text = (ROOT / "README.md").read_text()
-    block = re.search(r"<!-- walkthrough: tie .*?```sh\n(.*?)```", text, re.S)
-    assert block, "README.md has no tie walkthrough block"
-    return [ln for ln in block.group(1).splitlines() if ln.strip() and not ln.startswith("#")]
 
 
 @pytest.mark.slow
@@ -29,7 +24,7 @@ def test_readme_tie_walkthrough_resolves_the_tie_with_the_planned_measurement(tm
     for d in ("tie", "hidden-effect"):
         shutil.copytree(ROOT / "data" / d, tmp_path / "data" / d)
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ["PATH"])
-    lines = walkthrough_lines()
+    lines = readme_walkthrough("tie")
     setup = [ln for ln in lines if ln.startswith("F=")]
     outs = {}
     for ln in lines:
