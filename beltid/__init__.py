@@ -17,6 +17,10 @@ if _sys.argv and _sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] in ("beltid"
     from beltid.cli.interrupts import install as _install_sigint
 
     _install_sigint()
+    # and one BLAS thread for the whole process, set before numpy loads OpenBLAS (beltid.threads)
+    from beltid.threads import single_threaded_process as _single
+
+    _single()
 
 from beltid._version import __version__  # noqa: E402
 from beltid.api import (circle_fit, diagnose, discover, fit_ei, fit_frf,  # noqa: E402

@@ -86,3 +86,9 @@ DEFAULT_LINES_LINEAR = 3000
 #: Time-domain FRF: Welch averages (50 % overlap, Hann) and RMS of the random force (N).
 DEFAULT_AVERAGES = 8
 DEFAULT_FORCE_RMS_N = 0.1
+#: Linearised FRF solver (beltid.ancf.frf.frf_vectors): "auto" picks the reduced (rational
+#: Krylov) sweep from this many degrees of freedom, the exact complex-mode expansion below.
+FRF_REDUCED_MIN_DOF = 100
+#: Bound on the reduced sweep's measured error, relative to each response's peak |H| in the band
+#: (exact solves at the lines of largest residual; docs/model.md §3).
+FRF_REDUCED_TOL = 1e-8

@@ -64,6 +64,9 @@ def _init_worker(warm_up=None, parent_pid=None):
         from threadpoolctl import threadpool_limits
 
         threadpool_limits(1)
+        from beltid.threads import mark_single_threaded
+
+        mark_single_threaded()
     except ImportError:  # threadpoolctl is a dependency; keep workers usable without it anyway
         pass
     if warm_up is not None:

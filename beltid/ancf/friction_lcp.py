@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from beltid.ancf.lcp import LCPResult, lemke, single_threaded_blas
+from beltid.ancf.lcp import LCPResult, lemke
 from beltid.errors import InputError
+from beltid.threads import one_blas_thread
 
 __all__ = ["stick_forces", "StickInfo"]
 
@@ -115,7 +116,7 @@ def stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, *, gdot
     info : StickInfo
         Only with ``full_output=True``.
     """
-    with single_threaded_blas():   # small dense algebra: see beltid.ancf.lcp
+    with one_blas_thread():   # small dense algebra: see beltid.threads
         return _stick_forces(apply_Minv, G, a_free, normal_force, mu, v_slip, v_tol, gdot_v,
                              accel_tol, try_all_stick, full_output, lemke_options)
 

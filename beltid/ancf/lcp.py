@@ -38,20 +38,9 @@ import scipy.sparse as sp
 from scipy.linalg.blas import dger
 
 from beltid.errors import ConvergenceError, InputError
+from beltid.threads import one_blas_thread
 
-__all__ = ["LCPResult", "lemke", "lcp_violation", "single_threaded_blas"]
-
-_CONTROLLER = None
-
-
-def single_threaded_blas():
-    """Context manager limiting BLAS to one thread (a cached threadpoolctl controller: ~20 us)."""
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        from threadpoolctl import ThreadpoolController
-        _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=1, user_api="blas")
-
+__all__ = ["LCPResult", "lemke", "lcp_violation"]
 
 @dataclass
 class LCPResult:
@@ -154,7 +143,7 @@ def lemke(
     -------
     LCPResult
     """
-    with single_threaded_blas():
+    with one_blas_thread():
         return _lemke(A, b, d, max_pivots, pivot_tol, tie_rtol, feas_tol, raise_on_failure, polish)
 
 

@@ -27,7 +27,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .lcp import single_threaded_blas
+from ..threads import one_blas_thread
 from .linearise import LinearModel, linearise
 
 KINDS = ("upper-span-transverse", "lower-span-transverse", "longitudinal", "pulley", "other")
@@ -142,7 +142,7 @@ def modes(obj, n: int = 10, *, damped: bool = False, eta: float = 0.0, rayleigh:
     lin = _lin(obj, eta=eta, rayleigh=rayleigh)
     sysm = lin.system
     n = min(int(n), lin.n_dof)
-    with single_threaded_blas():
+    with one_blas_thread():
         if not damped:
             K = lin.K
             asym = np.abs(K - K.T).max() / max(np.abs(K).max(), 1e-300)

@@ -208,14 +208,22 @@ def free(n_modes, amplitude_m, pluck_at_m, step_check, records_path, integrator,
 @click.option("--force-rms-N", "force_rms_N", type=float, default=defaults.DEFAULT_FORCE_RMS_N, show_default=True,
               help="time method: RMS of the random force (N), band-limited to 1.25 fmax.")
 @click.option("--seed", type=int, default=0, show_default=True, help="time method: random seed.")
+@click.option("--frf-solver", type=click.Choice(["auto", "reduced", "modal", "direct"]),
+              default="auto", show_default=True,
+              help="How the linearised FRF is solved: modal = complete complex-mode expansion "
+                   "(exact, one eigendecomposition of the 2n state matrix); reduced = rational "
+                   "Krylov sweep in a small basis of exact responses, its error measured by exact "
+                   "solves (falls back to modal where it would not pay); direct = a dense solve a "
+                   "line (the check); auto = reduced from "
+                   f"{defaults.FRF_REDUCED_MIN_DOF} degrees of freedom, else modal.")
 @records_option
 @time_options
 @model_options
 @common_options
 @guarded
-def frf(force_at_m, fmin, fmax, lines, method, force_rms_N, seed, records_path, integrator, dt,
-        t_end, model, tension_N, elements, length_m, mass_kg, config_path, overrides, effects, fmt,
-        store_path, plot_path):
+def frf(force_at_m, fmin, fmax, lines, method, force_rms_N, seed, frf_solver, records_path,
+        integrator, dt, t_end, model, tension_N, elements, length_m, mass_kg, config_path,
+        overrides, effects, fmt, store_path, plot_path):
     """Receptance FRFs (m/N) from a transverse force on the upper span to the transverse
     displacement at the sensors (rig.sensor_positions_m, from the right end); belt-weight: axial,
     at the weight. --format csv writes the frf table (frequency_Hz,re,im,tension_N,sensor)."""

@@ -73,7 +73,7 @@ def reduce_task(task):
     can pickle it; ``EI`` > 0 (whole belt, N m^2)."""
     from beltid.ancf import build_drive, linearise
     from beltid.ancf.drive import tension_changes
-    from beltid.ancf.lcp import single_threaded_blas
+    from beltid.threads import one_blas_thread
     from beltid.ancf.modes import group_projectors, modes
     from beltid.models.drive import _predicted_start
     from beltid.models.drive_sensitivity import EI_changes, parameter_derivatives
@@ -82,7 +82,7 @@ def reduce_task(task):
     system = build_drive(F, EI=EI, point_masses=[(x, m) for m, x in masses],
                          initial_state=_predicted_start(start, EI), **opts)
     lin = linearise(system)
-    with single_threaded_blas():
+    with one_blas_thread():
         md = modes(lin, min(N_BASIS, lin.n_dof))
         V = np.real(md.shapes)
         V = V / np.sqrt(np.einsum("ij,ij->j", V, lin.M @ V))[None, :]

@@ -322,13 +322,13 @@ def upper_span_sensitivity(system, n=3, *, method="weighted", n_search=40, chang
 def _orders_sensitivity(system, n, method, n_search, directions):
     """(f_k, [df_k per direction], info of the first direction): see upper_span_sensitivity."""
     from beltid.ancf import linearise
-    from beltid.ancf.lcp import single_threaded_blas
+    from beltid.threads import one_blas_thread
     from beltid.ancf.modes import modes, order_weights
 
     if method not in ("weighted", "dominant"):
         raise InputError(f"unknown method {method!r}; use 'weighted' or 'dominant'")
     lin = linearise(system)
-    with single_threaded_blas():
+    with one_blas_thread():
         m = modes(lin, min(n_search, lin.n_dof))
         V = np.real(m.shapes)
         lam = np.asarray(m.eigenvalues, float)

@@ -27,18 +27,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from threadpoolctl import ThreadpoolController
 
-_CONTROLLER = None
-
-
-def _one_thread():
-    """Single-threaded BLAS for the small dense eigenproblems (multithreaded BLAS is much slower
-    on them); the controller is found once, its limit() is cheap."""
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=1)
+from beltid.threads import one_blas_thread
 
 
 @dataclass
@@ -73,7 +63,7 @@ def complex_modes_dense(mats: DampingMatrices, alpha, beta, eta=0.0, n=None, sha
     K = _dense(mats.stiffness(eta))
     C = _dense(mats.damping(alpha, beta))
     nd = M.shape[0]
-    with _one_thread():
+    with one_blas_thread():
         L = sla.cho_factor(M)
         MK = sla.cho_solve(L, K)
         MC = sla.cho_solve(L, C)
@@ -93,7 +83,7 @@ def complex_modes_dense(mats: DampingMatrices, alpha, beta, eta=0.0, n=None, sha
 def undamped_modes(mats: DampingMatrices, n: int):
     """The ``n`` lowest undamped modes (circular frequencies, mass-normalised shapes (n_dof, n))."""
     M, K = _dense(mats.M), _dense(mats.K)
-    with _one_thread():
+    with one_blas_thread():
         w2, V = sla.eigh(0.5 * (K + K.T), M, subset_by_index=[0, n - 1])
     return np.sqrt(np.maximum(w2, 0.0)), V
 
@@ -129,7 +119,7 @@ def complex_modes_newton(mats: DampingMatrices, alpha, beta, eta, omega, phi, *,
     out = np.empty(len(omega), dtype=complex)
     assurance = np.zeros(len(omega))
     shapes = np.empty((M.shape[0], len(omega)), dtype=complex)
-    with _one_thread():
+    with one_blas_thread():
         for j, (w, p) in enumerate(zip(omega, phi.T)):
             p = p / np.sqrt(p @ (M @ p))
             v = M @ p
@@ -179,7 +169,7 @@ def complex_modes_near(mats: DampingMatrices, alpha, beta, eta, sigma_Hz: float,
     nev = int(min(nev, 2 * n - 2))
     rng = np.random.default_rng(0)          # a fixed start vector: reproducible to round-off
     v0 = rng.standard_normal(2 * n) + 1j * rng.standard_normal(2 * n)
-    with _one_thread():
+    with one_blas_thread():
         mu, Z = spla.eigs(op, k=nev, which="LM", v0=v0, tol=1e-13,
                           ncv=min(2 * n, max(2 * nev + 1, 20)))
     lam = sigma + 1.0 / mu

@@ -111,6 +111,16 @@ def run_modes(cfg, model="drive", *, n_modes=10, damped=False, **build) -> FitRe
     return r
 
 
+def _solver_text(info) -> str:
+    """One phrase on how a linearised FRF was solved (the ``full_output`` of frf_vectors)."""
+    if info["solver"] == "reduced":
+        return (f"reduced basis of {info['n_basis']} of {info['n_dof']} degrees of freedom, "
+                f"measured error {info['max_measured_error']:.1e} of the peak")
+    if "reduced_declined" in info:
+        return f"complete complex-mode expansion ({info['reduced_declined']})"
+    return {"modal": "complete complex-mode expansion", "direct": "direct solves"}[info["solver"]]
+
+
 def _kinds():
     from beltid.ancf import KINDS
 
@@ -119,7 +129,7 @@ def _kinds():
 
 def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, lines=None,
             method="linear", force_at_m=None, integrator="generalized-alpha", dt=None, t_end=None,
-            force_rms_N=DEFAULT_FORCE_RMS_N, seed=0, **build) -> FitResult:
+            force_rms_N=DEFAULT_FORCE_RMS_N, seed=0, frf_solver="auto", **build) -> FitResult:
     """Receptance FRFs (m/N) between a transverse force at ``force_at_m`` (m from the left tangent
     point; :func:`default_force_point`) and the transverse displacement at the sensors
     ``rig.sensor_positions_m`` (from the right end); belt-weight: axial force and displacement at
@@ -131,9 +141,13 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
     1.25 fmax (RMS ``force_rms_N``), integrated from equilibrium, H1 = S_fx/S_ff
     (:func:`beltid.signal.h1.estimate_frf`, Hann, 50 % overlap) with line spacing
     (fmax - fmin)/(lines - 1) and ``DEFAULT_AVERAGES`` averages unless ``t_end`` sets the record;
-    the linearised FRF at the same lines is kept for comparison. Series ``frf_<sensor>``."""
+    the linearised FRF at the same lines is kept for comparison. Series ``frf_<sensor>``.
+    ``frf_solver``: how the linearised FRF is solved (:func:`beltid.ancf.frf_vectors`: "auto",
+    "reduced", "modal", "direct"); extra ``frf_solver`` says which ran, with the reduced sweep's
+    basis size and measured error."""
     from beltid.ancf import frf as ancf_frf
     from beltid.ancf import point_vectors
+    from beltid.ancf.frf import FRF_SOLVERS
 
     for name, v in (("--fmin", fmin), ("--fmax", fmax)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
@@ -146,6 +160,8 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
         raise InputError(f"--lines must be an integer >= 2, got {lines!r}")
     if method not in FRF_METHODS:
         raise InputError(f"unknown FRF method {method!r}; choose one of {', '.join(FRF_METHODS)}")
+    if frf_solver not in FRF_SOLVERS:
+        raise InputError(f"unknown FRF solver {frf_solver!r}; choose one of {', '.join(FRF_SOLVERS)}")
     lines = int(lines)
     sm = build_model(cfg, model, force_at_m=force_at_m if model != "belt-weight" else None,
                      need_force_point=(model != "belt-weight"), **build)
@@ -179,11 +195,13 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
     if method == "linear":
         freqs = np.linspace(float(fmin), float(fmax), lines)
         t1 = time.perf_counter()
-        H = ancf_frf(lin, freqs, X_f, X_s, direction=direction)          # (n_f, n_s)
+        H, solver = ancf_frf(lin, freqs, X_f, X_s, direction=direction, method=frf_solver,
+                             full_output=True)                      # (n_f, n_s)
         t_frf = time.perf_counter() - t1
         r.extra["timings_s"].update(linearise=t_lin, frf=t_frf)
+        r.extra["frf_solver"] = solver
         r.message = (f"linearised receptance, {lines} lines in [{fmin:g}, {fmax:g}] Hz, "
-                     f"{len(names)} sensor(s), {t_frf:.3g} s")
+                     f"{len(names)} sensor(s), {_solver_text(solver)}, {t_frf:.3g} s")
         coh = [None] * len(names)
         H_lin = H
     else:
@@ -215,7 +233,9 @@ def run_frf(cfg, model="drive", *, fmin=DEFAULT_FMIN_HZ, fmax=DEFAULT_FMAX_HZ, l
         freqs = est[0].frequency_Hz
         H = np.stack([e.H for e in est], axis=1)
         coh = [e.coherence for e in est]
-        H_lin = ancf_frf(lin, freqs, X_f, X_s, direction=direction)
+        H_lin, solver = ancf_frf(lin, freqs, X_f, X_s, direction=direction, method=frf_solver,
+                                 full_output=True)
+        r.extra["frf_solver"] = solver
         check = []
         for k, nm in enumerate(names):
             good = (coh[k] >= 0.9) & (np.abs(H_lin[:, k]) > 0)
