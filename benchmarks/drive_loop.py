@@ -11,11 +11,12 @@ issue 24 (``BEFORE``):
 * the refit after adding the effect the diagnosis names (target 5 s);
 * a fresh process's first drive solve (imports and numba's cached kernels; target 2 s after
   the first ever);
-* ``beltid simulate frf --model drive --elements 32 --lines 500`` (target 20 ms for the FRF);
+* ``beltid simulate frf --model drive --elements 32 --lines 500`` (target 20 ms for the FRF), by
+  the default solver and by the complete complex-mode expansion, and the same at 96 elements;
 * static + eigen solution (upper-span modes 1-3) of the drive at 96 and 192 elements, beltid
   and Exudyn side by side in one process (``--exudyn``; pulleys held, same rig), best of 3.
 
-Run: ``python benchmarks/drive_loop.py [--repeats N] [--quick] [--exudyn]``.
+Run: ``python benchmarks/drive_loop.py [--repeats N] [--quick] [--exudyn] [--frf-only]``.
 """
 
 from __future__ import annotations
@@ -90,12 +91,27 @@ def first_solve():
 
 
 def frf_row(repeats):
-    dt, out, err = cli(["simulate", "frf", "--model", "drive", "--elements", "32", "--lines", "500",
-                        "--format", "json"], repeats)
-    t = json.loads(out).get("timings_s", {})
-    print(f"{'simulate frf, 32 el., 500 lines':<34} FRF {t.get('frf', float('nan')):.3f} s, "
-          f"linearise {t.get('linearise', float('nan')):.3f} s (whole command {dt:.2f} s; before: "
-          f"{BEFORE['simulate frf, 32 el., 500 lines']} s for the FRF)")
+    """The FRF figure by the default solver (the reduced sweep) and by the complete complex-mode
+    expansion (the solver before), both in this run, at 32 and 96 elements."""
+    for el in ("32", "96"):
+        t = {}
+        for solver in ("auto", "modal"):
+            best = None
+            for _ in range(repeats):
+                _, out, _ = cli(["simulate", "frf", "--model", "drive", "--elements", el,
+                                 "--lines", "500", "--frf-solver", solver, "--format", "json"], 1)
+                d = json.loads(out)
+                if best is None or d["timings_s"]["frf"] < best[0]:
+                    best = (d["timings_s"]["frf"], d.get("frf_solver", {}))
+            t[solver] = best
+        info = t["auto"][1]
+        label = f"simulate frf, {el} el., 500 lines"
+        print(f"{label:<34} FRF {t['auto'][0] * 1e3:6.1f} ms ({info.get('solver')}, basis "
+              f"{info.get('n_basis')} of {info.get('n_dof')}, measured error "
+              f"{info.get('max_measured_error', float('nan')):.1e}); complete expansion "
+              f"{t['modal'][0] * 1e3:6.1f} ms; ratio {t['auto'][0] / t['modal'][0]:.2f}"
+              + (f" (before: {BEFORE['simulate frf, 32 el., 500 lines'] * 1e3:.0f} ms)"
+                 if el == "32" else ""))
 
 
 def exudyn_side(elements=(96, 192), F=396.0):
@@ -131,9 +147,14 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="one run each, no 192-element row")
     ap.add_argument("--exudyn", action="store_true", help="also the Exudyn side-by-side")
+    ap.add_argument("--frf-only", action="store_true", help="the FRF rows only")
     a = ap.parse_args()
     rep = 1 if a.quick else a.repeats
     print(f"{load()} (2-core machine; best of {rep} fresh processes each)")
+    if a.frf_only:
+        frf_row(rep)
+        print(load())
+        return
     diagnose_row("diagnose, published, 96", [str(PUBLISHED)], rep)
     diagnose_row("diagnose, point mass, 96", [str(POINT_MASS)] + HELD, rep)
     if not a.quick:

@@ -75,12 +75,13 @@ class ReducedFRFInfo:
                 "max_measured_error": self.max_error, "tol": self.tol}
 
 
-def reduced_frf(K, M, C, b, c, w, *, tol=REDUCED_FRF_TOL, max_fraction=0.5):
+def reduced_frf(K, M, C, b, c, w, *, tol=REDUCED_FRF_TOL, max_fraction=0.5, return_model=False):
     """Receptance H (n_f, n_resp, n_force) (m/N) of ``c^T (K - w^2 M + i w C)^-1 b`` at the angular
     frequencies ``w`` (rad/s, (n_f,)) for K (n, n; real or complex), M (symmetric positive
     definite), C, dense or sparse, force vectors ``b`` (n_force, n) and response rows ``c``
-    (n_resp, n); and its :class:`ReducedFRFInfo`. Module docstring for the method;
-    :class:`ReducedBasisTooLarge` when the exact expansion should be used instead."""
+    (n_resp, n); and its :class:`ReducedFRFInfo` (and with ``return_model`` the reduced model,
+    whose ``coordinates(w, k)`` give the response to force k as V y). Module docstring for the
+    method; :class:`ReducedBasisTooLarge` when the exact expansion should be used instead."""
     n = M.shape[0]
     w = np.asarray(w, float)
     order = np.argsort(w, kind="stable")
@@ -132,8 +133,9 @@ def reduced_frf(K, M, C, b, c, w, *, tol=REDUCED_FRF_TOL, max_fraction=0.5):
         if errors and max(errors) < tol:
             H = np.empty((w.size,) + Hc.shape[1:], complex)
             H[order] = Hc if wc.size == ws.size else model.evaluate(ws)
-            return H, ReducedFRFInfo(n, basis.shape[1], n_points, n_checks, rounds, max(errors),
-                                     float(tol))
+            info = ReducedFRFInfo(n, basis.shape[1], n_points, n_checks, rounds, max(errors),
+                                  float(tol))
+            return (H, info, model) if return_model else (H, info)
         if not pending:
             raise ReducedBasisTooLarge("no check line could be solved exactly")
         if max(errors) > 1e3 * tol:      # far off: take more residual peaks as points, unchecked
@@ -261,6 +263,11 @@ class _ReducedModel:
         U = sla.solve(W, Fs, check_finite=False)
         self.lam, self.P, self.U = lam, P, U
         self.CP = (Cr @ V) @ P                                  # (n_resp, 2m)
+
+    def coordinates(self, w, k=0):
+        """Reduced coordinates y (n_f, m) of the response to force k at ``w`` (rad/s): x = V y."""
+        G = 1.0 / (1j * np.asarray(w, float)[:, None] - self.lam[None, :])
+        return (G * self.U[:, k]) @ self.P.T
 
     def evaluate(self, w, residual=False):
         """H (n_f, n_resp, n_force) at ``w`` (rad/s); with ``residual`` also the relative residual

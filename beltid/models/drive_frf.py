@@ -17,7 +17,13 @@ the belt's normal at equilibrium. Then, for e^{+i omega t},
 alpha, beta and eta change only the damping and stiffness factors, so a new (alpha, beta, eta)
 needs no new statics; a new EI (or a new tension or point mass) does.
 
-H is evaluated as in :func:`beltid.ancf.frf_vectors` (``method="modal"``): one dense
+From ``defaults.FRF_REDUCED_MIN_DOF`` degrees of freedom (the symmetric drive) H and its
+derivatives come from the reduced sweep of :mod:`beltid.ancf.frf_reduced` with the force and the
+sensors' rows as its forces, so that its basis holds both D^-1 b and the adjoints D^-1 c_s and
+every bilinear form below is one of the small reduced matrices (error measured to 1e-8 of the
+peak; at 96 elements 40 ms for 300 lines with derivatives where the expansion below takes 0.55 s,
+and 3e-11 from direct solves where the expansion's round-off is 4e-6). Otherwise, or where the
+sweep declines, H is evaluated as in :func:`beltid.ancf.frf_vectors` (``method="modal"``): one dense
 eigendecomposition of the state-space matrix A = [[0, I], [-M^-1 K~, -M^-1 C]] = V diag(lambda)
 V^-1 and, for all lines at once, D(s)^-1 = V_u diag(1/(s - lambda)) U with V_u the displacement
 half of V and U = (V^-1)[:, n:] M^-1 (exact: every mode kept). Where K, C and M are symmetric (the
@@ -105,7 +111,9 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
     with dc, db, dD the forward differences of the two drives' vectors and matrices (the same
     first-order difference as of H itself, without a second eigendecomposition)."""
     import scipy.linalg as sla
-    from threadpoolctl import threadpool_limits
+
+    from beltid.defaults import FRF_REDUCED_MIN_DOF
+    from beltid.threads import one_blas_thread
 
     m = prep.mats
     M = m.M.toarray()
@@ -116,12 +124,18 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
     c = prep.c[rows]
     n = M.shape[0]
     s = 2j * np.pi * np.asarray(frequency_Hz, dtype=float)
-    with threadpool_limits(1):
+    symmetric = _symmetric(m.M) and _symmetric(m.K) and _symmetric(m.damping(alpha_1_s, beta_s))
+    if n >= FRF_REDUCED_MIN_DOF and symmetric:
+        out = _reduced_receptance(prep, m, K, M, C, c, rows, s, alpha_1_s, beta_s, eta,
+                                  derivatives, EI_neighbour)
+        if out is not None:
+            return out
+    with one_blas_thread():
         L = sla.cho_factor(M)
         A = np.block([[np.zeros((n, n)), np.eye(n)],
                       [-sla.cho_solve(L, K), -sla.cho_solve(L, C)]])
         lam, V = sla.eig(A, check_finite=False)
-        if _symmetric(m.M) and _symmetric(m.K) and _symmetric(m.damping(alpha_1_s, beta_s)):
+        if symmetric:
             P = V[:n]
             a = (P * (C @ P)).sum(0) + 2 * lam * (P * (M @ P)).sum(0)
             U = P.T / a[:, None]                                 # (2n, n) = diag(1/a) V_u^T
@@ -153,6 +167,46 @@ def drive_receptance(prep: PreparedDriveFRF, frequency_Hz, *, alpha_1_s, beta_s,
         db = (o.b - prep.b) / h
         dc = (o.c[rows] - c) / h
         d["EI"] = dc @ xt + y @ db - np.einsum("sfn,nf->sf", y, dDx)
+    return H, d
+
+
+def _reduced_receptance(prep, m, K, M, C, c, rows, s, alpha, beta, eta, derivatives, other):
+    """:func:`drive_receptance` by the reduced sweep (:mod:`beltid.ancf.frf_reduced`), or None
+    where it declines (then the complete expansion). The forces are b and the sensors' rows c_s
+    (the drive is symmetric, so c_s^T D^-1 = (D^-1 c_s)^T): the basis holds both the response
+    x = D^-1 b = V xi and the sensors' adjoints D^-1 c_s = V eta_s, checked to the sweep's
+    tolerance, and every bilinear form of the derivatives is eta_s^T (V^T P V) xi."""
+    from beltid.ancf.frf_reduced import ReducedBasisTooLarge, reduced_frf
+    from beltid.defaults import FRF_REDUCED_TOL
+
+    w = s.imag
+    try:
+        Hall, _, model = reduced_frf(K, M, C, np.vstack([prep.b, c]), c, w, tol=FRF_REDUCED_TOL,
+                                     return_model=True)
+    except ReducedBasisTooLarge:
+        return None
+    H = Hall[:, :, 0].T                                          # (n_s, n_f)
+    if not derivatives:
+        return H
+    V = model.V
+    xi = model.coordinates(w, 0)                                 # (n_f, mr)
+    et = np.stack([model.coordinates(w, 1 + k) for k in range(c.shape[0])])   # (n_s, n_f, mr)
+
+    def bilinear(P, factor):
+        Pr = V.T @ (P @ V)
+        return -factor[None, :] * np.einsum("sfm,fm->sf", et, xi @ Pr.T)
+
+    d = {"alpha": bilinear(m.MB, s), "beta": bilinear(m.KM, s),
+         "eta": bilinear(m.K, np.full(len(s), 1j))}
+    if other is not None:
+        h = other.EI_Nm2 - prep.EI_Nm2
+        dK = V.T @ ((other.mats.stiffness(eta) - m.stiffness(eta)) @ V) / h
+        dC = V.T @ ((other.mats.damping(alpha, beta) - m.damping(alpha, beta)) @ V) / h
+        dM = V.T @ ((other.mats.M - m.M) @ V) / h
+        dDx = (xi @ dK.T) + s[:, None] * (xi @ dC.T) + (s * s)[:, None] * (xi @ dM.T)   # (n_f, mr)
+        db = V.T @ ((other.b - prep.b) / h)
+        dc = ((other.c[rows] - c) / h) @ V                       # (n_s, mr)
+        d["EI"] = dc @ xi.T + et @ db - np.einsum("sfm,fm->sf", et, dDx)
     return H, d
 
 
