@@ -260,7 +260,7 @@ class _ReducedModel:
         # normalisations a_r nearly vanish and it lost 1e-7 of the peak at their resonance
         Fs = np.zeros((2 * m, B.shape[1]), complex)
         Fs[m:] = sla.cho_solve(L, br, check_finite=False)
-        U = sla.solve(W, Fs, check_finite=False)
+        U = np.linalg.solve(W, Fs)      # (scipy's solve: 5x the time at this size)
         self.lam, self.P, self.U = lam, P, U
         self.CP = (Cr @ V) @ P                                  # (n_resp, 2m)
 
