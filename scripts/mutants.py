@@ -54,6 +54,8 @@ CAL_CIRCLE = ["tests/calibration/test_circle_fit_calibration.py"]
 CAL_FREQ = ["tests/calibration/test_frequencies_calibration.py"]
 DIAG = ["tests/identify/test_diagnose_statistics.py"]
 COMPARE = ["tests/report/test_compare_history.py"]
+FRF_SWEEP = ["tests/ancf/test_frf_reduced.py", "tests/ancf/test_drive.py",
+             "tests/cli/test_simulate_cli.py"]
 
 #: (id, file, original, mutated, test globs); original/mutated may be lists of alternatives (the
 #: first original found exactly once is used), so that the list survives refactors of the code
@@ -219,6 +221,17 @@ MUTANTS = [
      'A = np.einsum("eg,ega,egb->eab", self.wL * self.EI[:, None], self.ddN, self.ddN)',
      'A = np.einsum("eg,ega,egb->eab", self.wL * 0.9 * self.EI[:, None], self.ddN, self.ddN)',
      ["tests/ancf/test_drive_exudyn_reference.py"]),
+    # --- the reduced FRF sweep (issue 24): each would let a wrong FRF pass as measured
+    ("frf_sweep_symmetric_shortcut", "beltid/ancf/frf_reduced.py",
+     "        U = np.linalg.solve(W, Fs)",
+     "        U = (P.T @ br) / ((P * (Crr @ P)).sum(0) + 2 * lam * (P * (Mr @ P)).sum(0))[:, None]",
+     FRF_SWEEP),
+    ("frf_sweep_check_wrong_line", "beltid/ancf/frf_reduced.py",
+     "errors.append(float((np.abs(Cr @ solved[2] - Hc[j]) / peak).max()))",
+     "errors.append(float((np.abs(Cr @ solved[2] - Hc[min(j + 1, wc.size - 1)]) / peak).max()))",
+     FRF_SWEEP),
+    ("frf_sweep_columns_unscaled", "beltid/ancf/frf_reduced.py",
+     "    X = X[:, norms > 0] / norms[norms > 0]", "    X = X[:, norms > 0]", FRF_SWEEP),
 ]
 
 #: mutants in files the lead engineer is rewriting (issue 21): listed in the report, not edited

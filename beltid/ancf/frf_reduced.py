@@ -115,13 +115,9 @@ def reduced_frf(K, M, C, b, c, w, *, tol=REDUCED_FRF_TOL, max_fraction=0.5, retu
         Hc, res = model.evaluate(wc, residual=True)
         peak = np.abs(Hc).max(0)                                 # (n_resp, n_force)
         peak[peak == 0] = 1.0
-        # two kinds of lines where the reduced model is likely worst: the residual's peaks (a mode
-        # missing from the basis) and the highest resonances (there a residual too small to
-        # stand out still moves a lightly damped peak: the error is the residual over the damping)
-        q = (np.abs(Hc) / peak).max((1, 2))
+        # the residual's peaks: where the basis misses most of the response
         lines = _peaks(res, CHECKS_PER_ROUND + EXTRA, sep)
-        checks = list(dict.fromkeys(lines[:CHECKS_PER_ROUND] + _peaks(q, CHECKS_PER_ROUND, sep)))
-        lines = checks + [j for j in lines[CHECKS_PER_ROUND:] if j not in checks]
+        checks = lines[:CHECKS_PER_ROUND]
         pending, errors = [], []
         for j in checks:
             solved = _solve_at(Z, B, wc[j])

@@ -9,7 +9,7 @@ import pytest
 
 from beltid.ancf import build_drive, build_span, frf, linearise, span_point
 from beltid.ancf.frf import frf_vectors, point_vectors
-from beltid.ancf.frf_reduced import ReducedBasisTooLarge, reduced_frf
+from beltid.ancf.frf_reduced import reduced_frf
 from beltid.defaults import FRF_REDUCED_TOL
 
 C = 0.515
@@ -59,10 +59,8 @@ def test_reduced_sweep_matches_direct_solves_at_every_line(case, seed):
     xs = span_point(s, rng.uniform(0.02, 0.2) * C)
     b = point_vectors(lin, [xs])
     c = point_vectors(lin, [span_point(s, x * C) for x in rng.uniform(0.1, 0.9, 2)])
-    try:
-        H, info = reduced_frf(lin.K_complex, lin.M, lin.C, b, c, w)
-    except ReducedBasisTooLarge:
-        pytest.skip("the band holds most modes: the exact expansion is used (tested below)")
+    # bands of at most 300 Hz hold at most 13 of the drive's modes: the sweep must not decline
+    H, info = reduced_frf(lin.K_complex, lin.M, lin.C, b, c, w)
     err = _error(H, _direct(lin, w, b, c))
     assert info.max_error < FRF_REDUCED_TOL
     assert err < 10 * FRF_REDUCED_TOL, (err, info)
@@ -129,3 +127,29 @@ def test_frf_vectors_solvers_agree_and_report():
     assert _error(Hr, Hm) < 10 * FRF_REDUCED_TOL
     with pytest.raises(ValueError, match="unknown FRF method"):
         frf_vectors(lin, f, b, c, method="krylov")
+
+
+def test_resonance_near_a_point_on_a_coarse_grid():
+    """A case found while building the sweep: 50 lines over 20-200 Hz, where the reduced model
+    was 1.6e-7 of the peak off at the 126 Hz pair's resonance while the checks measured 5e-9:
+    the symmetric complex-mode shortcut diag(1/a) P^T (whose normalisations a_r nearly vanish
+    for a near-double pair) had lost it; the reduced model now uses its left eigenvectors."""
+    s, lin = _drive(32, 396.0, 2.0, 1e-5, 0.0, ())
+    w = 2 * np.pi * np.linspace(20.0, 200.0, 50)
+    b = point_vectors(lin, [span_point(s, 0.05)])
+    c = point_vectors(lin, [span_point(s, C / 4)])
+    H, info = reduced_frf(lin.K, lin.M, lin.C, b, c, w)
+    assert _error(H, _direct(lin, w, b, c)) < 10 * FRF_REDUCED_TOL, info
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e9])
+def test_linear_in_the_force_whatever_its_scale(scale):
+    """H(a b) = a H(b): the basis does not depend on the vectors' units (each column is scaled
+    to unit length before the rank decision)."""
+    s, lin = _drive(32, 396.0, 2.0, 1e-5, 0.0, ())
+    w = 2 * np.pi * np.linspace(5.0, 300.0, 300)
+    b = point_vectors(lin, [span_point(s, 0.05)])
+    c = point_vectors(lin, [span_point(s, 0.3)])
+    H1, _ = reduced_frf(lin.K, lin.M, lin.C, b, c, w)
+    Hs, _ = reduced_frf(lin.K, lin.M, lin.C, scale * b, c, w)
+    assert _error(Hs / scale, H1) < 10 * FRF_REDUCED_TOL

@@ -402,3 +402,27 @@ def test_free_step_check_predicts_the_time_step_error():
     # and the flag is refused where the error is controlled by the solver itself
     bad = run("free", "--model", "span", "--integrator", "lsoda", "--step-check")
     assert bad.exit_code == 2 and "fixed-step integrator" in bad.output
+
+
+def test_drive_frf_solvers_agree_and_the_result_says_which_ran(tmp_path):
+    """--frf-solver: the default (the reduced sweep on the 131-DOF drive) and the complete
+    complex-mode expansion give the same receptances; the JSON and the store say which solver ran
+    and, for the sweep, its basis and measured error; an unknown solver is exit 2."""
+    H = {}
+    for solver in ("auto", "modal"):
+        r = ok(run("frf", "--model", "drive", "--elements", "32", "--lines", "300",
+                   "--frf-solver", solver, "--format", "csv"))
+        rows = [x.split(",") for x in r.stdout.splitlines()[1:]]
+        H[solver] = np.array([float(x[1]) + 1j * float(x[2]) for x in rows])
+    assert np.abs(H["auto"] - H["modal"]).max() < 1e-7 * np.abs(H["modal"]).max()
+    store = tmp_path / "frf.h5"
+    r = ok(run("frf", "--model", "drive", "--elements", "32", "--lines", "300", "--format", "json",
+               "--store", str(store)))
+    info = json.loads(r.stdout)["frf_solver"]
+    assert info["solver"] == "reduced" and info["n_basis"] < info["n_dof"] == 131
+    assert info["max_measured_error"] < info["tol"] <= 1e-8
+    assert "measured error" in json.loads(r.stdout)["message"]
+    stored = read_run(store, "last")["attrs"]["result_json"]
+    assert stored["frf_solver"]["solver"] == "reduced"
+    bad = run("frf", "--model", "drive", "--elements", "32", "--frf-solver", "krylov")
+    assert bad.exit_code == 2 and "--frf-solver" in bad.output
