@@ -33,12 +33,17 @@ def point_vectors(lin: LinearModel, X, direction="transverse"):
     """Free-DOF vectors (n_points, n_dof): generalised force of a unit force / response operator at
     material points X along ``direction`` ("transverse" = belt normal at the linearisation point,
     "longitudinal" = belt tangent, or a 2-vector)."""
-    s = lin.system
+    return point_rows(lin.system, lin.q_full, X, direction)
+
+
+def point_rows(s, q_full, X, direction="transverse"):
+    """:func:`point_vectors` of system ``s`` with the directions taken in configuration
+    ``q_full`` (full coordinates): rows (n_points, n_dof) over the free DOFs."""
     X = np.atleast_1d(np.asarray(X, float))
     if isinstance(direction, str):
         if direction not in ("transverse", "longitudinal"):
             raise InputError(f"unknown direction {direction!r}; use 'transverse', 'longitudinal' or a 2-vector")
-        rp = s.slopes(lin.q_full, X)                                 # (p, 2)
+        rp = s.slopes(q_full, X)                                     # (p, 2)
         t = rp / np.linalg.norm(rp, axis=1)[:, None]
         d = np.stack([-t[:, 1], t[:, 0]], 1) if direction == "transverse" else t
     else:

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-#: Default bound on the measured FRF error, relative to each response's peak |H| in the band.
-REDUCED_FRF_TOL = 1e-8
+from ..defaults import FRF_REDUCED_TOL
+
 #: Interpolation points of the first round (interior, evenly spread over the band): this many
 #: plus one a mode in the band (a Sturm count).
 START_POINTS = 4
@@ -75,7 +75,7 @@ class ReducedFRFInfo:
                 "max_measured_error": self.max_error, "tol": self.tol}
 
 
-def reduced_frf(K, M, C, b, c, w, *, tol=REDUCED_FRF_TOL, max_fraction=0.5, return_model=False):
+def reduced_frf(K, M, C, b, c, w, *, tol=FRF_REDUCED_TOL, max_fraction=0.5, return_model=False):
     """Receptance H (n_f, n_resp, n_force) (m/N) of ``c^T (K - w^2 M + i w C)^-1 b`` at the angular
     frequencies ``w`` (rad/s, (n_f,)) for K (n, n; real or complex), M (symmetric positive
     definite), C, dense or sparse, force vectors ``b`` (n_force, n) and response rows ``c``
@@ -310,4 +310,4 @@ def _peaks(d, k, sep):
     return out
 
 
-__all__ = ["reduced_frf", "ReducedFRFInfo", "ReducedBasisTooLarge", "REDUCED_FRF_TOL"]
+__all__ = ["reduced_frf", "ReducedFRFInfo", "ReducedBasisTooLarge"]

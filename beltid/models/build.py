@@ -385,13 +385,9 @@ def _normals(system, q_full, X):
 def _measure_rows(sm: SimModel, X, direction):
     """Rows c (n_points, n_dof) with y = c (q - q_eq): displacement of material points X along
     the belt normal ("transverse") or tangent ("longitudinal") at equilibrium."""
-    s = sm.system
-    t, n = _normals(s, s.q_ref, X)
-    d = n if direction == "transverse" else t
-    rows = np.zeros((len(X), s.n_full))
-    for k, x in enumerate(X):
-        rows[k] = s.point_operator(x).T @ d[k]
-    return rows[:, s.free]
+    from beltid.ancf.frf import point_rows
+
+    return point_rows(sm.system, sm.system.q_ref, X, direction)
 
 
 def _path_coordinate(sm: SimModel, X):
