@@ -677,13 +677,13 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     enabled effects' parameters by least squares to a damping table
     (``tension_N,sensor,mode,damping_ratio[,damping_ratio_std][,frequency_Hz]``: a path or '-',
     e.g. the CSV of ``beltid circle-fit``). ``model`` ``span`` | ``drive``; ``method`` ``modal``
-    (complex eigenvalues of the linearised model) | ``frf-time`` (virtual shaker test, H1, circle
-    fit). EA, cA, EI from the config, ``set`` or ``from_store`` (``STORE[:RUN]``).
+    (complex eigenvalues of the linearised model) | ``frf`` (circle fits of the model's expected
+    H1 on the virtual rig's lines) | ``frf-time`` (virtual shaker test, H1, circle fit). EA, cA, EI from the config, ``set`` or ``from_store`` (``STORE[:RUN]``).
     ``config``/``effects`` as in :func:`fit_longitudinal`; ``elements``: drive belt elements
     (default: config); ``jobs``: tensions in parallel processes; ``diagnose``: refit with each
-    candidate effect (hysteretic-damping included) and rank them; ``segment_s`` and ``averages``:
-    frf-time only, the Welch segment length (s) and the number of averages of the virtual
-    shaker record."""
+    candidate effect (hysteretic-damping included) and rank them; ``segment_s``: frf and
+    frf-time, the Welch segment length (s, so the line spacing 1/segment_s); ``averages``:
+    frf-time only, the number of averages of the virtual shaker record."""
     from beltid.effects import resolve_effects
     from beltid.identify.rayleigh import run_fit_rayleigh
     from beltid.io import read_damping, read_csv

@@ -14,19 +14,21 @@ from beltid.cli.options import (check_plot_path, common_options, echo_diagnosis,
 @click.argument("damping", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--model", type=click.Choice(["span", "drive"]), default="span", show_default=True,
               help="span (tensioned beam FE with the transducer mass); drive (two-pulley ANCF model).")
-@click.option("--method", type=click.Choice(["modal", "frf-time"]), default="modal",
+@click.option("--method", type=click.Choice(["modal", "frf", "frf-time"]), default="modal",
               show_default=True,
-              help="modal: complex eigenvalues of the linearised model; frf-time: random-force "
-                   "shaker test on the virtual rig, H1 and circle fit (slow).")
+              help="modal: complex eigenvalues of the linearised model; frf: circle fits of the "
+                   "model's expected H1 on the virtual rig's lines (seconds); frf-time: "
+                   "random-force shaker test on the virtual rig, H1 and circle fit (slow).")
 @click.option("--from-store", "from_store", metavar="STORE[:RUN]", default=None,
               help="EA, cA, EI from a result store: the latest fit-longitudinal and fit-ei runs, "
                    "or the parameters of RUN.")
 @click.option("--elements", type=int, default=None,
-              help="Belt elements (drive: default simulator.elements; frf-time span: 16).")
+              help="Belt elements (drive: default simulator.elements; frf, frf-time span: 16).")
 @click.option("--jobs", type=int, default=1, show_default=True,
-              help="Tensions solved in parallel processes (drive, frf-time).")
+              help="Tensions solved in parallel processes (drive, frf, frf-time).")
 @click.option("--segment-s", type=float, default=None,
-              help="frf-time: Welch segment length (s); default: 6 lines per half-power band.")
+              help="frf, frf-time: Welch segment length (s); default: 6 lines per half-power "
+                   "band.")
 @click.option("--averages", type=int, default=None,
               help="frf-time: Hann segments (50 % overlap) per record (default 6).")
 @click.option("--diagnose", is_flag=True,

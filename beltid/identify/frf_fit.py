@@ -188,10 +188,6 @@ class FRFSet:
         return out, out_lines
 
 
-#: Window kernel of the expected H1: offsets of +-KERNEL_BINS lines in KERNEL_STEPS per line.
-KERNEL_BINS, KERNEL_STEPS = 3, 4
-
-
 #: Variance factor of a parameter fitted over Hann-windowed Welch lines (see :func:`_fit_frf`).
 HANN_LINE_INFLATION = 1.0 + 2.0 * (2.0 / 3.0 + 1.0 / 6.0)
 
@@ -199,11 +195,8 @@ HANN_LINE_INFLATION = 1.0 + 2.0 * (2.0 / 3.0 + 1.0 / 6.0)
 def _welch_kernel(frfs):
     """(offsets in Hz, weights) of the expected Welch H1 at a line, E[H1](f) = sum_j w_j
     H(f + nu_j), for FRFs estimated from time series by Welch averaging with the Hann window
-    (their ``window`` says so, as ``beltid frf`` writes it; and they carry a coherence), or None. For a white force in its band, E[S_fx]/E[S_ff] is
-    the true H smoothed by the window's power kernel |W(nu)|^2 (tests/signal/
-    test_leakage_reference.py sums it by brute force); for the Hann window W(x) =
-    sinc(x) / (1 - x^2), x = nu/df in lines, summed over +-3 lines at a quarter line (power
-    beyond: 6e-5; second moment 0.332 df^2 against the exact 1/3). Fitting
+    (their ``window`` says so, as ``beltid frf`` writes it; and they carry a coherence), or None:
+    :func:`beltid.signal.h1.hann_power_kernel` at their median line spacing. Fitting
     the exact receptance to H1 instead puts the smoothing into the damping: on the example
     shaker record (0.3 Hz lines, mode 1 with 1.5 lines per half-power band) alpha came out
     3.04 +- 0.08 1/s and beta 1.73e-4 +- 0.02e-4 s against 2.8 and 1.8e-4 (issue 23)."""
@@ -219,12 +212,9 @@ def _welch_kernel(frfs):
     df = float(np.median(np.concatenate(dfs)))
     if not df > 0:
         return None
-    x = np.arange(-KERNEL_BINS * KERNEL_STEPS, KERNEL_BINS * KERNEL_STEPS + 1) / KERNEL_STEPS
-    with np.errstate(divide="ignore", invalid="ignore"):
-        W = np.sinc(x) / (1.0 - x**2)
-    W[np.isclose(np.abs(x), 1.0)] = 0.5          # the limit of sinc(x)/(1 - x^2) at x = +-1
-    w = W**2
-    return x * df, w / w.sum()
+    from beltid.signal.h1 import hann_power_kernel
+
+    return hann_power_kernel(df)
 
 
 def _smooth(H, kernel, n):

@@ -12,7 +12,11 @@ come from a predictor ``(values, tension_N, mode, sensor) -> damping ratios``:
   every sensor;
 - ``method="frf-time"``: the published reference route, a random-force shaker test on the
   virtual rig, H1 and the circle fit (:class:`beltid.models.damping_time.ShakerDampingSolver`);
-  fitted by Gauss-Newton with the modal route's Jacobian (:func:`fit_rayleigh_time_route`).
+  fitted by Gauss-Newton with the modal route's Jacobian (:func:`fit_rayleigh_time_route`);
+- ``method="frf"``: the same shaker test with the expected H1 (the model's receptance smoothed
+  by the Hann window, :func:`beltid.models.damping_time.expected_h1`) in place of the estimated
+  one: the circle fit's and the window's effect on the damping without the estimate's random
+  error, in seconds instead of minutes; fitted as ``frf-time``.
 
 Weights: 1/``damping_ratio_std`` when the table gives it (a row with std 0 or missing, e.g. a
 circle fit that rested on one pair of points, gets the median std of the others); otherwise all
@@ -34,7 +38,10 @@ from beltid.identify.span_ei import ParamSpec
 from beltid.result import FitResult, Parameter, Table
 
 MODELS = ("span", "drive")
-METHODS = ("modal", "frf-time")
+METHODS = ("modal", "frf", "frf-time")
+#: Gauss-Newton on the frf and frf-time routes has settled at the circle fits' jitter when its last
+#: STALL_ITERATES iterates lie within STALL_SIGMA 1-sigma of each other (fit_rayleigh_time_route).
+STALL_ITERATES, STALL_SIGMA = 3, 1.0
 
 
 def damping_effects(model: str) -> tuple:
@@ -272,8 +279,9 @@ def fit_rayleigh(table, predict, cfg, effects: dict | None = None, *, model: str
 
 def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: dict | None = None,
                             *, model: str, excitation_m: float, transducer_kg: float,
-                            max_iter: int = 4, warnings=()) -> FitResult:
-    """alpha, beta by the frf-time route (docs/model.md §4.4): Gauss-Newton on the time route's
+                            max_iter: int = 6, warnings=(), method: str = "frf-time",
+                            jacobian=None) -> FitResult:
+    """alpha, beta by the frf-time (or frf) route (docs/model.md §4.4): Gauss-Newton on the route's
     residuals with the modal route's Jacobian J (the two routes agree to within the circle fit's
     error, tested; the modal one is smooth and cheap), from the modal optimum:
     x <- x + (J_w^T J_w)^-1 J_w^T w (xi_measured - xi_time(x)), until the step is below 2 % of
@@ -282,7 +290,7 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
     """
     effects = dict(effects or {})
     modal = fit_rayleigh(table, modal_predict, cfg, effects, model=model, excitation_m=excitation_m,
-                         transducer_kg=transducer_kg, method="modal")
+                         transducer_kg=transducer_kg, method="modal", jacobian=jacobian)
     if not modal.success:
         return modal
     specs, fixed = parameter_specs(model, effects, cfg, excitation_m, transducer_kg)
@@ -301,7 +309,13 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
         return np.asarray(time_predict({**fixed, **dict(zip(names, xx))}, F, mode, sensor), float)
 
     J = np.empty((len(xi), len(x)))
+    # the modal model's analytic columns where it has them (the drive's alpha, beta: each
+    # difference would cost a complex-mode solve per tension)
+    cols = jacobian({**fixed, **dict(zip(names, x))}, F, mode) if jacobian is not None else {}
     for j, s in enumerate(specs):
+        if s.name in cols:
+            J[:, j] = cols[s.name]
+            continue
         h = 1e-3 * max(abs(x[j]), ALPHA_SCALE if s.name == "alpha" else
                        BETA_SCALE if s.name == "beta" else 1e-3)
         xp, xm = x.copy(), x.copy()
@@ -309,8 +323,8 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
         xm[j] = max(x[j] - h, lo[j])
         J[:, j] = (pm(xp) - pm(xm)) / (xp[j] - xm[j])
     Jw = J * w[:, None]
-    history = []
-    ok, msg = False, f"Gauss-Newton on the frf-time route did not converge in {max_iter} steps"
+    history, evals = [], []
+    ok, msg = False, f"Gauss-Newton on the {method} route did not converge in {max_iter} steps"
     xi_t = None
     for it in range(max_iter):
         xi_t = pt(x)
@@ -326,13 +340,36 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
         cov = np.linalg.pinv(Jw.T @ Jw) * s2
         std = np.sqrt(np.abs(np.diag(cov)))
         dx = np.linalg.lstsq(Jw, r, rcond=None)[0]
+        evals.append((x.copy(), xi_t, float(r @ r), cov, std))
         history.append({"iteration": it, **dict(zip(names, x.tolist())),
                         "rms_damping_ratio": float(np.sqrt(np.mean((xi - xi_t) ** 2)))})
         x_new = np.clip(x + dx, lo, hi)
-        if np.all(np.abs(x_new - x) <= 0.02 * np.maximum(std, 1e-15)):
-            ok, msg = True, f"Gauss-Newton on the frf-time route converged in {it + 1} step(s)"
+        scale = np.maximum(std, 1e-15)
+        if np.all(np.abs(x_new - x) <= 0.02 * scale):
+            ok, msg = True, f"Gauss-Newton on the {method} route converged in {it + 1} step(s)"
             break
+        if len(evals) >= STALL_ITERATES:
+            # the circle fits' bands snap to lines, so the route's damping ratios jump in small
+            # steps as the parameters move and Gauss-Newton circles the optimum instead of
+            # settling; when its last iterates agree to a fraction of the 1-sigma, that is the
+            # optimum to within the route's own jitter
+            last = np.array([e[0] for e in evals[-STALL_ITERATES:]])
+            spread = last.max(axis=0) - last.min(axis=0)
+            if np.all(spread <= STALL_SIGMA * scale):
+                best = min(evals[-STALL_ITERATES:], key=lambda e: e[2])
+                x, xi_t, cov, std = best[0], best[1], best[3].copy(), best[4]
+                # the jitter as a uniform spread over the iterates: its variance added
+                cov[np.diag_indices_from(cov)] += (spread / np.sqrt(12.0)) ** 2
+                std = np.sqrt(np.abs(np.diag(cov)))
+                worst = float(np.max(spread / scale))
+                ok, msg = True, (f"Gauss-Newton on the {method} route settled within the circle "
+                                 f"fits' jitter after {it + 1} steps: its last {STALL_ITERATES} "
+                                 f"iterates lie within {worst:.2f} sigma of each other; the best "
+                                 "of them is kept, the jitter added to the 1-sigma")
+                break
         x = x_new
+    if not ok and evals:        # report the last point evaluated, not the step beyond it
+        x, xi_t, cov, std = evals[-1][0], evals[-1][1], evals[-1][3], evals[-1][4]
     if xi_t is None or not np.all(np.isfinite(xi_t)):
         xi_t = np.full_like(xi, np.nan)
         cov = np.full((len(x), len(x)), np.nan)
@@ -350,15 +387,16 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
         command="fit-rayleigh", model=model, effects=list(effects), parameters=params,
         tables={"damping": t}, success=ok, message=msg,
         warnings=list(warnings) + list(modal.warnings),
-        extra={"method": "frf-time", "fit": {"aicc": float(aicc), "iterations": history,
+        extra={"method": method, "fit": {"aicc": float(aicc), "iterations": history,
                                              "weights": weight_note},
                "correlation_alpha_beta": corr, "fixed": dict(fixed),
                "residual_structure": residual_structure(t),
                "routes": {
                    "modal": {nm: modal.parameters[nm].to_dict() for nm in names}
                    | {"rms_residual": modal.rms_residual},
-                   "frf-time": {nm: params[nm].to_dict() for nm in names} | {"rms_residual": t.rms},
-                   "time_minus_modal_damping_ratio_at_time_optimum": (xi_t - xi_m_here).tolist(),
+                   method: {nm: params[nm].to_dict() for nm in names} | {"rms_residual": t.rms},
+                   ("time_minus_modal_damping_ratio_at_time_optimum" if method == "frf-time"
+                    else "frf_minus_modal_damping_ratio_at_frf_optimum"): (xi_t - xi_m_here).tolist(),
                }},
         series=_series(table), input_files=[table.provenance] if table.provenance else [])
 
@@ -409,12 +447,12 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
     ctx = rig_context(cfg, model)
     n_free = len(parameter_specs(model, effects, cfg, ctx["excitation_m"], ctx["transducer_kg"])[0])
     warns = list(ctx["warnings"]) + check_table(table, list(ctx["sensors"]), n_free=n_free,
-                                                lines=lines, need_sensor=method == "frf-time")
+                                                lines=lines, need_sensor=method != "modal")
     # issue 23: a mode column that contradicts the model's frequencies (rank numbering past a
     # missing mode, or a record made without the transducer mass the model assumes)
     warns += mode_label_warnings(table.tension_N, table.mode, table.frequency_Hz, cfg,
                                  shaker=True, source=table.source, lines=lines)
-    mm = modal_model(cfg, model, ctx, elements=None if method == "frf-time" and model == "span"
+    mm = modal_model(cfg, model, ctx, elements=None if method != "modal" and model == "span"
                      else elements, jobs=jobs)
 
     def modal_predict(v, F, mode, sensor):
@@ -433,7 +471,7 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
         else:
             from beltid.models.damping_time import DEFAULT_AVERAGES, ShakerDampingSolver
 
-            for name in effects:
+            for name in effects if method == "frf-time" else ():
                 if get_effect(name).extra_damping is not None:
                     warns.append(f"{name} acts in the frequency domain only: the frf-time route's "
                                  "time integration does not include it (its Jacobian does)")
@@ -443,10 +481,12 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
             ts = ShakerDampingSolver(cfg, model, transducer=(ctx["transducer_kg"], ctx["excitation_m"]),
                                      xi_min=xi_min, elements=elements, jobs=jobs,
                                      segment_s=segment_s,
-                                     averages=averages if averages else DEFAULT_AVERAGES)
+                                     averages=averages if averages else DEFAULT_AVERAGES,
+                                     route="time" if method == "frf-time" else "frequency")
             result = fit_rayleigh_time_route(table, modal_predict, ts, cfg, effects, warnings=warns,
+                                             method=method, jacobian=getattr(mm, "jacobian", None),
                                              **kw)
-            result.extra["frf_time_runs"] = ts.runs
+            result.extra["frf_time_runs" if method == "frf-time" else "frf_runs"] = ts.runs
             result.warnings += [w for w in ts.warnings if w not in result.warnings]
         fit_s = time.perf_counter() - t0
         if diagnose:
@@ -456,7 +496,8 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
             base = result if method == "modal" else run_modal(effects)
             result.extra["diagnosis"] = rank_effects(run_modal, base, effects, cands, len(table))
             if method != "modal":
-                result.extra["diagnosis"]["route"] = "modal (the frf-time route is too slow to refit per candidate)"
+                result.extra["diagnosis"]["route"] = (f"modal (the {method} route refits "
+                                                      "through the modal one)")
     finally:
         mm.close()
         if ts is not None:

@@ -1,4 +1,5 @@
-"""The frf-time route of docs/model.md §4.4: modal damping ratios measured on the virtual rig.
+"""The frf-time and frf routes of docs/model.md §4.4: modal damping ratios measured on the
+virtual rig.
 
 Per tension: the model (``span``: the nonlinear ANCF span; ``drive``: the two-pulley ANCF drive)
 is built in static equilibrium with Rayleigh damping alpha, beta and the transducer mass at the
@@ -19,6 +20,15 @@ Hann segments at 50 % overlap; force band up to 1.25 x the analysis band, which 
 highest mode fitted. The random force of each tension has a fixed seed, so repeated evaluations
 at other parameters see the same force (smooth in the parameters). The hysteretic-damping
 effect acts in the frequency domain only and is not in the time integration (warned).
+
+The frf route (``route="frequency"``) is the same test with the estimate replaced by its
+expectation: the exact receptance of the linearised model smoothed by the Hann window's power
+kernel on the same lines (:func:`expected_h1`), then the same circle fits. It has no random
+error, includes a loss factor, and costs one FRF sweep per tension instead of a time
+integration (the drive's reduced sweep, docs/model.md §3); the statics are solved once per
+worker and tension, since they do not depend on alpha and beta (:func:`_damped_linearisation`).
+What it keeps of the published route is the circle fit's own error: neighbouring and
+near-double modes, the window's leakage and its correction, the lines' resolution.
 
 Tensions run in parallel through the executor seam (``jobs``).
 """
@@ -43,11 +53,13 @@ SEARCH_FRACTION = 0.3
 SEARCH_SNR = 5.0
 
 
-def _config_with(cfg_data: dict, values: dict, transducer) -> tuple[dict, tuple]:
+def _config_with(cfg_data: dict, values: dict, transducer, *,
+                 frequency_domain: bool = False) -> tuple[dict, tuple]:
     """(config dict with alpha, beta and the fit's effect values as its ``[effects]``, extra point
     masses [(kg, m)]): the rig's transducer unless an effect places the masses itself. Effects
     act through their hooks in :func:`beltid.models.build.build_model`; a loss factor
-    (``extra_damping``) is left out, as the time integration cannot include it."""
+    (``extra_damping``) is left out unless ``frequency_domain``, as the time integration cannot
+    include it."""
     from beltid.effects import EffectSet, get_effect
 
     c = copy.deepcopy(cfg_data)
@@ -58,7 +70,8 @@ def _config_with(cfg_data: dict, values: dict, transducer) -> tuple[dict, tuple]
         if "." in k:
             name, q = k.split(".", 1)
             eff.setdefault(name, {})[q] = float(v)
-    eff = {n: d for n, d in eff.items() if get_effect(n).extra_damping is None}
+    if not frequency_domain:
+        eff = {n: d for n, d in eff.items() if get_effect(n).extra_damping is None}
     c["effects"] = eff
     places = EffectSet(list(eff), {}).places_masses()
     extra = () if places or not transducer[0] else ((float(transducer[0]), float(transducer[1])),)
@@ -66,23 +79,25 @@ def _config_with(cfg_data: dict, values: dict, transducer) -> tuple[dict, tuple]
 
 
 def _run_tension(task):
-    """One shaker test at one tension -> {"records": [(sensor, mode, xi, xi_std, f_Hz)], ...}.
-    Module-level so that a process pool can pickle it."""
+    """One virtual shaker test at one tension -> {"records": [(sensor, mode, xi, xi_std, f_Hz)],
+    ...}: by time integration, H1 and the circle fit (``route="time"``), or with the expected H1
+    in place of the estimated one (``route="frequency"``, :func:`expected_h1`). Module-level so
+    that a process pool can pickle it."""
     from beltid.ancf import modes as ancf_modes
     from beltid.ancf import point_vectors, upper_span_frequencies
     from beltid.io.config import Config, number, positions
     from beltid.models.build import build_model
-    from beltid.models.virtual_rig import shaker_test
-    from beltid.signal.circle_fit import circle_fit_mode, find_mode_bands
-    from beltid.signal.h1 import frf_from_timeseries
 
     (cfg_data, extra, model, F, elements, n_modes, xi_min, segment_s, averages, seed,
-     integrator) = task
+     integrator, route) = task
     t0 = time.perf_counter()
     cfg = Config(cfg_data)
-    sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True,
-                     point_masses=extra)
-    lin = sm.linear()
+    if route == "frequency":
+        sm, lin = _damped_linearisation(cfg_data, extra, model, F, elements)
+    else:
+        sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True,
+                         point_masses=extra)
+        lin = sm.linear()
     if model == "drive":
         f_model = np.asarray(upper_span_frequencies(lin, n_modes, method="dominant"))
     else:
@@ -97,16 +112,108 @@ def _run_tension(task):
     t_end = seg * (1.0 + (averages - 1) * 0.5)
     f_max = 1.25 * float(f_model[-1])
     f_hi = 1.25 * f_max
+    f_min = 0.5 * float(f_model[0])
     X_f = sm.span_X(sm.force_at_m, "excitation point")
     sensors = sm.sensor_points(positions(cfg, "rig.sensor_positions_m"), "rig.sensor_positions_m")
     b = point_vectors(lin, X_f, "transverse")[0]
-    ts, info = shaker_test(sm, b, sensors, direction="transverse", t_end=t_end, dt=None,
-                           integrator=integrator, f_hi_Hz=f_hi, fs_min_Hz=max(2000.0, 8 * f_max),
-                           force_rms_N=FORCE_RMS_N, seed=seed,
-                           rho_inf=number(cfg, "simulator.rho_inf"))
-    ts.source = f"virtual rig, {model}, {F:g} N"
-    frfs = frf_from_timeseries(ts, segment_s=seg, f_min_Hz=0.5 * float(f_model[0]), f_max_Hz=f_max)
-    records, warnings = [], list(sm.warnings)
+    source = f"virtual rig, {model}, {F:g} N"
+    info: dict = {}
+    if route == "frequency":
+        rows = dict(zip(sensors, point_vectors(lin, list(sensors.values()), "transverse")))
+        frfs, info = expected_h1(lin, b, rows, tension_N=F, df_Hz=1.0 / seg, f_min_Hz=f_min,
+                                 f_max_Hz=f_max, force_band_Hz=(0.0, f_hi), source=source)
+    else:
+        from beltid.models.virtual_rig import shaker_test
+        from beltid.signal.h1 import frf_from_timeseries
+
+        ts, info = shaker_test(sm, b, sensors, direction="transverse", t_end=t_end, dt=None,
+                               integrator=integrator, f_hi_Hz=f_hi, fs_min_Hz=max(2000.0, 8 * f_max),
+                               force_rms_N=FORCE_RMS_N, seed=seed,
+                               rho_inf=number(cfg, "simulator.rho_inf"))
+        ts.source = source
+        frfs = frf_from_timeseries(ts, segment_s=seg, f_min_Hz=f_min, f_max_Hz=f_max)
+    records, warnings = _circle_fits(frfs, f_model, F)
+    return {"records": records, "warnings": list(sm.warnings) + warnings,
+            "wall_time_s": time.perf_counter() - t0,
+            "integration_s": info.get("wall_time_s"), "segment_s": seg,
+            "t_end_s": t_end if route != "frequency" else None, "n_steps": info.get("n_steps"),
+            "frf_solver": info.get("frf_solver"), "model_frequency_Hz": f_model.tolist()}
+
+
+#: Per worker process: the undamped linearisations of the frf route, by everything but alpha and
+#: beta (the statics and K, M do not depend on them; C = C_0 + alpha M_B + beta K_M, (7)).
+_UNDAMPED: dict = {}
+_UNDAMPED_MAX = 32
+
+
+def _damped_linearisation(cfg_data: dict, extra, model: str, F: float, elements):
+    """(SimModel, LinearModel) of ``model`` at span force ``F`` (N) with the config's alpha
+    (1/s), beta (s): the model built and brought to equilibrium without Rayleigh damping once per
+    worker and configuration, its damping matrix then C_0 + alpha M_B + beta K_M (equation (7);
+    M_B, K_M the belt elements' mass and bending matrices, point masses undamped)."""
+    import json
+
+    from beltid.ancf.linearise import LinearModel
+    from beltid.io.config import Config
+    from beltid.models.build import build_model
+
+    alpha, beta = float(cfg_data["belt"]["alpha_1_s"]), float(cfg_data["belt"]["beta_s"])
+    c0 = copy.deepcopy(cfg_data)
+    c0["belt"]["alpha_1_s"] = c0["belt"]["beta_s"] = 0.0
+    key = json.dumps([c0, [list(m) for m in extra], model, float(F), elements], sort_keys=True,
+                     default=str)
+    hit = _UNDAMPED.get(key)
+    if hit is None:
+        sm = build_model(Config(c0), model, tension_N=F, elements=elements, need_force_point=True,
+                         point_masses=extra)
+        lin0 = sm.linear()
+        s = sm.system
+        MB = s._M_belt.to_csr(s.free_index, s.n_dof).toarray()
+        KM = s._tKM.to_csr(s.free_index, s.n_dof).toarray()
+        if len(_UNDAMPED) >= _UNDAMPED_MAX:
+            _UNDAMPED.pop(next(iter(_UNDAMPED)))
+        hit = _UNDAMPED[key] = (sm, lin0, MB, KM)
+    sm, lin0, MB, KM = hit
+    return sm, LinearModel(lin0.system, lin0.q_full, lin0.M, lin0.K,
+                           lin0.C + alpha * MB + beta * KM, lin0.eta)
+
+
+def expected_h1(lin, b, rows: dict, *, tension_N: float, df_Hz: float, f_min_Hz: float,
+                f_max_Hz: float, force_band_Hz: tuple, source: str = ""):
+    """The expectation of the Hann-windowed Welch H1 (m/N) that a white random force through the
+    generalised force vector ``b`` (n_dof,) gives at the sensors ``rows`` {name: response row
+    (n_dof,)} of the linearised model ``lin``, on the lines k df_Hz inside [f_min_Hz, f_max_Hz]
+    (a mode's half-power band B_r = 2 xi_r f_r wide should hold several lines): the exact
+    receptance (docs/model.md §3, :func:`beltid.ancf.frf_vectors`, its reduced sweep on a drive)
+    smoothed by the window's power kernel (:func:`beltid.signal.h1.hann_power_kernel`). The FRFs
+    carry coherence 1 and window "hann", so that the circle fit treats them as it treats a
+    measured H1 (the window's leakage included), without the estimate's random error.
+    Returns (list of FRF, info with the FRF solver's report)."""
+    from beltid.ancf import frf_vectors
+    from beltid.io.types import FRF
+    from beltid.signal.h1 import hann_power_kernel
+
+    k0, k1 = int(np.ceil(f_min_Hz / df_Hz - 1e-9)), int(np.floor(f_max_Hz / df_Hz + 1e-9))
+    lines = np.arange(max(k0, 1), k1 + 1) * df_Hz
+    nu, wk = hann_power_kernel(df_Hz)
+    f_eval = (lines[:, None] + nu[None, :]).ravel()
+    c = np.array(list(rows.values()), float).reshape(len(rows), -1)
+    H, solver = frf_vectors(lin, np.abs(f_eval), b[None, :], c, full_output=True)
+    H = np.where(f_eval[:, None, None] < 0, H.conj(), H)          # H(-f) = conj H(f)
+    H = (H[:, :, 0].T.reshape(len(rows), lines.size, nu.size) * wk).sum(axis=-1)
+    frfs = [FRF(lines, H[k], kind="receptance", tension_N=float(tension_N), sensor=name,
+                coherence=np.ones(lines.size), source=source, force_band_Hz=tuple(force_band_Hz),
+                window="hann")
+            for k, name in enumerate(rows)]
+    return frfs, {"frf_solver": solver}
+
+
+def _circle_fits(frfs, f_model, F):
+    """Circle fits of modes 1..n of ``frfs`` near the model's frequencies ``f_model`` (Hz), as
+    the module docstring says: (records [(sensor, mode, xi, xi_std, f_Hz)], warnings)."""
+    from beltid.signal.circle_fit import circle_fit_mode, find_mode_bands
+
+    records, warnings = [], []
     for frf in frfs:
         for k, fk in enumerate(f_model, start=1):
             rng = ((1 - SEARCH_FRACTION) * fk, (1 + SEARCH_FRACTION) * fk)
@@ -121,20 +228,27 @@ def _run_tension(task):
                 continue
             warnings += ft.warnings
             records.append((frf.sensor, k, ft.damping_ratio, ft.damping_ratio_std, ft.frequency_Hz))
-    return {"records": records, "warnings": warnings, "wall_time_s": time.perf_counter() - t0,
-            "integration_s": info.get("wall_time_s"), "segment_s": seg, "t_end_s": t_end,
-            "n_steps": info.get("n_steps"), "model_frequency_Hz": f_model.tolist()}
+    return records, warnings
+
+
+ROUTES = ("time", "frequency")
 
 
 class ShakerDampingSolver:
     """Callable ``(values, tension_N, mode, sensor) -> damping ratios`` by the frf-time route
-    (module docstring). ``xi_min`` {tension: smallest damping ratio to resolve}; results cached
-    per (parameters, tension); ``runs`` keeps the per-tension settings and wall times."""
+    (``route="time"``) or the frf route (``route="frequency"``: the expected H1 instead of the
+    estimated one), module docstring. ``xi_min`` {tension: smallest damping ratio to resolve};
+    results cached per (parameters, tension); ``runs`` keeps the per-tension settings and wall
+    times."""
 
     def __init__(self, cfg, model, *, transducer, xi_min: dict, elements=None, jobs=1,
-                 segment_s=None, averages=DEFAULT_AVERAGES, seed=0, integrator="generalized-alpha"):
+                 segment_s=None, averages=DEFAULT_AVERAGES, seed=0, integrator="generalized-alpha",
+                 route="time"):
         if model not in ("span", "drive"):
             raise InputError(f"unknown model {model!r} for the frf-time route", column="--model")
+        if route not in ROUTES:
+            raise InputError(f"unknown shaker-test route {route!r} (known: {', '.join(ROUTES)})",
+                             column="--method")
         if segment_s is not None and not (math.isfinite(segment_s) and segment_s > 0):
             raise InputError(f"--segment-s must be positive, got {segment_s!r}", column="--segment-s")
         if isinstance(averages, bool) or int(averages) != averages or averages < 2:
@@ -149,7 +263,8 @@ class ShakerDampingSolver:
         self.averages = int(averages)
         self.seed = int(seed)
         self.integrator = integrator
-        self.executor = Executor(jobs, desc="shaker tests")
+        self.route = route
+        self.executor = Executor(jobs, desc="shaker tests" if route == "time" else "model FRFs")
         self.cache: dict = {}
         self.runs: list = []
         self.warnings: list = []
@@ -161,16 +276,17 @@ class ShakerDampingSolver:
         Fs = [float(x) for x in dict.fromkeys(F.tolist())]
         todo = [x for x in Fs if (key, x) not in self.cache]
         if todo:
-            cdata, extra = _config_with(self.cfg_data, values, self.transducer)
+            cdata, extra = _config_with(self.cfg_data, values, self.transducer,
+                                        frequency_domain=self.route == "frequency")
             n = int(mode.max())
             tasks = [(cdata, extra, self.model, x, self.elements, n, self.xi_min.get(x, 1e-3),
-                      self.segment_s, self.averages, self.seed + i, self.integrator)
+                      self.segment_s, self.averages, self.seed + i, self.integrator, self.route)
                      for i, x in enumerate(todo)]
             for x, out in zip(todo, self.executor.map(_run_tension, tasks)):
                 self.cache[(key, x)] = out
                 self.runs.append({"tension_N": x, **{k: out[k] for k in (
                     "wall_time_s", "integration_s", "segment_s", "t_end_s", "n_steps",
-                    "model_frequency_Hz")}})
+                    "frf_solver", "model_frequency_Hz")}})
                 self.warnings += [w for w in out["warnings"] if w not in self.warnings]
         res = np.full(F.shape, np.nan)
         sens = np.asarray(sensor, dtype=object) if sensor is not None else None
@@ -188,4 +304,4 @@ class ShakerDampingSolver:
         self.executor.close()
 
 
-__all__ = ["ShakerDampingSolver", "LINES_PER_HALF_POWER", "DEFAULT_AVERAGES"]
+__all__ = ["ShakerDampingSolver", "expected_h1", "ROUTES", "LINES_PER_HALF_POWER", "DEFAULT_AVERAGES"]

@@ -220,6 +220,25 @@ def damping_resolution_bias(half_power_bandwidth_Hz, df_Hz, enbw_bins: float = 1
 FORCE_BAND_DB = 20.0
 
 
+#: The Hann power kernel of :func:`hann_power_kernel`: +-KERNEL_BINS lines in KERNEL_STEPS per line.
+KERNEL_BINS, KERNEL_STEPS = 3, 4
+
+
+def hann_power_kernel(df_Hz: float):
+    """(offsets nu_j in Hz, weights w_j summing to 1) of the expected Welch H1 with the Hann
+    window at line spacing ``df_Hz``: E[H1](f) = sum_j w_j H(f + nu_j). For a white force in its
+    band, E[S_fx]/E[S_ff] is the true H smoothed by the window's power kernel |W(nu)|^2
+    (tests/signal/test_leakage_reference.py sums it by brute force); for the Hann window
+    W(x) = sinc(x) / (1 - x^2), x = nu/df in lines, summed over +-3 lines at a quarter line
+    (power beyond: 6e-5; second moment 0.332 df^2 against the exact 1/3)."""
+    x = np.arange(-KERNEL_BINS * KERNEL_STEPS, KERNEL_BINS * KERNEL_STEPS + 1) / KERNEL_STEPS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        W = np.sinc(x) / (1.0 - x**2)
+    W[np.isclose(np.abs(x), 1.0)] = 0.5          # the limit of sinc(x)/(1 - x^2) at x = +-1
+    w = W**2
+    return x * float(df_Hz), w / w.sum()
+
+
 def force_band(frequency_Hz, s_ff, drop_dB: float = FORCE_BAND_DB) -> tuple[float, float]:
     """(lo, hi) in Hz: the lowest and highest line whose force auto-spectrum S_ff is within
     ``drop_dB`` of its plateau (the median of the lines above a tenth of its maximum). Outside
@@ -353,6 +372,6 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
 
 
 __all__ = ["WelchSettings", "welch_settings", "estimate_frf", "frf_from_timeseries",
-           "response_channels", "random_error", "force_band", "FORCE_BAND_DB", "resolution_bias", "damping_resolution_bias",
+           "response_channels", "random_error", "force_band", "hann_power_kernel", "FORCE_BAND_DB", "resolution_bias", "damping_resolution_bias",
            "DEFAULT_N_AVERAGES",
            "DEFAULT_OVERLAP", "DEFAULT_WINDOW"]

@@ -140,3 +140,27 @@ def test_missing_column_and_bad_options(tmp_path):
     assert r.exit_code == 2 and "clamp-compliance" in r.stderr
     r = run("fit-rayleigh", PUBLISHED, "--plot", tmp_path / "x.gif")
     assert r.exit_code == 2 and "--plot" in r.stderr
+
+
+def test_frf_route_on_the_published_table_says_how_it_ran_and_stores(tmp_path):
+    """--method frf: circle fits of the model's expected H1; the result names the route, keeps
+    the modal route beside it, and the per-tension runs say which FRF solver ran."""
+    store = tmp_path / "r.h5"
+    r = run("fit-rayleigh", PUBLISHED, "--model", "span", "--method", "frf", "--format", "json",
+            "--store", store)
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["method"] == "frf" and "frf route" in d["message"]
+    routes = d["routes"]
+    assert set(routes) >= {"modal", "frf", "frf_minus_modal_damping_ratio_at_frf_optimum"}
+    for n in ("alpha", "beta"):
+        a, m = routes["frf"][n], routes["modal"][n]
+        # the two routes differ by the circle fit's error, well inside the fit's uncertainty
+        assert abs(a["value"] - m["value"]) <= a["std"], (n, a, m)
+    runs = d["frf_runs"]
+    assert {x["tension_N"] for x in runs} == {198.0, 297.0, 396.0, 495.0, 594.0, 693.0}
+    assert all(x["frf_solver"]["solver"] in ("modal", "reduced") and x["t_end_s"] is None
+               for x in runs)
+    with h5py.File(store) as f:
+        (run_id,) = list(f["runs"])
+        assert f["runs"][run_id].attrs["command"] == "fit-rayleigh"
