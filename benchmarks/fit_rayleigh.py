@@ -6,7 +6,11 @@
 2. ``--model drive --method modal``: the element count's damping ratios against the converged
    ones (upper-span orders 1-3 at 198 and 693 N, alpha = 2.8 1/s, beta = 1.8e-4 s, the 20 g
    transducer; reference: 160 elements), then the fit's wall time at the chosen count.
-3. ``--frf-time``: wall time per tension of the virtual shaker test (span, 8 elements, 2 s
+3. ``--method frf`` (circle fits of the expected H1, issue 24): the whole fit on the published
+   table, span and drive (64 and 96 elements, ``--jobs 2``), with its per-tension evaluation
+   times (the first one at a tension solves the statics, later ones reuse them), and one
+   evaluation with the frf-time settings below for the ratio between the two routes.
+4. ``--frf-time``: wall time per tension of the virtual shaker test (span, 8 elements, 2 s
    segments, 4 averages) and the speed-up of two tensions with ``--jobs 2``.
 Prints the machine's load average: the machine is shared, the figures scale with it.
 """
@@ -65,6 +69,37 @@ def drive(cfg, table, n_fit):
           f"{r.rms_residual:.3g}")
 
 
+def frf_route(cfg, table, drive_elements=(64, 96)):
+    from beltid.models.damping_time import ShakerDampingSolver
+
+    for model, n in [("span", None)] + [("drive", k) for k in drive_elements]:
+        t0 = time.perf_counter()
+        r = run_fit_rayleigh(table, cfg, model=model, method="frf", elements=n, jobs=2)
+        wall = time.perf_counter() - t0
+        p = r.parameters
+        runs = r.extra["frf_runs"]
+        first = [x["wall_time_s"] for x in runs[:6]]
+        later = [x["wall_time_s"] for x in runs[6:]] or [float("nan")]
+        solver = runs[0]["frf_solver"]
+        print(f"{model}, frf{'' if n is None else f', {n} elements'}, --jobs 2: fit wall time "
+              f"{wall:.1f} s ({load()}); {len(runs)} evaluations, first per tension "
+              f"{np.median(first):.2f} s, later {np.median(later):.2f} s (median), FRF solver "
+              f"{solver['solver']}{'' if 'n_basis' not in solver else ' basis %d' % solver['n_basis']};"
+              f" alpha {p['alpha'].value:.3g} +- {p['alpha'].std:.2g} 1/s, beta "
+              f"{p['beta'].value:.3g} +- {p['beta'].std:.2g} s, RMS {r.rms_residual:.3g}; "
+              f"{r.message}")
+    ctx = rig_context(cfg, "span")
+    tr = (ctx["transducer_kg"], ctx["excitation_m"])
+    ts = ShakerDampingSolver(cfg, "span", transducer=tr, xi_min={198.0: 0.01, 693.0: 0.01},
+                             elements=8, segment_s=2.0, averages=4, route="frequency")
+    t0 = time.perf_counter()
+    ts({"alpha": 2.8, "beta": 1.8e-4}, [198.0, 693.0], [1, 1], ["quarter", "quarter"])
+    wall = time.perf_counter() - t0
+    ts.close()
+    print(f"frf, span, 8 elements, 2 s segments: two tensions {wall:.2f} s with 1 job (frf-time "
+          "the same: see --frf-time)")
+
+
 def frf_time(cfg):
     from beltid.models.damping_time import ShakerDampingSolver
 
@@ -96,5 +131,6 @@ if __name__ == "__main__":
     span(cfg, table)
     if not a.skip_drive:
         drive(cfg, table, a.drive_elements)
+    frf_route(cfg, table, () if a.skip_drive else (64, 96))
     if a.frf_time:
         frf_time(cfg)

@@ -92,18 +92,22 @@ def _run_tension(task):
      integrator, route) = task
     t0 = time.perf_counter()
     cfg = Config(cfg_data)
+    memo: dict = {}
     if route == "frequency":
-        sm, lin = _damped_linearisation(cfg_data, extra, model, F, elements)
+        sm, lin, memo = _damped_linearisation(cfg_data, extra, model, F, elements)
     else:
         sm = build_model(cfg, model, tension_N=F, elements=elements, need_force_point=True,
                          point_masses=extra)
         lin = sm.linear()
-    if model == "drive":
-        f_model = np.asarray(upper_span_frequencies(lin, n_modes, method="dominant"))
-    else:
-        md = ancf_modes(lin, 3 * n_modes + 4)
-        f_model = np.sort(np.asarray([f for f, k in zip(md.frequency_Hz, md.kind)
-                                      if k == "upper-span-transverse"]))[:n_modes]
+    f_model = memo.get(("f_model", n_modes))
+    if f_model is None:      # undamped frequencies: M and K only, the same for every alpha, beta
+        if model == "drive":
+            f_model = np.asarray(upper_span_frequencies(lin, n_modes, method="dominant"))
+        else:
+            md = ancf_modes(lin, 3 * n_modes + 4)
+            f_model = np.sort(np.asarray([f for f, k in zip(md.frequency_Hz, md.kind)
+                                          if k == "upper-span-transverse"]))[:n_modes]
+        memo[("f_model", n_modes)] = f_model
     if f_model.size < n_modes:
         raise InputError(f"the {model} model at {F:g} N has only {f_model.size} transverse span "
                          f"mode(s); the table asks for {n_modes}")
@@ -147,10 +151,11 @@ _UNDAMPED_MAX = 32
 
 
 def _damped_linearisation(cfg_data: dict, extra, model: str, F: float, elements):
-    """(SimModel, LinearModel) of ``model`` at span force ``F`` (N) with the config's alpha
-    (1/s), beta (s): the model built and brought to equilibrium without Rayleigh damping once per
-    worker and configuration, its damping matrix then C_0 + alpha M_B + beta K_M (equation (7);
-    M_B, K_M the belt elements' mass and bending matrices, point masses undamped)."""
+    """(SimModel, LinearModel, memo) of ``model`` at span force ``F`` (N) with the config's
+    alpha (1/s), beta (s): the model built and brought to equilibrium without Rayleigh damping
+    once per worker and configuration, its damping matrix then C_0 + alpha M_B + beta K_M
+    (equation (7); M_B, K_M the belt elements' mass and bending matrices, point masses
+    undamped); ``memo`` a dict kept with it for what depends on M and K only."""
     import json
 
     from beltid.ancf.linearise import LinearModel
@@ -172,10 +177,10 @@ def _damped_linearisation(cfg_data: dict, extra, model: str, F: float, elements)
         KM = s._tKM.to_csr(s.free_index, s.n_dof).toarray()
         if len(_UNDAMPED) >= _UNDAMPED_MAX:
             _UNDAMPED.pop(next(iter(_UNDAMPED)))
-        hit = _UNDAMPED[key] = (sm, lin0, MB, KM)
-    sm, lin0, MB, KM = hit
+        hit = _UNDAMPED[key] = (sm, lin0, MB, KM, {})
+    sm, lin0, MB, KM, memo = hit
     return sm, LinearModel(lin0.system, lin0.q_full, lin0.M, lin0.K,
-                           lin0.C + alpha * MB + beta * KM, lin0.eta)
+                           lin0.C + alpha * MB + beta * KM, lin0.eta), memo
 
 
 def expected_h1(lin, b, rows: dict, *, tension_N: float, df_Hz: float, f_min_Hz: float,
@@ -185,7 +190,8 @@ def expected_h1(lin, b, rows: dict, *, tension_N: float, df_Hz: float, f_min_Hz:
     (n_dof,)} of the linearised model ``lin``, on the lines k df_Hz inside [f_min_Hz, f_max_Hz]
     (a mode's half-power band B_r = 2 xi_r f_r wide should hold several lines): the exact
     receptance (docs/model.md §3, :func:`beltid.ancf.frf_vectors`, its reduced sweep on a drive)
-    smoothed by the window's power kernel (:func:`beltid.signal.h1.hann_power_kernel`). The FRFs
+    smoothed by the window's power kernel (docs/model.md (14),
+    :func:`beltid.signal.h1.hann_power_kernel`). The FRFs
     carry coherence 1 and window "hann", so that the circle fit treats them as it treats a
     measured H1 (the window's leakage included), without the estimate's random error.
     Returns (list of FRF, info with the FRF solver's report)."""

@@ -226,11 +226,13 @@ KERNEL_BINS, KERNEL_STEPS = 3, 4
 
 def hann_power_kernel(df_Hz: float):
     """(offsets nu_j in Hz, weights w_j summing to 1) of the expected Welch H1 with the Hann
-    window at line spacing ``df_Hz``: E[H1](f) = sum_j w_j H(f + nu_j). For a white force in its
-    band, E[S_fx]/E[S_ff] is the true H smoothed by the window's power kernel |W(nu)|^2
-    (tests/signal/test_leakage_reference.py sums it by brute force); for the Hann window
-    W(x) = sinc(x) / (1 - x^2), x = nu/df in lines, summed over +-3 lines at a quarter line
-    (power beyond: 6e-5; second moment 0.332 df^2 against the exact 1/3)."""
+    window at line spacing ``df_Hz``: E[H1](f) = sum_j w_j H(f + nu_j) (docs/model.md (14)).
+    For a white force in its band, E[S_fx]/E[S_ff] is the true H smoothed by the window's
+    power kernel |W(nu)|^2 (tests/signal/test_leakage_reference.py sums it by brute force); for
+    the Hann window W(x) = sinc(x) / (1 - x^2), x = nu/df in lines, summed over +-3 lines at a
+    quarter line (power beyond: 6e-5; second moment 0.332 df^2 against the exact 1/3; within
+    5e-4 of the peak of a brute-force average at 2 or more lines per half-power band, 1 % at half
+    a line, tests/identify/test_rayleigh_frf_route.py)."""
     x = np.arange(-KERNEL_BINS * KERNEL_STEPS, KERNEL_BINS * KERNEL_STEPS + 1) / KERNEL_STEPS
     with np.errstate(divide="ignore", invalid="ignore"):
         W = np.sinc(x) / (1.0 - x**2)

@@ -107,7 +107,7 @@ def test_cached_undamped_linearisation_is_the_damped_build():
                                 frequency_domain=True)
         ref = build_model(Config(c), "span", tension_N=297.0, elements=8, need_force_point=True,
                           point_masses=extra).linear()
-        _, lin = _damped_linearisation(c, extra, "span", 297.0, 8)
+        _, lin, _ = _damped_linearisation(c, extra, "span", 297.0, 8)
         for nm in "MKC":
             A, B = getattr(ref, nm), getattr(lin, nm)
             assert np.abs(A - B).max() <= 1e-12 * np.abs(A).max(), nm
