@@ -1,10 +1,23 @@
 """Shared fixtures: paths to the bundled data and writers of synthetic measurement files."""
 
+import os
 import re
+import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
+# One BLAS thread per process, as the beltid program runs (beltid/threads.py): the suite runs in
+# two pytest-xdist workers on two cores, and OpenBLAS's own second thread in each made the dense
+# solves of the tests contend for the cores (measured: a test of 5.9 s in the suite, 1.1 s
+# alone). Set before numpy loads, here and, inherited, in the workers and every subprocess; a
+# numpy loaded already (a plugin) is limited through threadpoolctl.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+if "numpy" in sys.modules:
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(int(os.environ["OPENBLAS_NUM_THREADS"]), user_api="blas")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data" / "paper-5pk1200"

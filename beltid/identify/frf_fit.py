@@ -449,14 +449,14 @@ def fit_frf(frfs, cfg, effects: dict | None = None, *, model: str = "span", line
 
     Runs with single-threaded BLAS: the span's matrices are small (96 x 96 state space), where
     threads only cost (on a loaded 2-core machine, 20x)."""
-    from threadpoolctl import threadpool_limits
+    from beltid.threads import one_blas_thread
 
     own = None
     if model == "drive" and drive is None:
         data = FRFSet(frfs, cfg, lines, model) if data is None else data
         drive = own = drive_model(data, cfg, elements=elements, jobs=jobs)
     try:
-        with threadpool_limits(1):
+        with one_blas_thread():
             return _fit_frf(frfs, cfg, effects, model=model, lines=lines, n_elements=n_elements,
                             data=data, starts=starts, command=command, drive=drive)
     finally:

@@ -471,6 +471,9 @@ def run_fit_rayleigh(table, cfg, *, model="span", method="modal", effects=None, 
         else:
             from beltid.models.damping_time import DEFAULT_AVERAGES, ShakerDampingSolver
 
+            if method == "frf" and averages is not None:
+                warns.append("--averages applies to --method frf-time only (the frf route uses "
+                             "the expected H1, not an average of segments); ignored")
             for name in effects if method == "frf-time" else ():
                 if get_effect(name).extra_damping is not None:
                     warns.append(f"{name} acts in the frequency domain only: the frf-time route's "

@@ -621,7 +621,7 @@ class DriveScreen:
         ``start`` (values by name; default the baseline's optimum, with the multistart's grid),
         EI within TRUST of ``EI_center`` (per rib; default the reduction's EI);
         ``extra["screening_trust"]`` says whether EI ended on that range's edge."""
-        from threadpoolctl import threadpool_limits
+        from beltid.threads import one_blas_thread
 
         EI0 = units.to_per_rib(self.EI_ref, self.ribs) if EI_center is None else EI_center
         tr = self.TRUST if trust is None else trust
@@ -632,7 +632,7 @@ class DriveScreen:
         bounds = {"EI": (lo, hi)}
         for eff in effects:                      # positions inside the span, off its ends
             bounds[f"{eff}.position_m"] = (1e-3 * L, (1 - 1e-3) * L)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             res = fit_ei(self.table, "drive", self.cfg, effects, drive_solver=self._solver(offset),
                          starts=self.base_values if start is None else start, command="fit-ei",
                          bounds=bounds, multistart_search=start is None)

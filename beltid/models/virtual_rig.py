@@ -59,10 +59,10 @@ def _state_matrix_radius(lin):
     |lambda| h below about 2.6-2.8). The Kelvin-Voigt damping of short elements gives a large real
     eigenvalue, often well above the highest elastic frequency."""
     import scipy.linalg as sla
-    from threadpoolctl import threadpool_limits
+    from beltid.threads import one_blas_thread
 
     n = lin.n_dof
-    with threadpool_limits(1):
+    with one_blas_thread():
         MK = sla.solve(lin.M, lin.K_complex.real, assume_a="pos")
         MC = sla.solve(lin.M, lin.C, assume_a="pos")
         A = np.block([[np.zeros((n, n)), np.eye(n)], [-MK, -MC]])

@@ -10,9 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft as sp_fft
-from threadpoolctl import threadpool_limits
-
 from beltid.errors import InputError
+from beltid.threads import one_blas_thread
 
 
 def _signal():
@@ -42,11 +41,13 @@ def _one_blas_thread(func):
     """Run ``func`` with BLAS limited to one thread. The dense problems here (N x p Jacobians with
     p < 50, Hankel matrices of a few hundred rows) are too small to gain from threads, and on small
     machines thread start-up and spinning made them several times slower (measured: 0.94 s against
-    0.34 s for three 20000-sample sensors on 2 cores). Nested calls are harmless."""
+    0.34 s for three 20000-sample sensors on 2 cores). Nested calls are harmless; through
+    :func:`beltid.threads.one_blas_thread` (a threadpool_limits built per call found the BLAS
+    libraries anew each time: 2 ms a call, 0.2 s of a 1.5 s extraction of 20 records)."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             return func(*args, **kwargs)
 
     return wrapper

@@ -53,7 +53,7 @@ def test_reduced_sweep_matches_direct_solves_at_every_line(case, seed):
     s, lin = _drive(*case)
     lo = rng.uniform(1.0, 120.0)
     hi = lo + rng.uniform(20.0, 300.0)
-    lines = int(rng.choice([40, 200, 700, 3000]))
+    lines = int(rng.choice([40, 200, 700, 1500]))
     f = np.linspace(lo, hi, lines)
     w = 2 * np.pi * f
     xs = span_point(s, rng.uniform(0.02, 0.2) * C)

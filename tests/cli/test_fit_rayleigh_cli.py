@@ -147,8 +147,9 @@ def test_frf_route_on_the_published_table_says_how_it_ran_and_stores(tmp_path):
     the modal route beside it, and the per-tension runs say which FRF solver ran."""
     store = tmp_path / "r.h5"
     r = run("fit-rayleigh", PUBLISHED, "--model", "span", "--method", "frf", "--format", "json",
-            "--store", store)
+            "--store", store, "--averages", "4")
     assert r.exit_code == 0, r.stderr
+    assert "--averages applies to --method frf-time only" in r.stderr      # not silently dropped
     d = json.loads(r.stdout)
     assert d["method"] == "frf" and "frf route" in d["message"]
     routes = d["routes"]

@@ -58,11 +58,13 @@ def diagnose(tb, base=None, model="span"):
     return d, b
 
 
-def loop(tb, rounds=3):
-    """The README's loop, followed literally: fit, diagnose, add what it says, refit."""
+def loop(tb, rounds=3, first=None):
+    """The README's loop, followed literally: fit, diagnose, add what it says, refit. ``first``:
+    the (diagnosis, baseline) of round 0 when the test has it already (the same deterministic
+    computation)."""
     eff = {}
-    for _ in range(rounds + 1):
-        d, b = diagnose(tb, eff)
+    for k in range(rounds + 1):
+        d, b = first if k == 0 and first is not None else diagnose(tb, eff)
         if d["verdict"] != "missing-effect":
             return d, b, eff
         a = d["add"][0]
@@ -100,12 +102,12 @@ def test_mass_and_tension_offset_pair_takes_the_offset_form():
     loop ends adequate with both values within 3 sigma; the three-parameter fit is a success at
     its optimum (chi^2 near its dof), not at chi^2 1437."""
     tb = table(exact_rows(TENSIONS, (1, 2, 3, 4), dF=10.6, masses=[(0.0205, 0.0258)]), 0.02, 3)
-    d0, _ = diagnose(tb)
+    d0, b0 = diagnose(tb)
     assert d0["verdict"] == "missing-effect" and set(d0["candidates"][0]["effects"]) == \
         {"added-mass", "tension-offset"}
     assert "tension-offset: dF_N" in d0["candidates"][0]["form"]
     assert d0["search"]["pairs"] >= 6          # every form of two different effects
-    d, b, eff = loop(tb)
+    d, b, eff = loop(tb, first=(d0, b0))
     assert d["verdict"] == "adequate", d["summary"]
     assert within(b.parameters["tension-offset.dF_N"], 10.6)
     assert within(b.parameters["added-mass.mass_kg"], 0.0205)
@@ -119,11 +121,11 @@ def test_end_restraint_and_tension_scale_pair():
     with end-restraint only, which fell to k = 4e-5): the loop adds the scale and the end
     restraint and ends adequate, k_theta and the scale within 3 sigma."""
     tb = table(exact_rows(TENSIONS, (1, 2, 3, 4), k=8.0, scale=0.97), 0.03, 4)
-    d0, _ = diagnose(tb)
+    d0, b0 = diagnose(tb)
     best = d0["candidates"][0]
     assert set(best["effects"]) == {"end-restraint", "tension-offset"}
     assert "tension-offset: scale" in best["form"]
-    d, b, eff = loop(tb)
+    d, b, eff = loop(tb, first=(d0, b0))
     assert d["verdict"] == "adequate", d["summary"]
     assert within(b.parameters["end-restraint.k_theta_Nm_per_rad"], 8.0)
     assert within(b.parameters["tension-offset.scale"], 0.97)

@@ -15,7 +15,7 @@ import beltid
 from beltid.cli.main import cli
 from beltid.report.figures import relative_luminance
 from beltid.store import list_runs, read_run
-from tests.conftest import DATA
+from tests.conftest import DATA, ROOT
 from tests.report.test_figures import offset_texts, unlabelled_axes
 
 EXAMPLES = DATA.parent / "examples"
@@ -84,7 +84,10 @@ def mixed_store(tmp_path_factory):
     run("fit-longitudinal", DATA / "longitudinal_modal.csv", "--effect", "clamp-compliance",
         "--store", s)
     run("fit-ei", DATA / "span_frequencies.csv", "--model", "string", "--store", s)
-    run("fit-ei", DATA / "span_frequencies.csv", "--model", "span", "--diagnose", "--store", s)
+    # a diagnosis that ends at a tie (1.9 s), not the published table's (8.5 s: unexplained, so
+    # triples are searched too): the history only needs a stored diagnosis
+    run("fit-ei", ROOT / "data" / "tie" / "span_frequencies.csv", "--model", "span", "--diagnose",
+        "--store", s)
     run("fit-ei", DATA / "span_frequencies.csv", "--model", "span", "--set",
         "effects.tension-offset={dF_N=0.0}", "--store", s)
     run("fit-ei", DATA / "span_frequencies.csv", "--model", "span", "--effect", "end-restraint",
