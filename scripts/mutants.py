@@ -56,6 +56,7 @@ DIAG = ["tests/identify/test_diagnose_statistics.py"]
 COMPARE = ["tests/report/test_compare_history.py"]
 FRF_SWEEP = ["tests/ancf/test_frf_reduced.py", "tests/ancf/test_drive.py",
              "tests/cli/test_simulate_cli.py"]
+FRF_ROUTE = ["tests/identify/test_rayleigh_frf_route.py", "tests/cli/test_fit_rayleigh_cli.py"]
 
 #: (id, file, original, mutated, test globs); original/mutated may be lists of alternatives (the
 #: first original found exactly once is used), so that the list survives refactors of the code
@@ -232,6 +233,17 @@ MUTANTS = [
      FRF_SWEEP),
     ("frf_sweep_columns_unscaled", "beltid/ancf/frf_reduced.py",
      "    X = X[:, norms > 0] / norms[norms > 0]", "    X = X[:, norms > 0]", FRF_SWEEP),
+    # fit-rayleigh --method frf (issue 24): the expected H1, the cached damping, the stopping rule
+    ("frf_route_unsmoothed", "beltid/models/damping_time.py",
+     "    H = (H[:, :, 0].T.reshape(len(rows), lines.size, nu.size) * wk).sum(axis=-1)",
+     "    H = H[:, :, 0].T.reshape(len(rows), lines.size, nu.size)[..., nu.size // 2]", FRF_ROUTE),
+    ("frf_route_beta_on_mass", "beltid/models/damping_time.py",
+     "lin0.C + alpha * MB + beta * KM", "lin0.C + alpha * MB + beta * MB", FRF_ROUTE),
+    ("gn_reports_untried_step", "beltid/identify/rayleigh.py",
+     "    if not ok and evals:", "    if False:", FRF_ROUTE),
+    ("gn_jitter_not_in_sigma", "beltid/identify/rayleigh.py",
+     "                cov[np.diag_indices_from(cov)] += (spread / np.sqrt(12.0)) ** 2",
+     "                pass", FRF_ROUTE),
 ]
 
 #: mutants in files the lead engineer is rewriting (issue 21): listed in the report, not edited

@@ -161,6 +161,14 @@ def test_gauss_newton_settles_at_a_quantised_routes_optimum_within_half_its_stat
         if "jitter" in r.message:
             settled += 1
             assert "within" in r.message and "sigma" in r.message
+            # 1-sigma^2 = s^2 (J^T J)^-1 at the kept iterate (J: the modal law's columns, s^2
+            # from its residuals) + the last 3 iterates' spread as a uniform one, spread^2/12
+            res = xi - r.tables["damping"].model
+            cov = np.linalg.inv(A.T @ A / 1.03**2) * float(res @ res) / (18 - 2)
+            it = np.array([[h["alpha"], h["beta"]] for h in r.extra["fit"]["iterations"][-3:]])
+            want = np.sqrt(np.diag(cov) + (np.ptp(it, axis=0) / np.sqrt(12.0)) ** 2)
+            got = [r.parameters["alpha"].std, r.parameters["beta"].std]
+            assert got == pytest.approx(want, rel=1e-6), (s, got, want)
     assert settled >= 3, settled      # the rule was exercised, not only plain convergence
 
 
