@@ -42,6 +42,9 @@ METHODS = ("modal", "frf", "frf-time")
 #: Gauss-Newton on the frf and frf-time routes has settled at the circle fits' jitter when its last
 #: STALL_ITERATES iterates lie within STALL_SIGMA 1-sigma of each other (fit_rayleigh_time_route).
 STALL_ITERATES, STALL_SIGMA = 3, 1.0
+#: The frf route's damping ratio more than this (relative) from the modal route's at the same
+#: parameters is warned about, per (tension, mode) (:func:`_route_off_modal`).
+ROUTE_OFF_MODAL = 0.10
 
 
 def damping_effects(model: str) -> tuple:
@@ -383,10 +386,11 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
     rss = max(float(r @ r), 1e-300) if np.all(np.isfinite(r)) else np.nan
     aicc = n * np.log(rss / n) + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
     xi_m_here = pm(x)
+    route_warnings = _route_off_modal(F, mode, sensor, xi_t, xi_m_here) if method == "frf" else []
     return FitResult(
         command="fit-rayleigh", model=model, effects=list(effects), parameters=params,
         tables={"damping": t}, success=ok, message=msg,
-        warnings=list(warnings) + list(modal.warnings),
+        warnings=list(warnings) + list(modal.warnings) + route_warnings,
         extra={"method": method, "fit": {"aicc": float(aicc), "iterations": history,
                                              "weights": weight_note},
                "correlation_alpha_beta": corr, "fixed": dict(fixed),
@@ -399,6 +403,28 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
                     else "frf_minus_modal_damping_ratio_at_frf_optimum"): (xi_t - xi_m_here).tolist(),
                }},
         series=_series(table), input_files=[table.provenance] if table.provenance else [])
+
+
+def _route_off_modal(F, mode, sensor, xi_route, xi_modal) -> list[str]:
+    """Warnings for the (tension, mode) points where the frf route's circle fit of the model's
+    own expected H1 is more than ROUTE_OFF_MODAL (relative) from the same model's complex-mode
+    damping ratio: there the circle fit cannot separate the mode from a neighbour (on the drive,
+    most often its lower-span partner), so the point measures the route, not the belt."""
+    rel = (np.asarray(xi_route, float) - xi_modal) / np.where(xi_modal > 0, xi_modal, np.nan)
+    out: dict = {}
+    for i in np.flatnonzero(np.abs(rel) > ROUTE_OFF_MODAL):
+        key = (float(F[i]), int(mode[i]))
+        out.setdefault(key, []).append((sensor[i] if sensor is not None else None, rel[i],
+                                        xi_route[i], xi_modal[i]))
+    msgs = []
+    for (Fk, mk), rows in sorted(out.items()):
+        names = ", ".join(str(r[0]) for r in rows if r[0]) or "all sensors"
+        worst = max(rows, key=lambda r: abs(r[1]))
+        msgs.append(f"{Fk:g} N, mode {mk} ({names}): the circle fit of the model's own FRF gives "
+                    f"a damping ratio {worst[2]:.3g}, its complex modes {worst[3]:.3g} "
+                    f"({worst[1]:+.0%}): the circle fit does not separate this mode from a "
+                    "neighbour, so the point measures the route, not the belt")
+    return msgs
 
 
 def rig_context(cfg, model: str) -> dict:

@@ -205,3 +205,41 @@ def test_route_includes_a_loss_factor_as_half_eta_on_every_mode():
     ts.close()
     np.testing.assert_allclose(x1 - x0, 0.002, rtol=0.05)
     assert not any("frequency domain only" in w for w in ts.warnings)
+
+
+def test_route_points_far_from_the_modal_damping_are_named():
+    """Where the route's circle fit is more than 10 % from the modal damping at the optimum
+    (here one (tension, mode) made 60 % high, as a merged pair of modes reads on the drive) the
+    result names that point and no other."""
+    def route(v, F, mode, sensor):
+        bump = np.where((np.asarray(F) == 396.0) & (np.asarray(mode) == 3), 1.6, 1.0)
+        return 1.03 * xi_closed(v["alpha"], v["beta"], F, mode) * bump
+
+    rng = np.random.default_rng(11)
+    xi = route({"alpha": 2.8, "beta": 1.8e-4}, F18, M18, None) * (1 + 0.01 * rng.standard_normal(18))
+    r = fit_rayleigh_time_route(DampingTable(F18, M18, xi), _modal, route, CFG, {}, model="span",
+                                excitation_m=0.0258, transducer_kg=0.0, method="frf")
+    named = [w for w in r.warnings if "the point measures the route, not the belt" in w]
+    assert len(named) == 1 and named[0].startswith("396 N, mode 3"), named
+    assert "(+6" in named[0]                       # +60 % (to rounding, at the fitted values)
+
+
+def test_drive_route_uses_the_reduced_sweep_and_matches_its_complex_modes():
+    """The linearised ANCF drive (32 elements, 20 g transducer) at 396 N: the route runs the
+    reduced FRF sweep, and its circle fits of modes 1 and 2 lie within 5 % of the drive's own
+    complex-mode damping ratios (measured -3.3 % and +0.2 %)."""
+    from beltid.identify.rayleigh import modal_model, rig_context
+    from beltid.models.damping_time import ShakerDampingSolver
+
+    cfg = load_config(None)
+    ctx = rig_context(cfg, "drive")
+    v = {"alpha": 3.0, "beta": 1.5e-4}
+    mm = modal_model(cfg, "drive", ctx, elements=32)
+    xm = mm(v, [396.0, 396.0], [1, 2])
+    mm.close()
+    ts = ShakerDampingSolver(cfg, "drive", transducer=(ctx["transducer_kg"], ctx["excitation_m"]),
+                             xi_min={396.0: 0.004}, elements=32, route="frequency")
+    got = ts(v, [396.0, 396.0], [1, 2], ["quarter", "quarter"])
+    ts.close()
+    assert ts.runs[0]["frf_solver"]["solver"] == "reduced"
+    np.testing.assert_allclose(got, xm, rtol=0.05)
