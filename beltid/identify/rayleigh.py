@@ -288,8 +288,13 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
     residuals with the modal route's Jacobian J (the two routes agree to within the circle fit's
     error, tested; the modal one is smooth and cheap), from the modal optimum:
     x <- x + (J_w^T J_w)^-1 J_w^T w (xi_measured - xi_time(x)), until the step is below 2 % of
-    the 1-sigma. Uncertainties s^2 (J_w^T J_w)^-1 with s^2 from the time residuals. The result
-    records both routes and their difference at the final parameters.
+    the 1-sigma, or until the last STALL_ITERATES iterates lie within STALL_SIGMA 1-sigma of each
+    other (the circle fits' jitter: the best of them is kept and their spread, as a uniform one,
+    spread^2/12, added to the variance; said in the message). Uncertainties s^2 (J_w^T J_w)^-1
+    with s^2 from the route's residuals, at the point reported, which is always one evaluated.
+    ``jacobian``: the modal model's analytic columns, where it has them. The result records both
+    routes and their difference at the final parameters; on the frf route (``method="frf"``) it
+    names every (tension, mode) more than ROUTE_OFF_MODAL from the modal damping.
     """
     effects = dict(effects or {})
     modal = fit_rayleigh(table, modal_predict, cfg, effects, model=model, excitation_m=excitation_m,
