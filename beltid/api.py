@@ -678,7 +678,8 @@ def fit_rayleigh(damping, *, model="span", method="modal", config=None, set=(), 
     (``tension_N,sensor,mode,damping_ratio[,damping_ratio_std][,frequency_Hz]``: a path or '-',
     e.g. the CSV of ``beltid circle-fit``). ``model`` ``span`` | ``drive``; ``method`` ``modal``
     (complex eigenvalues of the linearised model) | ``frf`` (circle fits of the model's expected
-    H1 on the virtual rig's lines) | ``frf-time`` (virtual shaker test, H1, circle fit). EA, cA, EI from the config, ``set`` or ``from_store`` (``STORE[:RUN]``).
+    H1 on the virtual rig's lines) | ``frf-time`` (virtual shaker test, H1, circle fit). EA, cA,
+    EI from the config, ``set`` or ``from_store`` (``STORE[:RUN]``).
     ``config``/``effects`` as in :func:`fit_longitudinal`; ``elements``: drive belt elements
     (default: config); ``jobs``: tensions in parallel processes; ``diagnose``: refit with each
     candidate effect (hysteretic-damping included) and rank them; ``segment_s``: frf and

@@ -359,8 +359,8 @@ def fit_rayleigh_time_route(table, modal_predict, time_predict, cfg, effects: di
         if len(evals) >= STALL_ITERATES:
             # the circle fits' bands snap to lines, so the route's damping ratios jump in small
             # steps as the parameters move and Gauss-Newton circles the optimum instead of
-            # settling; when its last iterates agree to a fraction of the 1-sigma, that is the
-            # optimum to within the route's own jitter
+            # settling; when its last iterates agree within STALL_SIGMA of the 1-sigma, that is
+            # the optimum to within the route's own jitter
             last = np.array([e[0] for e in evals[-STALL_ITERATES:]])
             spread = last.max(axis=0) - last.min(axis=0)
             if np.all(spread <= STALL_SIGMA * scale):

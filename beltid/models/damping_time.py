@@ -131,7 +131,8 @@ def _run_tension(task):
         from beltid.signal.h1 import frf_from_timeseries
 
         ts, info = shaker_test(sm, b, sensors, direction="transverse", t_end=t_end, dt=None,
-                               integrator=integrator, f_hi_Hz=f_hi, fs_min_Hz=max(2000.0, 8 * f_max),
+                               integrator=integrator, f_hi_Hz=f_hi,
+                               fs_min_Hz=max(2000.0, 8 * f_max),
                                force_rms_N=FORCE_RMS_N, seed=seed,
                                rho_inf=number(cfg, "simulator.rho_inf"))
         ts.source = source
@@ -310,4 +311,5 @@ class ShakerDampingSolver:
         self.executor.close()
 
 
-__all__ = ["ShakerDampingSolver", "expected_h1", "ROUTES", "LINES_PER_HALF_POWER", "DEFAULT_AVERAGES"]
+__all__ = ["ShakerDampingSolver", "expected_h1", "ROUTES", "LINES_PER_HALF_POWER",
+           "DEFAULT_AVERAGES"]

@@ -374,6 +374,7 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
 
 
 __all__ = ["WelchSettings", "welch_settings", "estimate_frf", "frf_from_timeseries",
-           "response_channels", "random_error", "force_band", "hann_power_kernel", "FORCE_BAND_DB", "resolution_bias", "damping_resolution_bias",
+           "response_channels", "random_error", "force_band", "hann_power_kernel", "FORCE_BAND_DB",
+           "resolution_bias", "damping_resolution_bias",
            "DEFAULT_N_AVERAGES",
            "DEFAULT_OVERLAP", "DEFAULT_WINDOW"]
