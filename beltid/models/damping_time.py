@@ -146,9 +146,10 @@ def _run_tension(task):
 
 
 #: Per worker process: the undamped linearisations of the frf route, by everything but alpha and
-#: beta (the statics and K, M do not depend on them; C = C_0 + alpha M_B + beta K_M, (7)).
+#: beta (the statics and K, M do not depend on them; C = C_0 + alpha M_B + beta K_M, (7)). At most
+#: _UNDAMPED_MAX, the oldest dropped first: a 96-element drive holds about 8 MB of dense matrices.
 _UNDAMPED: dict = {}
-_UNDAMPED_MAX = 32
+_UNDAMPED_MAX = 12
 
 
 def _damped_linearisation(cfg_data: dict, extra, model: str, F: float, elements):
