@@ -235,7 +235,7 @@ MUTANTS = [
      "    X = X[:, norms > 0] / norms[norms > 0]", "    X = X[:, norms > 0]", FRF_SWEEP),
     # fit-rayleigh --method frf (issue 24): the expected H1, the cached damping, the stopping rule
     ("frf_route_unsmoothed", "beltid/models/damping_time.py",
-     "    H = (H[:, :, 0].T.reshape(len(rows), lines.size, nu.size) * wk).sum(axis=-1)",
+     "    H = kernel_average(H[:, :, 0].T, (nu, wk), lines.size)",
      "    H = H[:, :, 0].T.reshape(len(rows), lines.size, nu.size)[..., nu.size // 2]", FRF_ROUTE),
     ("frf_route_beta_on_mass", "beltid/models/damping_time.py",
      "lin0.C + alpha * MB + beta * KM", "lin0.C + alpha * MB + beta * MB", FRF_ROUTE),

@@ -38,6 +38,7 @@ from beltid.identify import discretisation, lsq
 from beltid.identify.span_ei import ParamSpec, effect_context
 from beltid.models.span_frf import span_receptance, span_receptance_derivatives
 from beltid.result import FitResult, Parameter, Table
+from beltid.signal.h1 import kernel_average
 
 MODELS = ("span", "drive")
 DB = 20.0 / np.log(10.0)          # dB per neper
@@ -217,12 +218,6 @@ def _welch_kernel(frfs):
     return hann_power_kernel(df)
 
 
-def _smooth(H, kernel, n):
-    """The kernel's weighted sum over the offsets: H (..., n * n_offsets) -> (..., n)."""
-    nu, w = kernel
-    return (H.reshape(H.shape[:-1] + (n, nu.size)) * w).sum(axis=-1)
-
-
 def _with_H(fr, H):
     from dataclasses import replace
 
@@ -310,9 +305,9 @@ def model_frfs(data: FRFSet, values: dict, effects, n_elements=24, derivatives=F
             H, dH = span_receptance(f_eval, **kw), None
         if kern is not None:
             # H1 from Welch averages is the receptance smoothed by the window (_welch_kernel)
-            H = _smooth(H, kern, f_all.size)
+            H = kernel_average(H, kern, f_all.size)
             if dH is not None:
-                dH = {nm: _smooth(v, kern, f_all.size) for nm, v in dH.items()}
+                dH = {nm: kernel_average(v, kern, f_all.size) for nm, v in dH.items()}
         _scatter(out, der, ks, idx, H, dH, dEI)
     return (out, der) if derivatives else out
 

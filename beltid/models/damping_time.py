@@ -199,7 +199,7 @@ def expected_h1(lin, b, rows: dict, *, tension_N: float, df_Hz: float, f_min_Hz:
     Returns (list of FRF, info with the FRF solver's report)."""
     from beltid.ancf import frf_vectors
     from beltid.io.types import FRF
-    from beltid.signal.h1 import hann_power_kernel
+    from beltid.signal.h1 import hann_power_kernel, kernel_average
 
     k0, k1 = int(np.ceil(f_min_Hz / df_Hz - 1e-9)), int(np.floor(f_max_Hz / df_Hz + 1e-9))
     lines = np.arange(max(k0, 1), k1 + 1) * df_Hz
@@ -208,7 +208,7 @@ def expected_h1(lin, b, rows: dict, *, tension_N: float, df_Hz: float, f_min_Hz:
     c = np.array(list(rows.values()), float).reshape(len(rows), -1)
     H, solver = frf_vectors(lin, np.abs(f_eval), b[None, :], c, full_output=True)
     H = np.where(f_eval[:, None, None] < 0, H.conj(), H)          # H(-f) = conj H(f)
-    H = (H[:, :, 0].T.reshape(len(rows), lines.size, nu.size) * wk).sum(axis=-1)
+    H = kernel_average(H[:, :, 0].T, (nu, wk), lines.size)
     frfs = [FRF(lines, H[k], kind="receptance", tension_N=float(tension_N), sensor=name,
                 coherence=np.ones(lines.size), source=source, force_band_Hz=tuple(force_band_Hz),
                 window="hann")

@@ -241,6 +241,13 @@ def hann_power_kernel(df_Hz: float):
     return x * float(df_Hz), w / w.sum()
 
 
+def kernel_average(H, kernel, n: int):
+    """Equation (14)'s weighted sum over the kernel's offsets: H evaluated at the n lines'
+    f + nu_j (in line-major order, (..., n * n_offsets)) -> E[H1] at the lines (..., n)."""
+    nu, w = kernel
+    return (np.asarray(H).reshape(np.shape(H)[:-1] + (n, nu.size)) * w).sum(axis=-1)
+
+
 def force_band(frequency_Hz, s_ff, drop_dB: float = FORCE_BAND_DB) -> tuple[float, float]:
     """(lo, hi) in Hz: the lowest and highest line whose force auto-spectrum S_ff is within
     ``drop_dB`` of its plateau (the median of the lines above a tenth of its maximum). Outside
@@ -374,7 +381,8 @@ def frf_from_timeseries(ts: TimeSeries, *, force_column: str = "force_N",
 
 
 __all__ = ["WelchSettings", "welch_settings", "estimate_frf", "frf_from_timeseries",
-           "response_channels", "random_error", "force_band", "hann_power_kernel", "FORCE_BAND_DB",
+           "response_channels", "random_error", "force_band", "hann_power_kernel", "kernel_average",
+           "FORCE_BAND_DB",
            "resolution_bias", "damping_resolution_bias",
            "DEFAULT_N_AVERAGES",
            "DEFAULT_OVERLAP", "DEFAULT_WINDOW"]
